@@ -1,0 +1,536 @@
+"""Planner agents: one per UAV, deciding its next step from what it observes.
+
+An agent knows only what its own sensor shows it (:class:`Observation`) and what arrives
+from other UAVs as messages (:mod:`disomp_mav.comm`). Each step it returns a
+:class:`Decision`: the heading for the next step of length d, at most phi_max from the
+current heading, the target it attacks, and the messages it sends.
+
+All agents share the attack module, the threat avoidance, target claims and the safety
+filter, which keeps every step inside the area, out of every known keep-out, at least
+d_min from where neighbours can be, and *viable*: from the new pose one of the two
+max-turn circles is clear, so a safe next step always exists. They differ in how they
+search: :class:`DisompAgent` (ACO), :class:`ScanAgent` (lawnmower), :class:`RandomAgent`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
+from .attack import clamp_turn, pa_heading
+from .avoid import KeepOut, avoidance_path, first_blocking, must_avoid
+from .comm import Message, NeighbourTable, StateReport, TargetClaim, TargetDestroyed
+from .geometry import heading_to, wrap_deg
+from .grid import CoverageMap, Grid
+from .phases import Event, Phase, next_phase
+from .scenario import Scenario
+
+__all__ = [
+    "TargetSighting",
+    "ThreatSighting",
+    "Observation",
+    "Decision",
+    "Agent",
+    "DisompAgent",
+    "ScanAgent",
+    "RandomAgent",
+    "PLANNERS",
+    "make_agent",
+]
+
+
+@dataclass(frozen=True)
+class TargetSighting:
+    """A target inside the sensor radius: where it is and how it moves."""
+
+    id: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+    speed_mps: float
+    value: float
+
+
+@dataclass(frozen=True)
+class ThreatSighting:
+    """A threat within sensing range: centre and true radius R_T."""
+
+    id: int
+    x_m: float
+    y_m: float
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one UAV has at the start of a step."""
+
+    step: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+    targets: tuple[TargetSighting, ...] = ()
+    threats: tuple[ThreatSighting, ...] = ()
+    messages: tuple[Message, ...] = ()
+    destroyed: tuple[int, ...] = ()  # targets this UAV's strikes destroyed (the world says so)
+
+
+@dataclass(frozen=True)
+class Decision:
+    heading_deg: float
+    x_m: float
+    y_m: float
+    phase: Phase
+    attack_target: int | None
+    messages: tuple[Message, ...] = ()
+
+
+@dataclass
+class _Track:
+    """A target as this agent last saw it."""
+
+    sighting: TargetSighting
+    step: int
+
+    def at(self, step: int, step_s: float) -> tuple[float, float]:
+        s = self.sighting
+        ahead = (step - self.step) * s.speed_mps * step_s
+        h = math.radians(s.heading_deg)
+        return s.x_m + ahead * math.cos(h), s.y_m + ahead * math.sin(h)
+
+
+@dataclass
+class _Knowledge:
+    tracks: dict[int, _Track] = field(default_factory=dict)
+    destroyed: set[int] = field(default_factory=set)
+    claims: dict[int, TargetClaim] = field(default_factory=dict)
+    keepouts: dict[int, KeepOut] = field(default_factory=dict)
+
+
+_SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+
+
+class Agent(ABC):
+    """The parts every planner shares; subclasses provide :meth:`_search`."""
+
+    planner = "base"
+
+    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
+        self.id = uav_id
+        self.sc = scenario
+        self.grid = grid
+        m = scenario.uav_model
+        self._d = m.step_m
+        self._phi = m.max_turn_deg
+        self._rho = m.turn_radius_m
+        self._reach = self._d + 2.0 * self._rho
+        self._track_timeout = max(3, math.ceil(2.0 * m.detect_radius_m / self._d))
+        self.neighbours = NeighbourTable(self._d, scenario.comm.neighbour_timeout_steps)
+        self.know = _Knowledge()
+        self.phase = Phase.SEARCH
+        self._resume = Phase.SEARCH
+        self._target: int | None = None
+        self._avoid_path: np.ndarray | None = None
+        self._avoid_goal: tuple[float, float] | None = None
+        self._offsets = np.linspace(-self._phi, self._phi, scenario.aco.candidate_headings)
+
+    # ------------------------------------------------------------------ ingest
+
+    def _ingest(self, obs: Observation) -> list[Message]:
+        out: list[Message] = []
+        k = self.know
+        for msg in obs.messages:
+            if isinstance(msg, StateReport):
+                if self.neighbours.update(msg):
+                    self._heard(msg)
+            elif isinstance(msg, TargetClaim):
+                old = k.claims.get(msg.target)
+                if old is None or msg.step >= old.step or old.uav == msg.uav:
+                    k.claims[msg.target] = msg
+            elif isinstance(msg, TargetDestroyed):
+                k.destroyed.add(msg.target)
+        for tid in obs.destroyed:
+            if tid not in k.destroyed:
+                k.destroyed.add(tid)
+                out.append(TargetDestroyed(self.id, obs.step, tid))
+        for s in obs.targets:
+            if s.id not in k.destroyed:
+                k.tracks[s.id] = _Track(s, obs.step)
+        lam = self.sc.uav_model.threat_margin_ratio
+        for t in obs.threats:
+            if t.id not in k.keepouts:
+                k.keepouts[t.id] = KeepOut(t.id, t.x_m, t.y_m, lam * t.radius_m)
+                self._threat_found(k.keepouts[t.id])
+        return out
+
+    def _heard(self, report: StateReport) -> None:
+        """A new state report of a neighbour arrived (hook)."""
+
+    def _threat_found(self, keepout: KeepOut) -> None:
+        """A threat was sensed for the first time (hook)."""
+
+    # ------------------------------------------------------------------ safety filter
+
+    def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours):
+        """Hard-safe mask and separation margins in metres over 1, 2 and 4 steps."""
+        d, rho, phi = self._d, self._rho, math.radians(self._phi)
+        w, h = self.sc.area.width_m, self.sc.area.height_m
+        x, y = obs.x_m, obs.y_m
+        hr = np.radians(headings_deg)
+        nx, ny = x + d * np.cos(hr), y + d * np.sin(hr)
+        ok = (nx >= 0.0) & (nx <= w) & (ny >= 0.0) & (ny <= h)
+        # Centres of the max-turn circles through the new pose (left, right).
+        al, ar = hr + phi / 2 + math.pi / 2, hr - phi / 2 - math.pi / 2
+        lx, ly = nx + rho * np.cos(al), ny + rho * np.sin(al)
+        rx, ry = nx + rho * np.cos(ar), ny + rho * np.sin(ar)
+        left = (lx >= rho) & (lx <= w - rho) & (ly >= rho) & (ly <= h - rho)
+        right = (rx >= rho) & (rx <= w - rho) & (ry >= rho) & (ry <= h - rho)
+        for t in self.know.keepouts.values():
+            # Segment from the UAV to each candidate, against the keep-out circle.
+            dx, dy = nx - x, ny - y
+            tt = np.clip(((t.x_m - x) * dx + (t.y_m - y) * dy) / (d * d), 0.0, 1.0)
+            seg = np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m)
+            ok &= seg >= t.radius_m
+            left &= np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rho
+            right &= np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rho
+        ok &= left | right
+        # Separation: over this step against where a neighbour can be (its prediction
+        # widened by how far it can turn); as softer tests, over two and four steps with
+        # both flying straight on, so that UAVs on converging courses turn apart early,
+        # before the area's edge or a threat leaves them no room.
+        n = len(headings_deg)
+        margins = {1.0: np.full(n, np.inf), 2.0: np.full(n, np.inf), 4.0: np.full(n, np.inf)}
+        spread = 2.0 * d * math.sin(phi / 2.0)
+        dmin = self.sc.uav_model.min_separation_m
+        for nb in neighbours:
+            if math.hypot(nb.x_m - x, nb.y_m - y) > 8.0 * d + dmin + (nb.age_steps + 1) * spread:
+                continue
+            nh = math.radians(nb.heading_deg)
+            vx, vy = d * math.cos(nh), d * math.sin(nh)
+            for t in _SEPARATION_TIMES:
+                px, py = x + t * (nx - x), y + t * (ny - y)
+                slack = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy) - (nb.age_steps + min(t, 1.0)) * spread - dmin
+                horizon = 1.0 if t <= 1.0 else (2.0 if t <= 2.0 else 4.0)
+                np.minimum(margins[horizon], slack, out=margins[horizon])
+        m1 = margins[1.0]
+        m2 = np.minimum(m1, margins[2.0])
+        return ok, m1, m2, np.minimum(m2, margins[4.0])
+
+    def _tiers(self, ok: np.ndarray, m1: np.ndarray, m2: np.ndarray, m4: np.ndarray) -> list[np.ndarray]:
+        """Candidate masks from the strictest to the loosest."""
+        return [ok & (m4 >= 0.0), ok & (m2 >= 0.0), ok & (m1 >= 0.0)]
+
+    def _pick(self, ok: np.ndarray, m1: np.ndarray, m2: np.ndarray, m4: np.ndarray, preference: np.ndarray) -> int:
+        """Best candidate by ``preference`` (higher first) among the safest tier that has one."""
+        for mask in self._tiers(ok, m1, m2, m4):
+            if mask.any():
+                idx = np.flatnonzero(mask)
+                return int(idx[np.argmax(preference[idx])])
+        if ok.any():  # nothing keeps d_min: stay safe and keep as far as possible
+            idx = np.flatnonzero(ok)
+            return int(idx[np.argmax(m1[idx])])
+        return int(np.argmax(preference))  # cannot happen while the viability invariant holds
+
+    def _toward(self, obs: Observation, desired_deg: float, neighbours) -> float:
+        """The safe heading closest to ``desired_deg`` (clamped to the turn limit first)."""
+        want = clamp_turn(obs.heading_deg, desired_deg, self._phi)
+        heads = np.concatenate([[want], obs.heading_deg + self._offsets])
+        ev = self._evaluate(obs, heads, neighbours)
+        pref = -np.abs((heads - want + 180.0) % 360.0 - 180.0)
+        return float(heads[self._pick(*ev, pref)])
+
+    # ------------------------------------------------------------------ attack
+
+    def _choose_target(self, obs: Observation) -> int | None:
+        """Keep the current target while it is valid; else the best unclaimed one."""
+        k, step = self.know, obs.step
+        step_s = self.sc.uav_model.step_s
+        valid = {}
+        for tid, tr in k.tracks.items():
+            if tid in k.destroyed or step - tr.step > self._track_timeout:
+                continue
+            tx, ty = tr.at(step, step_s)
+            if any(math.hypot(tx - c.x_m, ty - c.y_m) < c.radius_m for c in k.keepouts.values()):
+                continue  # unreachable without entering a threat
+            dist = math.hypot(tx - obs.x_m, ty - obs.y_m)
+            claim = k.claims.get(tid)
+            if claim is not None and claim.uav != self.id and step - claim.step <= self._track_timeout:
+                if (claim.cost_m, claim.uav) < (dist, self.id):
+                    continue
+            valid[tid] = (tr.sighting.value / (dist + self._d), dist)
+        if self._target in valid:
+            return self._target
+        if not valid:
+            return None
+        return max(valid, key=lambda t: (valid[t][0], -t))
+
+    def _attack_heading(self, obs: Observation, tid: int) -> tuple[float, tuple[float, float]]:
+        tr = self.know.tracks[tid]
+        tx, ty = tr.at(obs.step, self.sc.uav_model.step_s)
+        cmd = pa_heading(obs.x_m, obs.y_m, self.sc.uav_model.speed_mps, tx, ty, tr.sighting.heading_deg, tr.sighting.speed_mps)
+        return cmd.heading_deg, (tx, ty)
+
+    # ------------------------------------------------------------------ avoidance
+
+    def _try_avoid(self, obs: Observation, goal: tuple[float, float]) -> bool:
+        """Threat judgment on the way to ``goal``; on a block, plan a Dubins path around it."""
+        threats = list(self.know.keepouts.values())
+        if not threats:
+            return False
+        blocker = first_blocking(obs.x_m, obs.y_m, goal[0], goal[1], threats)
+        if blocker is None or not must_avoid(obs.x_m, obs.y_m, self._reach, blocker):
+            return False
+        path = avoidance_path(
+            obs.x_m, obs.y_m, obs.heading_deg, goal[0], goal[1], blocker, threats,
+            self._rho * 1.05, self._d, self.sc.area.width_m, self.sc.area.height_m,
+        )
+        if path is None:
+            return False
+        self._avoid_path, self._avoid_goal = path, goal
+        return True
+
+    def _follow(self, obs: Observation) -> float:
+        """Heading to the first point of the avoidance path one step ahead or more."""
+        path = self._avoid_path
+        d2 = (path[:, 0] - obs.x_m) ** 2 + (path[:, 1] - obs.y_m) ** 2
+        near = int(np.argmin(d2))
+        ahead = np.flatnonzero(d2[near:] >= self._d * self._d)
+        j = near + int(ahead[0]) if len(ahead) else len(path) - 1
+        self._avoid_path = path[near:]
+        return heading_to(obs.x_m, obs.y_m, path[j, 0], path[j, 1])
+
+    def _way_clear(self, obs: Observation, goal: tuple[float, float]) -> bool:
+        return first_blocking(obs.x_m, obs.y_m, goal[0], goal[1], list(self.know.keepouts.values())) is None
+
+    # ------------------------------------------------------------------ decision
+
+    def _event(self, event: Event) -> None:
+        new = next_phase(self.phase, event, self._resume)
+        if new is Phase.AVOID and self.phase is not Phase.AVOID:
+            self._resume = self.phase
+        if new is not Phase.AVOID:
+            self._avoid_path = None
+        self.phase = new
+
+    def decide(self, obs: Observation, rng: np.random.Generator) -> Decision:
+        """The next step; updates this agent's own memory (maps, tracks, phase)."""
+        out = self._ingest(obs)
+        neighbours = self.neighbours.predicted(obs.step)
+        self._update_maps(obs, neighbours)
+
+        target = self._choose_target(obs)
+        attacking = self.phase is Phase.ATTACK or (self.phase is Phase.AVOID and self._resume is Phase.ATTACK)
+        if target is not None and (not attacking or target != self._target):
+            self._target = target
+            if self.phase is not Phase.ATTACK:
+                self._event(Event.TARGET)
+        elif target is None and attacking:
+            self._target = None
+            self._event(Event.DONE)
+        self._phase_events(obs)
+
+        heading = None
+        if self.phase is Phase.ATTACK:
+            want, goal = self._attack_heading(obs, self._target)
+            if self._try_avoid(obs, goal):
+                self._event(Event.BLOCKED)
+            else:
+                heading = self._toward(obs, want, neighbours)
+        elif self.phase is Phase.ESCAPE:
+            goal = self._escape_goal
+            if self._try_avoid(obs, goal):
+                self._event(Event.BLOCKED)
+            else:
+                heading = self._toward(obs, heading_to(obs.x_m, obs.y_m, *goal), neighbours)
+        if self.phase is Phase.AVOID:
+            goal = self._attack_heading(obs, self._target)[1] if self._resume is Phase.ATTACK else self._avoid_goal
+            if self._way_clear(obs, goal) or self._avoid_path is None or len(self._avoid_path) < 2:
+                self._event(Event.CLEAR)
+                return self._decide_resumed(obs, rng, neighbours, out)
+            heading = self._toward(obs, self._follow(obs), neighbours)
+        if self.phase is Phase.SEARCH:
+            heading = self._search(obs, rng, neighbours)
+        return self._decision(obs, heading, out)
+
+    def _decide_resumed(self, obs, rng, neighbours, out) -> Decision:
+        """After leaving AVOID: decide in the phase resumed, without a second ingest."""
+        if self.phase is Phase.ATTACK and self._target is not None:
+            heading = self._toward(obs, self._attack_heading(obs, self._target)[0], neighbours)
+        elif self.phase is Phase.ESCAPE:
+            heading = self._toward(obs, heading_to(obs.x_m, obs.y_m, *self._escape_goal), neighbours)
+        else:
+            self.phase = Phase.SEARCH
+            heading = self._search(obs, rng, neighbours)
+        return self._decision(obs, heading, out)
+
+    def _decision(self, obs: Observation, heading: float, out: list[Message]) -> Decision:
+        heading = wrap_deg(heading)
+        h = math.radians(heading)
+        attacking = self.phase is Phase.ATTACK or (self.phase is Phase.AVOID and self._resume is Phase.ATTACK)
+        tid = self._target if attacking else None
+        if tid is not None:
+            tx, ty = self.know.tracks[tid].at(obs.step, self.sc.uav_model.step_s)
+            out.append(TargetClaim(self.id, obs.step, tid, math.hypot(tx - obs.x_m, ty - obs.y_m)))
+        return Decision(heading, obs.x_m + self._d * math.cos(h), obs.y_m + self._d * math.sin(h), self.phase, tid, tuple(out))
+
+    # ------------------------------------------------------------------ hooks
+
+    _escape_goal: tuple[float, float] = (0.0, 0.0)
+
+    def _update_maps(self, obs: Observation, neighbours) -> None:
+        """Per-step map bookkeeping (hook)."""
+
+    def _phase_events(self, obs: Observation) -> None:
+        """Planner-specific phase events before the decision (hook)."""
+
+    @abstractmethod
+    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        """The heading this planner's search wants for the next step, made safe."""
+
+
+class DisompAgent(Agent):
+    """DISOMP: ACO search over a pheromone and a coverage map of its own (Sec. 3.2)."""
+
+    planner = "disomp"
+
+    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
+        super().__init__(uav_id, scenario, grid)
+        aco = scenario.aco
+        self.tau = PheromoneMap(grid, aco.initial_pheromone)
+        self.coverage = CoverageMap(grid, scenario.uav_model.detect_radius_m)
+        self._kernel = local_kernel(aco.local_radius_m / grid.cell_m, aco.local_attenuation)
+        self._stalled_steps = 0
+        self._last_step: int | None = None
+
+    def _heard(self, report: StateReport) -> None:
+        self.coverage.mark(report.x_m, report.y_m)
+
+    def _threat_found(self, keepout: KeepOut) -> None:
+        # Cells deeper inside the keep-out than the sensor reaches from outside the
+        # avoidance orbit can never be searched: count them as searched so that neither
+        # eta nor the escape rule chases them.
+        g = self.grid
+        r = keepout.radius_m + 0.5 * self._d - self.sc.uav_model.detect_radius_m
+        if r <= 0.0:
+            return
+        ys, xs = np.ogrid[: g.ny, : g.nx]
+        inside = ((xs + 0.5) * g.cell_m - keepout.x_m) ** 2 + ((ys + 0.5) * g.cell_m - keepout.y_m) ** 2 <= r * r
+        self.coverage.count += int(np.count_nonzero(inside & ~self.coverage.covered))
+        self.coverage.covered |= inside
+
+    def _update_maps(self, obs: Observation, neighbours) -> None:
+        new = self.coverage.mark(obs.x_m, obs.y_m)
+        self._stalled_steps = 0 if new or self.phase is not Phase.SEARCH else self._stalled_steps + 1
+        # Eq. 15-16 around every known UAV: this one and its neighbours as predicted (Eq. 14).
+        self.tau.local_update(*self.grid.cell_of(obs.x_m, obs.y_m), self._kernel)
+        for nb in neighbours:
+            self.tau.local_update(*self.grid.cell_of(nb.x_m, nb.y_m), self._kernel)
+        aco = self.sc.aco
+        if obs.step > 0 and obs.step % aco.global_interval_steps == 0:
+            self.tau.global_update(aco.uncertainty_f, aco.global_update)
+
+    def _phase_events(self, obs: Observation) -> None:
+        if self.phase is Phase.SEARCH and self._stalled_steps >= self.sc.aco.stall_steps:
+            goal = self.coverage.nearest_unsearched(obs.x_m, obs.y_m)
+            if goal is not None:
+                self._escape_goal = goal
+                self._event(Event.STALLED)
+            self._stalled_steps = 0
+        elif self.phase is Phase.ESCAPE or (self.phase is Phase.AVOID and self._resume is Phase.ESCAPE):
+            if self.coverage.covered[self.grid.cell_of(*self._escape_goal)[::-1]]:
+                if self.phase is Phase.AVOID:
+                    self._resume = Phase.SEARCH
+                self._event(Event.REACHED)
+
+    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        heads = obs.heading_deg + self._offsets
+        hr = np.radians(heads)
+        xs, ys = obs.x_m + self._d * np.cos(hr), obs.y_m + self._d * np.sin(hr)
+        cells = [self.grid.cell_of(float(a), float(b)) for a, b in zip(xs, ys)]
+        aco = self.sc.aco
+        eta = self.coverage.unsearched_share(cells) + aco.heuristic_floor
+        scores = transition_scores(self.tau.at(cells), eta, aco.alpha, aco.beta)
+        ev = self._evaluate(obs, heads, neighbours)
+        choice = None
+        for mask in self._tiers(*ev):
+            if mask.any():
+                choice = choose_candidate(scores, mask, rng, aco.exploration_prob)
+                break
+        if choice is None:
+            choice = self._pick(*ev, scores)
+        return float(heads[choice])
+
+
+class ScanAgent(Agent):
+    """Scan-Search (paper Sec. 4.3): lawnmower lanes spaced by the sensor footprint.
+
+    The area is cut into one vertical strip per UAV of the scenario (ordered by id);
+    lanes run north-south, 2 R_S apart, R_S in from the strip's edges, and are flown
+    boustrophedon, starting from the strip corner nearest the UAV's start.
+    """
+
+    planner = "scan"
+
+    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
+        super().__init__(uav_id, scenario, grid)
+        ids = sorted(u.id for u in scenario.uav)
+        n, k = len(ids), ids.index(uav_id)
+        w, h, rs = scenario.area.width_m, scenario.area.height_m, scenario.uav_model.detect_radius_m
+        x0, x1 = w * k / n, w * (k + 1) / n
+        lanes = list(np.arange(x0 + rs, x1, 2.0 * rs)) or [(x0 + x1) / 2.0]
+        lanes[-1] = min(lanes[-1], x1 - rs) if x1 - rs > x0 else lanes[-1]
+        start = next(u for u in scenario.uav if u.id == uav_id)
+        if abs(start.x_m - lanes[-1]) < abs(start.x_m - lanes[0]):
+            lanes.reverse()
+        ylo, yhi = min(rs, h / 2), max(h - rs, h / 2)
+        first_low = abs(start.y_m - ylo) <= abs(start.y_m - yhi)
+        pts = []
+        for i, lx in enumerate(lanes):
+            ends = (ylo, yhi) if (i % 2 == 0) == first_low else (yhi, ylo)
+            pts += [(float(lx), ends[0]), (float(lx), ends[1])]
+        self._waypoints = pts
+        self._wp = 0
+
+    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        n = len(self._waypoints)
+        for _ in range(n):
+            gx, gy = self._waypoints[self._wp]
+            inside_threat = any(math.hypot(gx - t.x_m, gy - t.y_m) < t.radius_m for t in self.know.keepouts.values())
+            if math.hypot(gx - obs.x_m, gy - obs.y_m) > self._d and not inside_threat:
+                break
+            self._wp = (self._wp + 1) % n
+            if self._wp == 0:
+                self._waypoints.reverse()  # the pattern done: fly it back
+        goal = self._waypoints[self._wp]
+        if self._try_avoid(obs, goal):
+            self._event(Event.BLOCKED)
+            return self._toward(obs, self._follow(obs), neighbours)
+        return self._toward(obs, heading_to(obs.x_m, obs.y_m, *goal), neighbours)
+
+
+class RandomAgent(Agent):
+    """Random walk: a uniformly drawn safe heading change within +-phi_max each step."""
+
+    planner = "random"
+
+    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        heads = obs.heading_deg + self._offsets
+        ev = self._evaluate(obs, heads, neighbours)
+        pref = rng.random(len(heads))
+        return float(heads[self._pick(*ev, pref)])
+
+
+PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "scan": ScanAgent, "random": RandomAgent}
+
+
+def make_agent(planner: str, uav_id: int, scenario: Scenario, grid: Grid) -> Agent:
+    """A fresh agent of the named planner for one UAV."""
+    try:
+        cls = PLANNERS[planner]
+    except KeyError:
+        raise ValueError(f"unknown planner {planner!r} (known: {', '.join(PLANNERS)})") from None
+    return cls(uav_id, scenario, grid)

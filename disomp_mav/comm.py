@@ -1,0 +1,148 @@
+"""Communication module: the messages UAVs exchange, the kinematic link, and Eq. 14.
+
+What an agent knows of another UAV is only what arrived here. In the kinematic
+simulator :class:`CommChannel` is the link model (range, loss, delay); in SITL the MAVLink
+router takes its place and the same messages travel as MAVLink.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scenario import CommParams
+
+__all__ = [
+    "StateReport",
+    "TargetClaim",
+    "TargetDestroyed",
+    "Message",
+    "CommChannel",
+    "Neighbour",
+    "NeighbourTable",
+]
+
+
+@dataclass(frozen=True)
+class StateReport:
+    """Eq. 13: a UAV's position and heading at ``step``."""
+
+    uav: int
+    step: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+
+
+@dataclass(frozen=True)
+class TargetClaim:
+    """``uav`` attacks ``target``; ``cost_m`` (its distance) decides between two claims."""
+
+    uav: int
+    step: int
+    target: int
+    cost_m: float
+
+
+@dataclass(frozen=True)
+class TargetDestroyed:
+    """``uav`` destroyed ``target`` at ``step``."""
+
+    uav: int
+    step: int
+    target: int
+
+
+Message = StateReport | TargetClaim | TargetDestroyed
+
+
+class CommChannel:
+    """Delivers each message to every other flying UAV, subject to the link model.
+
+    Range is judged between sender and receiver positions at the send step; loss is
+    independent per receiver; every message arrives ``delay_steps`` steps after it was
+    sent (the next decision at the earliest). Randomness comes from the generator passed
+    in, so a run is reproducible for a seed.
+    """
+
+    def __init__(self, params: CommParams, rng: np.random.Generator):
+        self.params = params
+        self._rng = rng
+        self._queue: dict[int, dict[int, list[Message]]] = {}
+        self.sent = 0
+        self.delivered = 0
+        self.lost = 0
+        self.out_of_range = 0
+
+    def send(self, step: int, sender: int, messages: list[Message], positions: dict[int, tuple[float, float]]) -> None:
+        """Queue ``messages`` from ``sender`` to every other UAV in ``positions``."""
+        if not messages:
+            return
+        sx, sy = positions[sender]
+        due = self._queue.setdefault(step + 1 + self.params.delay_steps, {})
+        for receiver, (rx, ry) in positions.items():
+            if receiver == sender:
+                continue
+            self.sent += len(messages)
+            if math.hypot(rx - sx, ry - sy) > self.params.range_m:
+                self.out_of_range += len(messages)
+                continue
+            if self.params.loss_prob > 0.0:
+                kept = [m for m, u in zip(messages, self._rng.random(len(messages))) if u >= self.params.loss_prob]
+                self.lost += len(messages) - len(kept)
+            else:
+                kept = messages
+            if kept:
+                due.setdefault(receiver, []).extend(kept)
+                self.delivered += len(kept)
+
+    def deliver(self, step: int) -> dict[int, list[Message]]:
+        """Messages that arrive at ``step``, keyed by receiver."""
+        return self._queue.pop(step, {})
+
+
+@dataclass(frozen=True)
+class Neighbour:
+    """What an agent believes of another UAV at the current step."""
+
+    uav: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+    age_steps: int
+
+
+class NeighbourTable:
+    """Latest report of each other UAV, and its prediction to the present (Eq. 14)."""
+
+    def __init__(self, step_m: float, timeout_steps: int):
+        self._step_m = step_m
+        self._timeout = timeout_steps
+        self._latest: dict[int, StateReport] = {}
+
+    def update(self, report: StateReport) -> bool:
+        """Keep ``report`` if it is newer than what is known; True when it was."""
+        old = self._latest.get(report.uav)
+        if old is not None and old.step >= report.step:
+            return False
+        self._latest[report.uav] = report
+        return True
+
+    def predicted(self, step: int) -> list[Neighbour]:
+        """Every neighbour heard within the timeout, dead-reckoned to ``step``.
+
+        Eq. 14: a report from step k_j < k is moved (k - k_j) steps of length d along its
+        heading; a fresh report is used as it is.
+        """
+        out = []
+        for uav in sorted(self._latest):
+            r = self._latest[uav]
+            age = step - r.step
+            if age > self._timeout:
+                continue
+            h = math.radians(r.heading_deg)
+            ahead = max(age, 0) * self._step_m
+            out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
+        return out

@@ -1,0 +1,87 @@
+"""Run outputs (DESIGN.md section 7): summary.json, trajectory.csv and a plot like Fig. 7."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+from .kinematic import RunResult
+
+__all__ = ["write_run", "plot_run", "write_json"]
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write JSON atomically: a reader never sees half a file, a crash leaves the old one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_run(result: RunResult, out_dir: str | Path, plot: bool = True) -> Path:
+    """Write summary.json, trajectory.csv and (unless ``plot`` is False) mission.png."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "summary.json", result.summary)
+    tmp = out / "trajectory.csv.tmp"
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["step", "uav", "x_m", "y_m", "heading_deg"])
+        for step, uav, x, y, h in result.trajectory:
+            w.writerow([step, uav, f"{x:.3f}", f"{y:.3f}", f"{h:.4f}"])
+    os.replace(tmp, out / "trajectory.csv")
+    if plot:
+        plot_run(result, out / "mission.png")
+    return out
+
+
+def plot_run(result: RunResult, path: str | Path) -> None:
+    """The area, threats, UAV paths, target start (dotted) and end (solid), destroyed (star)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    sc = result.scenario
+    km = 1000.0
+    fig, ax = plt.subplots(figsize=(7.5, 7.5), dpi=110)
+    for t in sc.threat:
+        ax.add_patch(Circle((t.x_m / km, t.y_m / km), t.radius_m / km, color="tab:red", alpha=0.18, lw=0))
+        ax.add_patch(Circle((t.x_m / km, t.y_m / km), t.radius_m / km, fill=False, color="tab:red", lw=1.2))
+        ax.text(t.x_m / km, t.y_m / km, f"threat {t.id}", color="tab:red", ha="center", va="center", fontsize=8)
+    paths: dict[int, list[tuple[float, float]]] = {}
+    for _, uav, x, y, _ in result.trajectory:
+        paths.setdefault(uav, []).append((x / km, y / km))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (uav, pts) in enumerate(sorted(paths.items())):
+        xs, ys = zip(*pts)
+        c = colors[n % len(colors)]
+        ax.plot(xs, ys, "-", color=c, lw=0.9, label=f"UAV{uav}")
+        ax.plot(xs[0], ys[0], "o", color=c, ms=6)
+    for tid, (x, y) in result.target_start.items():
+        ax.plot(x / km, y / km, "^", mfc="none", mec="k", ms=8, ls="none")
+        ex, ey = result.target_end[tid]
+        tx, ty = zip(*result.target_paths.get(tid, [(x, y), (ex, ey)]))
+        ax.plot([v / km for v in tx], [v / km for v in ty], ":", color="0.4", lw=0.8)
+        ax.plot(ex / km, ey / km, "^", color="k", ms=7)
+        ax.annotate(str(tid), (x / km, y / km), textcoords="offset points", xytext=(5, 5), fontsize=8)
+    for tid, (x, y) in result.target_destroyed_at.items():
+        ax.plot(x / km, y / km, "*", color="gold", mec="k", ms=16)
+    s = result.summary
+    ax.set_xlim(0, sc.area.width_m / km)
+    ax.set_ylim(0, sc.area.height_m / km)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (km)")
+    ax.set_ylabel("y north (km)")
+    ax.set_title(
+        f"{s['scenario']} / {s['planner']}, seed {s['seed']}, {s['steps']} steps: "
+        f"{s['targets_destroyed']} destroyed, coverage {100 * s['coverage']:.1f}%",
+        fontsize=10,
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

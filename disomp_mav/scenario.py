@@ -1,0 +1,438 @@
+"""Scenario model: frozen dataclasses, loaded from TOML.
+
+Every field has a unit in its name (``_m``, ``_s``, ``_deg``, ``_mps``, ``_steps``) or
+is dimensionless (``alpha``, ``value``, ``..._prob``, ``..._ratio``), a default, and a
+line of documentation in its metadata; ``disomp scenario --fields`` prints them as the
+table in ``docs/scenario.md``. Positions are local metres from the area's south-west
+corner (x east, y north); headings are degrees counter-clockwise from east.
+
+A file may start from a built-in with ``base = "paper"`` and override only what differs.
+A bad file raises :class:`ScenarioError` with one line naming the file, the field and
+the problem.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import tomli_w
+
+__all__ = [
+    "Area",
+    "UavModel",
+    "UavStart",
+    "AcoParams",
+    "CommParams",
+    "TargetModel",
+    "Target",
+    "Threat",
+    "Scenario",
+    "ScenarioError",
+    "BUILTIN_NAMES",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "scenario_to_toml",
+    "fields_table",
+]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used; the message is one line: file, field, problem."""
+
+
+def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None):
+    """A dataclass field with its documentation and its admissible range."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class Area:
+    """The rectangular mission area and its grid."""
+
+    width_m: float = _f(20000.0, "east-west extent of the area", lo=0.0, lo_open=True)
+    height_m: float = _f(20000.0, "north-south extent of the area", lo=0.0, lo_open=True)
+    cell_m: float = _f(20.0, "side of one grid cell (paper: 20 km / 1000 cells)", lo=0.0, lo_open=True)
+    origin_lat_deg: float = _f(-35.363261, "WGS84 latitude of the south-west corner (ArduPilot SITL home)", lo=-90.0, hi=90.0)
+    origin_lon_deg: float = _f(149.165230, "WGS84 longitude of the south-west corner", lo=-180.0, hi=180.0)
+    origin_alt_m: float = _f(584.0, "ground altitude AMSL at the origin")
+
+    @property
+    def nx(self) -> int:
+        """Number of cells along x (east)."""
+        return max(1, round(self.width_m / self.cell_m))
+
+    @property
+    def ny(self) -> int:
+        """Number of cells along y (north)."""
+        return max(1, round(self.height_m / self.cell_m))
+
+
+@dataclass(frozen=True)
+class UavModel:
+    """Performance shared by every UAV (the paper's UAVs are homogeneous)."""
+
+    speed_mps: float = _f(200.0, "ground speed V_u (paper: 200 m/s, 10 cells per step)", lo=0.0, lo_open=True)
+    step_s: float = _f(1.0, "duration of one decision step (paper: targets move 1 cell = 20 m per step at 20 m/s)", lo=0.0, lo_open=True)
+    max_turn_deg: float = _f(45.0, "largest heading change per step, phi_max", lo=0.0, hi=180.0, lo_open=True)
+    detect_radius_m: float = _f(600.0, "sensor radius R_S projected on the ground (paper: 30 cells)", lo=0.0, lo_open=True)
+    attack_radius_m: float = _f(150.0, "strike range R_A: more than half a step, so a UAV cannot step over a target it flies at", lo=0.0, lo_open=True)
+    min_separation_m: float = _f(100.0, "safe distance d_min between two UAVs, half a step", lo=0.0)
+    threat_sense_m: float = _f(1000.0, "a threat is sensed within this distance of its margin circle (more than two turning diameters plus a step)", lo=0.0)
+    threat_margin_ratio: float = _f(1.1, "lambda: a UAV keeps out of lambda * R_T from a threat centre", lo=1.0)
+    cruise_alt_m: float = _f(100.0, "flight altitude above the origin, for waypoint export and SITL", lo=0.0, lo_open=True)
+
+    @property
+    def step_m(self) -> float:
+        """Displacement d of one step."""
+        return self.speed_mps * self.step_s
+
+    @property
+    def turn_radius_m(self) -> float:
+        """Radius of the circle whose chords of length d turn by exactly phi_max."""
+        return self.step_m / (2.0 * math.sin(math.radians(self.max_turn_deg) / 2.0))
+
+
+@dataclass(frozen=True)
+class UavStart:
+    """One UAV: where it starts and when it is in the mission."""
+
+    id: int = _f(1, "MAVLink system id of the UAV", lo=1, hi=250)
+    x_m: float = _f(0.0, "start position, east of the origin")
+    y_m: float = _f(0.0, "start position, north of the origin")
+    heading_deg: float | None = _f(None, "start heading; absent: drawn from the run's seed", lo=-360.0, hi=360.0)
+    join_step: int = _f(0, "step at which the UAV enters the mission", lo=0)
+    lost_step: int | None = _f(None, "step at which the UAV is lost (stops flying and reporting); absent: never", lo=0)
+
+
+@dataclass(frozen=True)
+class AcoParams:
+    """Ant-colony search parameters (paper Table 2, and what the paper leaves open)."""
+
+    local_attenuation: float = _f(2.0, "Delta tau_l0 of Eq. 16, pheromone removed at a UAV's own cell per step", lo=0.0)
+    global_update: float = _f(10.0, "Delta tau_g0 of Eq. 17", lo=0.0)
+    alpha: float = _f(2.0, "weight of pheromone in Eq. 18", lo=0.0)
+    beta: float = _f(5.0, "weight of the heuristic in Eq. 18", lo=0.0)
+    uncertainty_f: float = _f(0.022, "F of Eq. 17", lo=0.0, hi=1.0)
+    stall_steps: int = _f(50, "I_t: steps without coverage growth before escaping to the nearest unsearched cell", lo=1)
+    initial_pheromone: float = _f(10.0, "tau at every cell at the start; one pass of a UAV removes about 7", lo=0.0, lo_open=True)
+    global_interval_steps: int = _f(10, "steps between two global updates (Eq. 17)", lo=1)
+    local_radius_m: float = _f(600.0, "R of Eq. 16; the sensor radius, so pheromone falls where the UAV has looked", lo=0.0, lo_open=True)
+    candidate_headings: int = _f(9, "candidate headings spread evenly over [-phi_max, +phi_max]", lo=2)
+    exploration_prob: float = _f(0.1, "probability of drawing the candidate in proportion to Eq. 18's score instead of the argmax (ACS rule); the seed's only effect on a straight-target run", lo=0.0, hi=1.0)
+    heuristic_floor: float = _f(0.02, "added to eta, the share of unsearched cells in a candidate's footprint, so pheromone still ranks fully searched candidates", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class CommParams:
+    """The communication module: what one UAV hears of another."""
+
+    interval_steps: int = _f(1, "steps between two state reports of a UAV", lo=1)
+    range_m: float = _f(math.inf, "largest distance over which a message arrives", lo=0.0)
+    loss_prob: float = _f(0.0, "probability that a message is lost, independently", lo=0.0, hi=1.0)
+    delay_steps: int = _f(0, "steps a message takes to arrive", lo=0)
+    neighbour_timeout_steps: int = _f(30, "a neighbour unheard for this long is no longer predicted (Eq. 14)", lo=1)
+
+
+@dataclass(frozen=True)
+class TargetModel:
+    """How targets move."""
+
+    speed_mps: float = _f(20.0, "target speed V_T (paper: 1 cell per step)", lo=0.0)
+    border: str = _f("reflect", "at the area's edge a target 'reflect's like a billiard ball or 'stop's", choices=("reflect", "stop"))
+    random_turn_deg: float = _f(30.0, "a randomly moving target turns by a uniform draw in +-this each step", lo=0.0, hi=180.0)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One ground target (paper Table 1)."""
+
+    id: int = _f(1, "target label", lo=0)
+    x_m: float = _f(0.0, "start position, east of the origin")
+    y_m: float = _f(0.0, "start position, north of the origin")
+    value: float = _f(10.0, "attack value (Eq. 5)", lo=0.0)
+    heading_deg: float = _f(0.0, "initial direction of motion", lo=-360.0, hi=360.0)
+    motion: str = _f("straight", "'straight' or 'random'", choices=("straight", "random"))
+
+
+@dataclass(frozen=True)
+class Threat:
+    """A circular threat zone."""
+
+    id: int = _f(1, "threat label", lo=0)
+    x_m: float = _f(0.0, "centre, east of the origin")
+    y_m: float = _f(0.0, "centre, north of the origin")
+    radius_m: float = _f(1000.0, "radius R_T; no UAV may be inside", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole mission: area, UAVs, targets, threats and planner parameters."""
+
+    name: str = _f("custom", "name shown in outputs")
+    steps: int = _f(500, "default number of steps of a run", lo=1)
+    area: Area = field(default_factory=Area, metadata={"doc": "the area"})
+    uav_model: UavModel = field(default_factory=UavModel, metadata={"doc": "UAV performance"})
+    aco: AcoParams = field(default_factory=AcoParams, metadata={"doc": "search parameters"})
+    comm: CommParams = field(default_factory=CommParams, metadata={"doc": "communication"})
+    target_model: TargetModel = field(default_factory=TargetModel, metadata={"doc": "target motion"})
+    uav: tuple[UavStart, ...] = field(default=(), metadata={"doc": "the UAVs"})
+    target: tuple[Target, ...] = field(default=(), metadata={"doc": "the targets"})
+    threat: tuple[Threat, ...] = field(default=(), metadata={"doc": "the threats"})
+
+
+# ---------------------------------------------------------------------------- loading
+
+_TABLES = {"area": Area, "uav_model": UavModel, "aco": AcoParams, "comm": CommParams, "target_model": TargetModel}
+_ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat}
+
+
+def _base_type(tp):
+    """float | None -> (float, True); int -> (int, False)."""
+    args = typing.get_args(tp)
+    if args and type(None) in args:
+        return next(a for a in args if a is not type(None)), True
+    return tp, False
+
+
+def _convert(value, tp, where: str):
+    base, _ = _base_type(tp)
+    if base is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{where}: expected a number, got {value!r}")
+        if math.isnan(value):
+            raise ScenarioError(f"{where}: expected a number, got nan")
+        return float(value)
+    if base is int:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if base is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise ScenarioError(f"{where}: unsupported field type")  # pragma: no cover - schema bug
+
+
+def _check_range(value, meta, where: str) -> None:
+    if value is None:
+        return
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        raise ScenarioError(f"{where}: must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        op = ">" if meta.get("lo_open") else ">="
+        raise ScenarioError(f"{where}: must be {op} {lo:g}, got {value:g}")
+    if hi is not None and value > hi:
+        raise ScenarioError(f"{where}: must be <= {hi:g}, got {value:g}")
+
+
+def _build(cls, data, where: str):
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: expected a table, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ScenarioError(f"{where}.{unknown[0]}: unknown field (known: {', '.join(names)})")
+    kwargs = {}
+    for key, value in data.items():
+        fw = f"{where}.{key}"
+        value = _convert(value, hints[key], fw)
+        _check_range(value, names[key].metadata, fw)
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def scenario_from_dict(data: dict, source: str = "<scenario>") -> Scenario:
+    """Build and validate a scenario from TOML-shaped data; errors name ``source``."""
+    try:
+        return _scenario_from_dict(data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _scenario_from_dict(data: dict) -> Scenario:
+    known = {"name", "steps", "base", *_TABLES, *_ARRAYS}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ScenarioError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(known - {'base'}))})")
+    kwargs = {}
+    for key in ("name",):
+        if key in data:
+            kwargs[key] = _convert(data[key], str, key)
+    if "steps" in data:
+        kwargs["steps"] = _convert(data["steps"], int, "steps")
+        _check_range(kwargs["steps"], {"lo": 1}, "steps")
+    for key, cls in _TABLES.items():
+        if key in data:
+            kwargs[key] = _build(cls, data[key], key)
+    for key, cls in _ARRAYS.items():
+        if key in data:
+            items = data[key]
+            if not isinstance(items, list):
+                raise ScenarioError(f"{key}: expected an array of tables ([[{key}]]), got {items!r}")
+            kwargs[key] = tuple(_build(cls, item, f"{key}[{i}]") for i, item in enumerate(items))
+    sc = Scenario(**kwargs)
+    _validate(sc)
+    return sc
+
+
+def _validate(sc: Scenario) -> None:
+    """Checks that span fields; each names the field that breaks it."""
+    if not sc.uav:
+        raise ScenarioError("uav: a scenario needs at least one [[uav]]")
+    w, h = sc.area.width_m, sc.area.height_m
+    for key in ("uav", "target", "threat"):
+        ids = [item.id for item in getattr(sc, key)]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ScenarioError(f"{key}[{ids.index(dup[0], ids.index(dup[0]) + 1)}].id: duplicate id {dup[0]}")
+    for key in ("uav", "target"):
+        for i, item in enumerate(getattr(sc, key)):
+            for coord, top in (("x_m", w), ("y_m", h)):
+                v = getattr(item, coord)
+                if not 0.0 <= v <= top:
+                    raise ScenarioError(f"{key}[{i}].{coord}: {v:g} is outside the area [0, {top:g}]")
+    for i, u in enumerate(sc.uav):
+        if u.lost_step is not None and u.lost_step <= u.join_step:
+            raise ScenarioError(f"uav[{i}].lost_step: {u.lost_step} is not after join_step {u.join_step}")
+        for t in sc.threat:
+            limit = t.radius_m * sc.uav_model.threat_margin_ratio
+            if math.hypot(u.x_m - t.x_m, u.y_m - t.y_m) < limit:
+                raise ScenarioError(f"uav[{i}].x_m: the start lies within lambda * R_T of threat {t.id}")
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+
+
+# ---------------------------------------------------------------------------- built-ins
+
+def _paper_dict() -> dict:
+    return tomllib.loads(resources.files("disomp_mav.scenarios").joinpath("paper.toml").read_text("utf-8"))
+
+
+def _case1(d: dict) -> dict:
+    d["name"] = "paper-case1"
+    d["uav"] = d["uav"] + [{"id": 3, "x_m": 14000.0, "y_m": 12000.0}]
+    return d
+
+
+def _case2(d: dict) -> dict:
+    d = _case1(d)
+    d["name"] = "paper-case2"
+    d["uav"][-1]["join_step"] = 172
+    return d
+
+
+def _case3(d: dict) -> dict:
+    d["name"] = "paper-case3"
+    for t in d["target"]:
+        if t["id"] in (1, 4, 6, 8):
+            t["motion"] = "random"
+    return d
+
+
+def _case4(d: dict) -> dict:
+    d["name"] = "paper-case4"
+    d["threat"] = [
+        {"id": 1, "x_m": 12000.0, "y_m": 6000.0, "radius_m": 3600.0},
+        {"id": 2, "x_m": 4000.0, "y_m": 14000.0, "radius_m": 3000.0},
+        {"id": 3, "x_m": 16000.0, "y_m": 16000.0, "radius_m": 1000.0},
+    ]
+    return d
+
+
+_BUILTINS = {
+    "paper": lambda d: d,
+    "paper-case1": _case1,
+    "paper-case2": _case2,
+    "paper-case3": _case3,
+    "paper-case4": _case4,
+}
+BUILTIN_NAMES = tuple(_BUILTINS)
+
+
+def _builtin_dict(name: str) -> dict:
+    return _BUILTINS[name](_paper_dict())
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a TOML file by path."""
+    text = str(name_or_path)
+    if text in _BUILTINS:
+        return scenario_from_dict(_builtin_dict(text), f"built-in {text}")
+    path = Path(text)
+    if not path.suffix and not path.exists():
+        raise ScenarioError(f"{text}: unknown scenario (built-in: {', '.join(BUILTIN_NAMES)}; or a path to a .toml file)")
+    data = _read_toml(path)
+    base = data.pop("base", None)
+    if base is not None:
+        if base not in _BUILTINS:
+            raise ScenarioError(f"{path}: base: unknown built-in {base!r} (built-in: {', '.join(BUILTIN_NAMES)})")
+        data = _merge(_builtin_dict(base), data)
+    return scenario_from_dict(data, str(path))
+
+
+# ---------------------------------------------------------------------------- writing
+
+def scenario_to_dict(sc: Scenario) -> dict:
+    """TOML-shaped data (absent optionals left out) that loads back to an equal scenario."""
+
+    def clean(obj):
+        if isinstance(obj, dict):
+            return {k: clean(v) for k, v in obj.items() if v is not None}
+        if isinstance(obj, (list, tuple)):
+            return [clean(v) for v in obj]
+        return obj
+
+    return clean(dataclasses.asdict(sc))
+
+
+def scenario_to_toml(sc: Scenario) -> str:
+    """The scenario as a TOML document."""
+    return tomli_w.dumps(scenario_to_dict(sc))
+
+
+def fields_table() -> str:
+    """A Markdown table of every scenario field: table, name, default, meaning."""
+    rows = ["| table | field | default | meaning |", "|---|---|---|---|"]
+    for key, cls in [("", Scenario), *_TABLES.items(), *(( f"[[{k}]]", c) for k, c in _ARRAYS.items())]:
+        for f in dataclasses.fields(cls):
+            if key == "" and f.name in _TABLES | _ARRAYS:
+                continue
+            default = f.default if f.default is not dataclasses.MISSING else ""
+            shown = "absent" if default is None else (f"`{default!r}`" if isinstance(default, str) else f"`{default}`")
+            rows.append(f"| {key or '(top)'} | `{f.name}` | {shown} | {f.metadata['doc']} |")
+    return "\n".join(rows) + "\n"
