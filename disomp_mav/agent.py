@@ -111,7 +111,7 @@ class _Knowledge:
     keepouts: dict[int, KeepOut] = field(default_factory=dict)
 
 
-_SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+_SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
 class Agent(ABC):
@@ -175,13 +175,11 @@ class Agent(ABC):
 
     # ------------------------------------------------------------------ safety filter
 
-    def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours):
-        """Hard-safe mask and separation margins in metres over 1, 2 and 4 steps."""
+    def _hard(self, x, y, nx, ny, hr) -> np.ndarray:
+        """Steps (x, y) -> (nx, ny) at heading ``hr`` (radians) that stay in the area, out
+        of every keep-out, and end at a viable pose; arrays broadcast."""
         d, rho, phi = self._d, self._rho, math.radians(self._phi)
         w, h = self.sc.area.width_m, self.sc.area.height_m
-        x, y = obs.x_m, obs.y_m
-        hr = np.radians(headings_deg)
-        nx, ny = x + d * np.cos(hr), y + d * np.sin(hr)
         ok = (nx >= 0.0) & (nx <= w) & (ny >= 0.0) & (ny <= h)
         # Centres of the max-turn circles through the new pose (left, right).
         al, ar = hr + phi / 2 + math.pi / 2, hr - phi / 2 - math.pi / 2
@@ -193,40 +191,63 @@ class Agent(ABC):
             # Segment from the UAV to each candidate, against the keep-out circle.
             dx, dy = nx - x, ny - y
             tt = np.clip(((t.x_m - x) * dx + (t.y_m - y) * dy) / (d * d), 0.0, 1.0)
-            seg = np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m)
-            ok &= seg >= t.radius_m
-            left &= np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rho
-            right &= np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rho
-        ok &= left | right
-        # Separation: over this step against where a neighbour can be (its prediction
-        # widened by how far it can turn); as softer tests, over two and four steps with
-        # both flying straight on, so that UAVs on converging courses turn apart early,
-        # before the area's edge or a threat leaves them no room.
+            ok = ok & (np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m) >= t.radius_m)
+            left = left & (np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rho)
+            right = right & (np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rho)
+        return ok & (left | right)
+
+    def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours):
+        """Per candidate: hard-safe, separation margin (m) over this step, whether a
+        separated safe step follows it, and the margin over four straight steps.
+
+        Separation is judged against where a neighbour can be: its prediction widened by
+        how far it can turn (``spread`` per step). A candidate is better when some safe
+        second step keeps d_min from everywhere the neighbour can reach in two steps, and
+        better still when flying straight on for four steps would not close on the
+        neighbour flying straight on, so that converging UAVs turn apart early, before the
+        area's edge or a threat leaves them no room.
+        """
+        d, phi = self._d, math.radians(self._phi)
+        x, y = obs.x_m, obs.y_m
+        hr = np.radians(headings_deg)
+        nx, ny = x + d * np.cos(hr), y + d * np.sin(hr)
+        ok = self._hard(x, y, nx, ny, hr)
         n = len(headings_deg)
-        margins = {1.0: np.full(n, np.inf), 2.0: np.full(n, np.inf), 4.0: np.full(n, np.inf)}
+        m1 = np.full(n, np.inf)
+        m4 = np.full(n, np.inf)
         spread = 2.0 * d * math.sin(phi / 2.0)
         dmin = self.sc.uav_model.min_separation_m
-        for nb in neighbours:
-            if math.hypot(nb.x_m - x, nb.y_m - y) > 8.0 * d + dmin + (nb.age_steps + 1) * spread:
-                continue
+        near = [nb for nb in neighbours
+                if math.hypot(nb.x_m - x, nb.y_m - y) <= 8.0 * d + dmin + (nb.age_steps + 1) * spread]
+        if not near:
+            return ok, m1, np.ones(n, bool), m4
+        h2 = hr[:, None] + np.radians(self._offsets)[None, :]
+        n2x, n2y = nx[:, None] + d * np.cos(h2), ny[:, None] + d * np.sin(h2)
+        second = self._hard(nx[:, None], ny[:, None], n2x, n2y, h2)
+        for nb in near:
             nh = math.radians(nb.heading_deg)
             vx, vy = d * math.cos(nh), d * math.sin(nh)
             for t in _SEPARATION_TIMES:
                 px, py = x + t * (nx - x), y + t * (ny - y)
-                slack = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy) - (nb.age_steps + min(t, 1.0)) * spread - dmin
-                horizon = 1.0 if t <= 1.0 else (2.0 if t <= 2.0 else 4.0)
-                np.minimum(margins[horizon], slack, out=margins[horizon])
-        m1 = margins[1.0]
-        m2 = np.minimum(m1, margins[2.0])
-        return ok, m1, m2, np.minimum(m2, margins[4.0])
+                dist = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy)
+                if t <= 1.0:
+                    np.minimum(m1, dist - (nb.age_steps + t) * spread - dmin, out=m1)
+                else:
+                    np.minimum(m4, dist - (nb.age_steps + 1.0) * spread - dmin, out=m4)
+            for t in (1.25, 1.5, 1.75, 2.0):
+                px, py = nx[:, None] + (t - 1.0) * (n2x - nx[:, None]), ny[:, None] + (t - 1.0) * (n2y - ny[:, None])
+                dist = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy)
+                second &= dist - (nb.age_steps + t) * spread - dmin >= 0.0
+        return ok, m1, second.any(axis=1), np.minimum(m1, m4)
 
-    def _tiers(self, ok: np.ndarray, m1: np.ndarray, m2: np.ndarray, m4: np.ndarray) -> list[np.ndarray]:
+    def _tiers(self, ok: np.ndarray, m1: np.ndarray, two: np.ndarray, m4: np.ndarray) -> list[np.ndarray]:
         """Candidate masks from the strictest to the loosest."""
-        return [ok & (m4 >= 0.0), ok & (m2 >= 0.0), ok & (m1 >= 0.0)]
+        safe = ok & (m1 >= 0.0)
+        return [safe & two & (m4 >= 0.0), safe & two, safe]
 
-    def _pick(self, ok: np.ndarray, m1: np.ndarray, m2: np.ndarray, m4: np.ndarray, preference: np.ndarray) -> int:
+    def _pick(self, ok: np.ndarray, m1: np.ndarray, two: np.ndarray, m4: np.ndarray, preference: np.ndarray) -> int:
         """Best candidate by ``preference`` (higher first) among the safest tier that has one."""
-        for mask in self._tiers(ok, m1, m2, m4):
+        for mask in self._tiers(ok, m1, two, m4):
             if mask.any():
                 idx = np.flatnonzero(mask)
                 return int(idx[np.argmax(preference[idx])])

@@ -146,9 +146,11 @@ class DubinsPath:
         out = np.empty((n + 1, 3))
         x, y, h = self.start
         seg_start = 0.0
-        for kind, seg in zip(self.word, self.lengths_m):
-            sel = (s >= seg_start) & (s <= seg_start + seg) if seg > 0 else np.zeros(n + 1, bool)
-            u = s[sel] - seg_start
+        # Each sample belongs to exactly one segment, the last one taking any rounding.
+        which = np.minimum(np.searchsorted(np.cumsum(self.lengths_m), s, side="left"), 2)
+        for i, (kind, seg) in enumerate(zip(self.word, self.lengths_m)):
+            sel = which == i
+            u = np.clip(s[sel] - seg_start, 0.0, seg)
             if kind == "S":
                 out[sel] = np.column_stack([x + u * np.cos(h), y + u * np.sin(h), np.full(len(u), h)])
             else:

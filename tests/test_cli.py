@@ -1,0 +1,65 @@
+"""The disomp command as a user runs it."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from disomp_mav.cli import main
+
+
+def test_run_writes_summary_trajectory_and_plot(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--scenario", "paper-case4", "--steps", "120", "--seed", "3", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "planner", "seed", "steps", "targets_destroyed", "attack_value", "coverage", "events",
+                "min_separation_m", "min_threat_clearance_m", "max_turn_deg", "decision_ms"):
+        assert key in s
+    assert (s["scenario"], s["planner"], s["seed"], s["steps"]) == ("paper-case4", "disomp", 3, 120)
+    assert set(s["decision_ms"]) == {"median", "p99"}
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    assert list(rows[0]) == ["step", "uav", "x_m", "y_m", "heading_deg"]
+    assert len(rows) == 2 * 121
+    png = (out / "mission.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
+    assert "paper-case4 / disomp seed 3" in capsys.readouterr().out
+
+
+def test_campaign_writes_statistics_for_each_planner(tmp_path):
+    out = tmp_path / "camp"
+    assert main(["campaign", "--scenario", "paper", "--planners", "disomp,scan", "--runs", "3", "--steps", "60",
+                 "--workers", "2", "--out", str(out)]) == 0
+    c = json.loads((out / "campaign.json").read_text())
+    for p in ("disomp", "scan"):
+        t = c["planners"][p]["targets_destroyed"]
+        runs = c["planners"][p]["runs"]
+        assert [r["seed"] for r in runs] == [0, 1, 2]
+        assert t["mean"] == pytest.approx(sum(r["targets_destroyed"] for r in runs) / 3)
+        assert t["ci95"][0] <= t["mean"] <= t["ci95"][1]
+    assert (out / "campaign.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_bad_scenario_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[uav_model]\nmax_turn_deg = 'lots'\n")
+    proc = subprocess.run([sys.executable, "-m", "disomp_mav.cli", "run", "--scenario", str(bad), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "uav_model.max_turn_deg: expected a number" in lines[0] and str(bad) in lines[0]
+    assert not (tmp_path / "o").exists()  # nothing ran
+
+
+def test_unknown_planner_in_campaign(tmp_path, capsys):
+    assert main(["campaign", "--planners", "disomp,nope", "--out", str(tmp_path)]) == 2
+    assert "unknown planner 'nope'" in capsys.readouterr().err
+
+
+def test_scenario_listing_and_printing(capsys):
+    assert main(["scenario"]) == 0
+    assert capsys.readouterr().out.split() == ["paper", "paper-case1", "paper-case2", "paper-case3", "paper-case4"]
+    assert main(["scenario", "paper-case4"]) == 0
+    text = capsys.readouterr().out
+    assert "radius_m = 3600.0" in text and "max_turn_deg = 45.0" in text

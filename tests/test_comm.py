@@ -1,0 +1,53 @@
+"""Communication: link model of the kinematic channel, and Eq. 14 prediction."""
+
+import math
+
+import numpy as np
+import pytest
+
+from disomp_mav.comm import CommChannel, NeighbourTable, StateReport
+from disomp_mav.scenario import CommParams
+
+
+def _report(uav, step, x=0.0, y=0.0, h=0.0):
+    return StateReport(uav, step, x, y, h)
+
+
+def test_perfect_link_delivers_next_step_to_everyone_else():
+    ch = CommChannel(CommParams(), np.random.default_rng(0))
+    pos = {1: (0.0, 0.0), 2: (100.0, 0.0), 3: (5e4, 0.0)}
+    ch.send(4, 1, [_report(1, 5)], pos)
+    assert ch.deliver(4) == {}
+    got = ch.deliver(5)
+    assert set(got) == {2, 3} and got[2][0].uav == 1
+
+
+def test_range_delay_and_loss():
+    rng = np.random.default_rng(3)
+    ch = CommChannel(CommParams(range_m=1000.0, delay_steps=2, loss_prob=0.3), rng)
+    pos = {1: (0.0, 0.0), 2: (999.0, 0.0), 3: (1001.0, 0.0)}
+    for k in range(10000):
+        ch.send(k, 1, [_report(1, k)], pos)
+    delivered = 0
+    for k in range(10003):
+        got = ch.deliver(k)
+        assert 3 not in got                    # beyond range: never
+        for m in got.get(2, []):
+            assert k == m.step + 3             # sent at step k, it arrives at k + 1 + delay
+            delivered += 1
+    assert delivered / 10000 == pytest.approx(0.7, abs=0.03)
+    assert ch.lost + ch.delivered + ch.out_of_range == ch.sent
+
+
+def test_eq14_prediction_of_a_late_neighbour():
+    nt = NeighbourTable(step_m=200.0, timeout_steps=10)
+    assert nt.update(_report(2, 7, 1000.0, 500.0, 90.0))
+    assert not nt.update(_report(2, 6, 0.0, 0.0, 0.0))        # older report ignored
+    (nb,) = nt.predicted(7)
+    assert (nb.x_m, nb.y_m, nb.age_steps) == (1000.0, 500.0, 0)
+    (nb,) = nt.predicted(10)                                    # 3 steps late: 600 m north
+    assert nb.x_m == pytest.approx(1000.0) and nb.y_m == pytest.approx(1100.0) and nb.age_steps == 3
+    nt.update(_report(3, 10, 0.0, 0.0, 45.0))
+    nb3 = [n for n in nt.predicted(12) if n.uav == 3][0]
+    assert math.hypot(nb3.x_m, nb3.y_m) == pytest.approx(400.0)
+    assert [n.uav for n in nt.predicted(18)] == [3]             # uav 2 timed out (age 11)

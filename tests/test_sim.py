@@ -1,0 +1,174 @@
+"""The kinematic simulator: invariants over every scenario and planner, determinism,
+convergence of coverage, joining and lost UAVs, and one attacker per target."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from disomp_mav.kinematic import simulate
+from disomp_mav.scenario import BUILTIN_NAMES, Area, UavStart, load_scenario
+
+PLANNERS = ("disomp", "scan", "random")
+
+
+def _check_invariants(sc, s):
+    m = sc.uav_model
+    assert s["max_turn_deg"] <= m.max_turn_deg + 1e-9
+    assert s["turns_clamped"] == 0, "the planner asked for more than phi_max"
+    assert s["min_border_clearance_m"] >= 0.0, "a UAV left the area"
+    if sc.threat:
+        assert s["min_threat_clearance_m"] >= 0.0, "a UAV entered a threat"
+    if s["min_separation_m"] is not None:
+        assert s["min_separation_m"] >= m.min_separation_m, "two UAVs closer than d_min"
+
+
+@pytest.fixture(scope="module", params=[(n, p) for n in BUILTIN_NAMES for p in PLANNERS], ids=lambda x: f"{x[0]}-{x[1]}")
+def run(request):
+    name, planner = request.param
+    sc = load_scenario(name)
+    return sc, [simulate(sc, planner, 600, seed) for seed in (0, 1)]
+
+
+def test_invariants_hold_over_every_run(run):
+    sc, results = run
+    for r in results:
+        _check_invariants(sc, r.summary)
+
+
+def test_trajectory_is_consistent_with_the_summary(run):
+    sc, results = run
+    r = results[0]
+    d = sc.uav_model.step_m
+    by_uav = {}
+    for step, uav, x, y, h in r.trajectory:
+        by_uav.setdefault(uav, []).append((step, x, y, h))
+    for uav, rows in by_uav.items():
+        steps = [row[0] for row in rows]
+        assert steps == list(range(steps[0], steps[0] + len(steps)))
+        xy = np.array([(row[1], row[2]) for row in rows])
+        np.testing.assert_allclose(np.hypot(*np.diff(xy, axis=0).T), d, rtol=1e-9)
+    destroyed = [e for e in r.summary["events"] if e["kind"] == "destroyed"]
+    assert r.summary["targets_destroyed"] == len(destroyed) == len({e["target"] for e in destroyed})
+    values = {t.id: t.value for t in sc.target}
+    assert r.summary["attack_value"] == sum(values[e["target"]] for e in destroyed)
+
+
+def _strip_timing(summary):
+    s = json.loads(json.dumps(summary))
+    s.pop("decision_ms")
+    return s
+
+
+@pytest.mark.parametrize("name", ["paper-case3", "paper-case4"])
+def test_same_seed_same_summary(name):
+    sc = load_scenario(name)
+    a = _strip_timing(simulate(sc, "disomp", 300, 5).summary)
+    b = _strip_timing(simulate(sc, "disomp", 300, 5).summary)
+    c = _strip_timing(simulate(sc, "disomp", 300, 6).summary)
+    assert a == b
+    assert a != c
+
+
+def _small(**uav_model):
+    sc = load_scenario("paper")
+    return dataclasses.replace(
+        sc,
+        name="small",
+        area=Area(width_m=4000.0, height_m=4000.0, cell_m=20.0),
+        uav_model=dataclasses.replace(sc.uav_model, **uav_model),
+        uav=(UavStart(1, 1000.0, 2000.0), UavStart(2, 3000.0, 2000.0)),
+        target=(),
+    )
+
+
+def test_coverage_converges_to_100_percent_on_a_small_grid():
+    sc = _small()
+    s = simulate(sc, "disomp", 3000, 0).summary
+    assert s["coverage"] == 1.0
+    curve = [c for _, c in s["coverage_curve"]]
+    assert all(b >= a for a, b in zip(curve, curve[1:]))
+    _check_invariants(sc, s)
+
+
+def test_escape_heads_for_the_nearest_unsearched_cell_after_the_stall_threshold():
+    from disomp_mav.agent import DisompAgent, Observation
+    from disomp_mav.kinematic import grid_of
+    from disomp_mav.phases import Phase
+
+    sc = load_scenario("paper")
+    agent = DisompAgent(1, sc, grid_of(sc))
+    agent.coverage.covered[:] = True
+    agent.coverage.covered[180:185, 20:25] = False  # one unsearched patch, 20 km away: too far to stumble on
+    agent.coverage.count = int(agent.coverage.covered.sum())
+    rng = np.random.default_rng(0)
+    x, y, h = 18000.0, 18000.0, 0.0
+    for step in range(sc.aco.stall_steps + 1):
+        dec = agent.decide(Observation(step, x, y, h), rng)
+        if agent.phase is Phase.ESCAPE:
+            break
+        x, y, h = dec.x_m, dec.y_m, dec.heading_deg
+    assert agent.phase is Phase.ESCAPE and step == sc.aco.stall_steps - 1
+    gx, gy = agent._escape_goal
+    assert 20 * 20 <= gx <= 25 * 20 and 180 * 20 <= gy <= 185 * 20
+    for step in range(step + 1, step + 160):  # it flies there and, once it is searched, searches again
+        x, y, h = dec.x_m, dec.y_m, dec.heading_deg
+        dec = agent.decide(Observation(step, x, y, h), rng)
+        if agent.phase is Phase.SEARCH:
+            break
+    ix, iy = agent.grid.cell_of(gx, gy)
+    assert agent.phase is Phase.SEARCH and agent.coverage.covered[iy, ix]
+    assert math.hypot(x - gx, y - gy) <= sc.uav_model.detect_radius_m + sc.uav_model.step_m
+
+
+def test_disomp_covers_more_than_random_walk():
+    sc = load_scenario("paper")
+    cov = {p: np.mean([simulate(sc, p, 400, seed).summary["coverage"] for seed in range(3)]) for p in ("disomp", "random")}
+    assert cov["disomp"] > 1.2 * cov["random"]
+
+
+def test_joining_and_lost_uavs():
+    sc = load_scenario("paper-case2")
+    sc = dataclasses.replace(sc, uav=(sc.uav[0], dataclasses.replace(sc.uav[1], lost_step=100), sc.uav[2]))
+    r = simulate(sc, "disomp", 300, 0)
+    steps = {}
+    for step, uav, *_ in r.trajectory:
+        steps.setdefault(uav, []).append(step)
+    assert steps[1][0] == 0 and steps[1][-1] == 300
+    assert steps[2][-1] == 100  # the position it had reached when it was lost at step 100
+    assert steps[3][0] == 172 and steps[3][-1] == 300
+
+
+def test_a_target_seen_by_several_uavs_is_attacked_by_one():
+    sc = load_scenario("paper")
+    from disomp_mav.scenario import Target
+
+    # both UAVs start 600 m from a slow target that sits between them
+    sc = dataclasses.replace(
+        sc,
+        uav=(UavStart(1, 9000.0, 10500.0, heading_deg=0.0), UavStart(2, 9000.0, 9500.0, heading_deg=0.0)),
+        target=(Target(1, 9400.0, 10000.0, 10.0, 90.0),),
+        target_model=dataclasses.replace(sc.target_model, speed_mps=0.0),
+    )
+    attackers = set()
+    import disomp_mav.agent as agent_mod
+
+    r = simulate(sc, "disomp", 30, 0)
+    for e in r.summary["events"]:
+        if e["kind"] == "destroyed":
+            attackers.add(e["uav"])
+    assert r.summary["targets_destroyed"] == 1
+    phases = {u["uav"]: u["phase_steps"].get("attack", 0) for u in r.summary["uavs"]}
+    # the claim settles it: one UAV attacks, the other at most for the step before it heard the claim
+    assert sorted(phases.values())[0] <= 1 and len(attackers) == 1
+
+
+def test_lossy_delayed_comm_still_safe_and_deterministic():
+    sc = load_scenario("paper-case1")
+    sc = dataclasses.replace(sc, comm=dataclasses.replace(sc.comm, loss_prob=0.3, delay_steps=1, range_m=8000.0))
+    a = simulate(sc, "disomp", 400, 2).summary
+    assert a["comm"]["lost"] > 0 and a["comm"]["out_of_range"] > 0
+    assert _strip_timing(a) == _strip_timing(simulate(sc, "disomp", 400, 2).summary)
+    assert a["max_turn_deg"] <= 45.0 + 1e-9 and a["min_border_clearance_m"] >= 0
