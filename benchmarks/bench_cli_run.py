@@ -1,0 +1,32 @@
+"""Wall time of `disomp run --scenario paper --steps 1000` from the command line.
+
+Starts the installed command as a user would (interpreter start, imports, the run,
+summary, CSV and the PNG), five times, and prints each time and the median.
+Run: python benchmarks/bench_cli_run.py
+"""
+
+from __future__ import annotations
+
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def main() -> None:
+    exe = shutil.which("disomp")
+    cmd = [exe] if exe else [sys.executable, "-m", "disomp_mav.cli"]
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(5):
+            t0 = time.perf_counter()
+            subprocess.run(cmd + ["run", "--scenario", "paper", "--steps", "1000", "--quiet", "--out", tmp], check=True)
+            times.append(time.perf_counter() - t0)
+    print("disomp run --scenario paper --steps 1000:", ", ".join(f"{t:.2f} s" for t in times))
+    print(f"median {statistics.median(times):.2f} s (target <= 3 s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""Decision time and memory of the DISOMP planner.
+
+Prints, for the 1000 x 1000 paper grid: the median and p99 time of one UAV's decision in a
+2-UAV paper run; then how decision time and the planner's memory grow with 2, 10 and 50
+UAVs and with a 2000 x 2000 grid. Run: python benchmarks/bench_decision.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+import time
+import tracemalloc
+
+import numpy as np
+
+from disomp_mav.kinematic import simulate
+from disomp_mav.scenario import Area, UavStart, load_scenario
+
+
+def _with_uavs(sc, n: int, cells: int):
+    area = Area(width_m=cells * 20.0, height_m=cells * 20.0, cell_m=20.0)
+    rng = np.random.default_rng(0)
+    # spread the UAVs over the area on a jittered lattice, 1 km or more apart
+    side = int(np.ceil(np.sqrt(n)))
+    step = area.width_m / (side + 1)
+    uavs = []
+    for k in range(n):
+        i, j = divmod(k, side)
+        uavs.append(UavStart(k + 1, step * (j + 1) + rng.uniform(-100, 100), step * (i + 1) + rng.uniform(-100, 100)))
+    scale = cells / 1000.0
+    targets = tuple(dataclasses.replace(t, x_m=t.x_m * scale, y_m=t.y_m * scale) for t in sc.target)
+    return dataclasses.replace(sc, name=f"{n}uav-{cells}", area=area, uav=tuple(uavs), target=targets)
+
+
+def _measure(sc, steps: int):
+    """Decision times from a plain run; memory from a short second run under tracemalloc
+    (which slows numpy calls several times, so it never times anything)."""
+    s = simulate(sc, "disomp", steps, 0).summary
+    tracemalloc.start()
+    simulate(sc, "disomp", 5, 0)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return s, peak
+
+
+def main() -> None:
+    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}")
+    sc = load_scenario("paper")
+    s = simulate(sc, "disomp", 1000, 0).summary
+    print(f"paper, 2 UAVs, 1000 steps: decision median {s['decision_ms']['median']:.3f} ms, p99 {s['decision_ms']['p99']:.3f} ms"
+          f"  (paper, MATLAB: 90 ms; target <= 1 ms)")
+    print()
+    print("| UAVs | grid | decision median (ms) | p99 (ms) | run memory peak (MiB) | per UAV (MiB) |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for n, cells, steps in ((2, 1000, 300), (10, 1000, 200), (50, 1000, 60), (2, 2000, 300), (10, 2000, 100), (50, 2000, 30)):
+        s, peak = _measure(_with_uavs(sc, n, cells), steps)
+        mib = peak / 2**20
+        print(f"| {n} | {cells} x {cells} | {s['decision_ms']['median']:.3f} | {s['decision_ms']['p99']:.3f} | {mib:.0f} | {mib / n:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
