@@ -17,20 +17,11 @@ def wrap_deg(angle_deg: float) -> float:
     return (angle_deg + 180.0) % 360.0 - 180.0
 
 
-def wrap_rad(angle_rad: float) -> float:
-    """Wrap an angle to [-pi, pi) radians."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
 
 def heading_to(x0_m: float, y0_m: float, x1_m: float, y1_m: float) -> float:
     """Heading in degrees from point 0 to point 1."""
     return math.degrees(math.atan2(y1_m - y0_m, x1_m - x0_m))
 
-
-def step_point(x_m: float, y_m: float, heading_deg: float, dist_m: float) -> tuple[float, float]:
-    """The point ``dist_m`` ahead of (x, y) along ``heading_deg``."""
-    h = math.radians(heading_deg)
-    return x_m + dist_m * math.cos(h), y_m + dist_m * math.sin(h)
 
 
 def segment_point_distance(ax: float, ay: float, bx: float, by: float, px: float, py: float) -> float:
@@ -57,10 +48,3 @@ def segments_distance_min(
         t = np.where(bb > 0.0, np.clip(-ab / np.where(bb > 0.0, bb, 1.0), 0.0, 1.0), 0.0)
     closest = a + t[..., None] * b
     return np.sqrt(np.sum(closest * closest, axis=-1))
-
-
-def segment_hits_circle(
-    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, radius_m: float
-) -> bool:
-    """True when the segment AB comes strictly closer than ``radius_m`` to C."""
-    return segment_point_distance(ax, ay, bx, by, cx, cy) < radius_m

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from disomp_mav.kinematic import simulate
-from disomp_mav.scenario import BUILTIN_NAMES, Area, UavStart, load_scenario
+from disomp_mav.scenario import BUILTIN_NAMES, Area, Target, UavStart, load_scenario
 
 PLANNERS = ("disomp", "scan", "random")
 
@@ -143,8 +143,6 @@ def test_joining_and_lost_uavs():
 
 def test_a_target_seen_by_several_uavs_is_attacked_by_one():
     sc = load_scenario("paper")
-    from disomp_mav.scenario import Target
-
     # both UAVs start 600 m from a slow target that sits between them
     sc = dataclasses.replace(
         sc,
@@ -153,8 +151,6 @@ def test_a_target_seen_by_several_uavs_is_attacked_by_one():
         target_model=dataclasses.replace(sc.target_model, speed_mps=0.0),
     )
     attackers = set()
-    import disomp_mav.agent as agent_mod
-
     r = simulate(sc, "disomp", 30, 0)
     for e in r.summary["events"]:
         if e["kind"] == "destroyed":
