@@ -175,9 +175,10 @@ class Agent(ABC):
 
     # ------------------------------------------------------------------ safety filter
 
-    def _hard(self, x, y, nx, ny, hr) -> np.ndarray:
+    def _hard(self, x, y, nx, ny, hr, circles: bool = False):
         """Steps (x, y) -> (nx, ny) at heading ``hr`` (radians) that stay in the area, out
-        of every keep-out, and end at a viable pose; arrays broadcast."""
+        of every keep-out, and end at a viable pose; arrays broadcast. With ``circles``,
+        also the centres of the clear max-turn circles (NaN where not clear)."""
         d, rho, phi = self._d, self._rho, math.radians(self._phi)
         w, h = self.sc.area.width_m, self.sc.area.height_m
         ok = (nx >= 0.0) & (nx <= w) & (ny >= 0.0) & (ny <= h)
@@ -194,6 +195,8 @@ class Agent(ABC):
             ok = ok & (np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m) >= t.radius_m)
             left = left & (np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rho)
             right = right & (np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rho)
+        if circles:
+            return ok & (left | right), [(np.where(left, lx, np.nan), ly), (np.where(right, rx, np.nan), ry)]
         return ok & (left | right)
 
     def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours):
@@ -211,7 +214,7 @@ class Agent(ABC):
         x, y = obs.x_m, obs.y_m
         hr = np.radians(headings_deg)
         nx, ny = x + d * np.cos(hr), y + d * np.sin(hr)
-        ok = self._hard(x, y, nx, ny, hr)
+        ok, circles = self._hard(x, y, nx, ny, hr, circles=True)
         n = len(headings_deg)
         m1 = np.full(n, np.inf)
         m4 = np.full(n, np.inf)
@@ -220,10 +223,22 @@ class Agent(ABC):
         near = [nb for nb in neighbours
                 if math.hypot(nb.x_m - x, nb.y_m - y) <= 8.0 * d + dmin + (nb.age_steps + 1) * spread]
         if not near:
-            return ok, m1, np.ones(n, bool), m4
+            return ok, m1, np.full(n, np.inf), m4, np.ones(n, bool)
         h2 = hr[:, None] + np.radians(self._offsets)[None, :]
         n2x, n2y = nx[:, None] + d * np.cos(h2), ny[:, None] + d * np.sin(h2)
         second = self._hard(nx[:, None], ny[:, None], n2x, n2y, h2)
+        slack2 = np.full(second.shape, np.inf)
+        # An escape circle (a clear max-turn circle) that also keeps d_min from where the
+        # neighbour will be next: a pose that has one need not fly into a corner it shares.
+        rho = self._rho
+        escape = np.zeros(n, bool)
+        for cx, cy in circles:
+            clear = ~np.isnan(cx)
+            for nb in near:
+                nh = math.radians(nb.heading_deg)
+                qx, qy = nb.x_m + d * math.cos(nh), nb.y_m + d * math.sin(nh)
+                clear &= np.hypot(np.nan_to_num(cx) - qx, cy - qy) >= rho + dmin + (nb.age_steps + 1) * spread
+            escape |= clear
         for nb in near:
             nh = math.radians(nb.heading_deg)
             vx, vy = d * math.cos(nh), d * math.sin(nh)
@@ -237,24 +252,38 @@ class Agent(ABC):
             for t in (1.25, 1.5, 1.75, 2.0):
                 px, py = nx[:, None] + (t - 1.0) * (n2x - nx[:, None]), ny[:, None] + (t - 1.0) * (n2y - ny[:, None])
                 dist = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy)
-                second &= dist - (nb.age_steps + t) * spread - dmin >= 0.0
-        return ok, m1, second.any(axis=1), np.minimum(m1, m4)
+                np.minimum(slack2, dist - (nb.age_steps + t) * spread - dmin, out=slack2)
+        # The best second step's margin: >= 0 when some safe second step keeps d_min.
+        two = np.max(np.where(second, slack2, -np.inf), axis=1)
+        return ok, m1, two, np.minimum(m1, m4), escape
 
-    def _tiers(self, ok: np.ndarray, m1: np.ndarray, two: np.ndarray, m4: np.ndarray) -> list[np.ndarray]:
-        """Candidate masks from the strictest to the loosest."""
+    def _choose(self, ev, pick) -> int:
+        """Apply ``pick(mask)`` to the strictest tier of candidates that has any.
+
+        Tiers: safe this step with a separated safe second step, an escape circle and
+        room over four straight steps; the same without the four steps; with a separated
+        second step only. Past those the planner's own preference no longer counts: the
+        candidate with the most room over two steps, then over one, is taken.
+        """
+        ok, m1, two, m4, escape = ev
         safe = ok & (m1 >= 0.0)
-        return [safe & two & (m4 >= 0.0), safe & two, safe]
-
-    def _pick(self, ok: np.ndarray, m1: np.ndarray, two: np.ndarray, m4: np.ndarray, preference: np.ndarray) -> int:
-        """Best candidate by ``preference`` (higher first) among the safest tier that has one."""
-        for mask in self._tiers(ok, m1, two, m4):
+        for mask in (safe & (two >= 0.0) & escape & (m4 >= 0.0), safe & (two >= 0.0) & escape, safe & (two >= 0.0)):
+            if mask.any():
+                return pick(mask)
+        for mask, room in ((safe, two), (ok, m1)):
             if mask.any():
                 idx = np.flatnonzero(mask)
-                return int(idx[np.argmax(preference[idx])])
-        if ok.any():  # nothing keeps d_min: stay safe and keep as far as possible
-            idx = np.flatnonzero(ok)
-            return int(idx[np.argmax(m1[idx])])
-        return int(np.argmax(preference))  # cannot happen while the viability invariant holds
+                return int(idx[np.argmax(room[idx])])
+        return int(np.argmax(m1))  # cannot happen while the viability invariant holds
+
+    def _pick(self, ev, preference: np.ndarray) -> int:
+        """Best candidate by ``preference`` (higher first) in the safest tier that has one."""
+
+        def best(mask):
+            idx = np.flatnonzero(mask)
+            return int(idx[np.argmax(preference[idx])])
+
+        return self._choose(ev, best)
 
     def _toward(self, obs: Observation, desired_deg: float, neighbours) -> float:
         """The safe heading closest to ``desired_deg`` (clamped to the turn limit first)."""
@@ -262,7 +291,7 @@ class Agent(ABC):
         heads = np.concatenate([[want], obs.heading_deg + self._offsets])
         ev = self._evaluate(obs, heads, neighbours)
         pref = -np.abs((heads - want + 180.0) % 360.0 - 180.0)
-        return float(heads[self._pick(*ev, pref)])
+        return float(heads[self._pick(ev, pref)])
 
     # ------------------------------------------------------------------ attack
 
@@ -476,14 +505,7 @@ class DisompAgent(Agent):
         eta = self.coverage.unsearched_share(cells) + aco.heuristic_floor
         scores = transition_scores(self.tau.at(cells), eta, aco.alpha, aco.beta)
         ev = self._evaluate(obs, heads, neighbours)
-        choice = None
-        for mask in self._tiers(*ev):
-            if mask.any():
-                choice = choose_candidate(scores, mask, rng, aco.exploration_prob)
-                break
-        if choice is None:
-            choice = self._pick(*ev, scores)
-        return float(heads[choice])
+        return float(heads[self._choose(ev, lambda mask: choose_candidate(scores, mask, rng, aco.exploration_prob))])
 
 
 class ScanAgent(Agent):
@@ -542,7 +564,7 @@ class RandomAgent(Agent):
         heads = obs.heading_deg + self._offsets
         ev = self._evaluate(obs, heads, neighbours)
         pref = rng.random(len(heads))
-        return float(heads[self._pick(*ev, pref)])
+        return float(heads[self._pick(ev, pref)])
 
 
 PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "scan": ScanAgent, "random": RandomAgent}
