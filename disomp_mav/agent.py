@@ -23,7 +23,7 @@ import numpy as np
 from .aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
 from .attack import clamp_turn, pa_heading
 from .avoid import KeepOut, avoidance_path, first_blocking, must_avoid
-from .comm import Message, NeighbourTable, StateReport, TargetClaim, TargetDestroyed
+from .comm import Message, NeighbourTable, StateReport, StepIntent, TargetClaim, TargetDestroyed
 from .geometry import heading_to, wrap_deg
 from .grid import CoverageMap, Grid
 from .phases import Event, Phase, next_phase
@@ -114,6 +114,39 @@ class _Knowledge:
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
+def _reach(steps: float) -> float:
+    """How far, in spreads, a UAV can be from its straight-on prediction ``steps`` ahead.
+
+    One step of turning moves its end point by at most one spread (2 d sin(phi_max / 2))
+    and turns the rest of the straight-on line by as much, so the bound r obeys
+    r(s) >= s + r(s - 1) with r(s) = s for s <= 1: r(s) = sum of (s - k) over k < s. Each
+    disk holds the next step's disks whatever the UAV does meanwhile, which is what lets a
+    candidate with a separated second step keep a separated first step at the next
+    decision.
+    """
+    if steps <= 0.0:
+        return 0.0
+    return sum(steps - k for k in range(math.ceil(steps)))
+
+
+def _neighbour_at(nb, t: float, step_m: float, spread_m: float) -> tuple[float, float, float]:
+    """Where a neighbour is ``t`` steps from now if it flies straight on, and how far from
+    there it can be (see :func:`_reach`).
+
+    A committed next step (its intent, heard in this step's earlier slots) is exact for
+    the first step; otherwise the latest report, predicted by Eq. 14, is as uncertain as
+    its age plus ``t`` steps of turning make it.
+    """
+    if nb.next_xy is not None:
+        nx1, ny1 = nb.next_xy
+        if t <= 1.0:
+            return nb.x_m + t * (nx1 - nb.x_m), nb.y_m + t * (ny1 - nb.y_m), 0.0
+        h = math.radians(nb.next_heading_deg)
+        return nx1 + (t - 1.0) * step_m * math.cos(h), ny1 + (t - 1.0) * step_m * math.sin(h), _reach(t - 1.0) * spread_m
+    h = math.radians(nb.heading_deg)
+    return nb.x_m + t * step_m * math.cos(h), nb.y_m + t * step_m * math.sin(h), _reach(nb.age_steps + t) * spread_m
+
+
 class Agent(ABC):
     """The parts every planner shares; subclasses provide :meth:`_search`."""
 
@@ -147,6 +180,8 @@ class Agent(ABC):
             if isinstance(msg, StateReport):
                 if self.neighbours.update(msg):
                     self._heard(msg)
+            elif isinstance(msg, StepIntent):
+                self.neighbours.intend(msg)
             elif isinstance(msg, TargetClaim):
                 old = k.claims.get(msg.target)
                 if old is None or msg.step >= old.step or old.uav == msg.uav:
@@ -235,24 +270,22 @@ class Agent(ABC):
         for cx, cy in circles:
             clear = ~np.isnan(cx)
             for nb in near:
-                nh = math.radians(nb.heading_deg)
-                qx, qy = nb.x_m + d * math.cos(nh), nb.y_m + d * math.sin(nh)
-                clear &= np.hypot(np.nan_to_num(cx) - qx, cy - qy) >= rho + dmin + (nb.age_steps + 1) * spread
+                qx, qy, unc = _neighbour_at(nb, 1.0, d, spread)
+                clear &= np.hypot(np.nan_to_num(cx) - qx, cy - qy) >= rho + dmin + unc
             escape |= clear
         for nb in near:
-            nh = math.radians(nb.heading_deg)
-            vx, vy = d * math.cos(nh), d * math.sin(nh)
             for t in _SEPARATION_TIMES:
                 px, py = x + t * (nx - x), y + t * (ny - y)
-                dist = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy)
+                qx, qy, unc = _neighbour_at(nb, t, d, spread)
+                dist = np.hypot(px - qx, py - qy)
                 if t <= 1.0:
-                    np.minimum(m1, dist - (nb.age_steps + t) * spread - dmin, out=m1)
-                else:
-                    np.minimum(m4, dist - (nb.age_steps + 1.0) * spread - dmin, out=m4)
+                    np.minimum(m1, dist - unc - dmin, out=m1)
+                else:  # both fly straight on: the neighbour's spread is that of one step
+                    np.minimum(m4, dist - _neighbour_at(nb, 1.0, d, spread)[2] - dmin, out=m4)
             for t in (1.25, 1.5, 1.75, 2.0):
                 px, py = nx[:, None] + (t - 1.0) * (n2x - nx[:, None]), ny[:, None] + (t - 1.0) * (n2y - ny[:, None])
-                dist = np.hypot(px - nb.x_m - t * vx, py - nb.y_m - t * vy)
-                np.minimum(slack2, dist - (nb.age_steps + t) * spread - dmin, out=slack2)
+                qx, qy, unc = _neighbour_at(nb, t, d, spread)
+                np.minimum(slack2, np.hypot(px - qx, py - qy) - unc - dmin, out=slack2)
         # The best second step's margin: >= 0 when some safe second step keeps d_min.
         two = np.max(np.where(second, slack2, -np.inf), axis=1)
         return ok, m1, two, np.minimum(m1, m4), escape

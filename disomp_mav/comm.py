@@ -16,6 +16,7 @@ from .scenario import CommParams
 
 __all__ = [
     "StateReport",
+    "StepIntent",
     "TargetClaim",
     "TargetDestroyed",
     "Message",
@@ -28,6 +29,21 @@ __all__ = [
 @dataclass(frozen=True)
 class StateReport:
     """Eq. 13: a UAV's position and heading at ``step``."""
+
+    uav: int
+    step: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+
+
+@dataclass(frozen=True)
+class StepIntent:
+    """``uav``, at its position of ``step``, has committed to fly to (x, y) by ``step + 1``.
+
+    Sent in the UAV's decision slot; UAVs whose slot comes later in the same step hear
+    it before they decide (when the link has no delay), as in a slotted (TDMA) schedule.
+    """
 
     uav: int
     step: int
@@ -55,7 +71,7 @@ class TargetDestroyed:
     target: int
 
 
-Message = StateReport | TargetClaim | TargetDestroyed
+Message = StateReport | StepIntent | TargetClaim | TargetDestroyed
 
 
 class CommChannel:
@@ -76,12 +92,24 @@ class CommChannel:
         self.lost = 0
         self.out_of_range = 0
 
-    def send(self, step: int, sender: int, messages: list[Message], positions: dict[int, tuple[float, float]]) -> None:
-        """Queue ``messages`` from ``sender`` to every other UAV in ``positions``."""
+    def send(
+        self,
+        step: int,
+        sender: int,
+        messages: list[Message],
+        positions: dict[int, tuple[float, float]],
+        same_step: bool = False,
+    ) -> None:
+        """Queue ``messages`` from ``sender`` to every other UAV in ``positions``.
+
+        A message arrives ``delay_steps`` after the step it was sent in, at the next
+        decision; with ``same_step`` (a message sent in a decision slot) it may arrive
+        within the step it was sent in, for the slots that follow.
+        """
         if not messages:
             return
         sx, sy = positions[sender]
-        due = self._queue.setdefault(step + 1 + self.params.delay_steps, {})
+        due = self._queue.setdefault(step + (0 if same_step else 1) + self.params.delay_steps, {})
         for receiver, (rx, ry) in positions.items():
             if receiver == sender:
                 continue
@@ -112,6 +140,8 @@ class Neighbour:
     y_m: float
     heading_deg: float
     age_steps: int
+    next_xy: tuple[float, float] | None = None  # its committed position at the next step, if heard
+    next_heading_deg: float | None = None
 
 
 class NeighbourTable:
@@ -121,6 +151,11 @@ class NeighbourTable:
         self._step_m = step_m
         self._timeout = timeout_steps
         self._latest: dict[int, StateReport] = {}
+        self._intents: dict[int, StepIntent] = {}
+
+    def intend(self, intent: StepIntent) -> None:
+        """Remember a neighbour's committed next step."""
+        self._intents[intent.uav] = intent
 
     def update(self, report: StateReport) -> bool:
         """Keep ``report`` if it is newer than what is known; True when it was."""
@@ -144,5 +179,9 @@ class NeighbourTable:
                 continue
             h = math.radians(r.heading_deg)
             ahead = max(age, 0) * self._step_m
-            out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
+            intent = self._intents.get(uav)
+            if age == 0 and intent is not None and intent.step == step:
+                out.append(Neighbour(uav, r.x_m, r.y_m, r.heading_deg, 0, (intent.x_m, intent.y_m), intent.heading_deg))
+            else:
+                out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
         return out

@@ -16,7 +16,7 @@ import numpy as np
 
 from .agent import Decision, Observation, TargetSighting, ThreatSighting, make_agent
 from .attack import clamp_turn
-from .comm import CommChannel, StateReport
+from .comm import CommChannel, StateReport, StepIntent
 from .geometry import segment_point_distance, segments_distance_min, wrap_deg
 from .grid import CoverageMap, Grid
 from .scenario import Scenario
@@ -151,9 +151,14 @@ def simulate(
             if u.lost_step == k and u.id in flying:
                 finished[u.id] = flying.pop(u.id)
         inbox = channel.deliver(k)
+        now = {uid: (v.x, v.y) for uid, v in flying.items()}
         decisions: dict[int, Decision] = {}
+        # Decision slots in id order: each UAV's committed next step goes out at once and
+        # reaches the UAVs whose slot is later in this step, if the link has no delay.
         for uid in sorted(flying):
             v = flying[uid]
+            for rcv, msgs in channel.deliver(k).items():
+                inbox.setdefault(rcv, []).extend(msgs)
             sights = tuple(
                 TargetSighting(targets.ids[i], float(targets.x[i]), float(targets.y[i]), float(targets.heading[i]),
                                float(targets.speed[i]), float(targets.value[i]))
@@ -171,8 +176,10 @@ def simulate(
             obs = Observation(k, v.x, v.y, v.heading, sights, seen_threats, tuple(inbox.get(uid, ())), tuple(v.destroyed_last))
             v.destroyed_last = []
             t0 = time.perf_counter()
-            decisions[uid] = v.agent.decide(obs, v.rng)
+            decisions[uid] = dec = v.agent.decide(obs, v.rng)
             decision_s.append(time.perf_counter() - t0)
+            later = {j: p for j, p in now.items() if j > uid or j == uid}
+            channel.send(k, uid, [StepIntent(uid, k, dec.x_m, dec.y_m, dec.heading_deg)], later, same_step=True)
 
         # The vehicle flies at most phi_max off its heading, whatever the planner asked.
         old = {uid: (v.x, v.y) for uid, v in flying.items()}
