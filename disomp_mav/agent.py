@@ -114,6 +114,18 @@ class _Knowledge:
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
+@dataclass(frozen=True)
+class _Safety:
+    """Per candidate heading: how safe a step it is (see Agent._evaluate)."""
+
+    ok: np.ndarray       # inside the area, out of keep-outs, viable
+    m1: np.ndarray       # separation margin over this step (m)
+    two: np.ndarray      # best margin of a safe second step (m)
+    m4: np.ndarray       # margin over four straight steps (m)
+    escape: np.ndarray   # a clear max-turn circle away from neighbours
+    opening: np.ndarray  # not closing on a near neighbour
+
+
 def _reach(steps: float) -> float:
     """How far, in spreads, a UAV can be from its straight-on prediction ``steps`` ahead.
 
@@ -160,7 +172,7 @@ class Agent(ABC):
         self._d = m.step_m
         self._phi = m.max_turn_deg
         self._rho = m.turn_radius_m
-        self._reach = self._d + 2.0 * self._rho
+        self._judgment_reach_m = self._d + 2.0 * self._rho  # a step and a turning diameter
         self._track_timeout = max(3, math.ceil(2.0 * m.detect_radius_m / self._d))
         self.neighbours = NeighbourTable(self._d, scenario.comm.neighbour_timeout_steps)
         self.know = _Knowledge()
@@ -235,15 +247,17 @@ class Agent(ABC):
         return ok & (left | right)
 
     def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours):
-        """Per candidate: hard-safe, separation margin (m) over this step, whether a
-        separated safe step follows it, and the margin over four straight steps.
+        """How safe each candidate heading is, as a :class:`_Safety`.
 
-        Separation is judged against where a neighbour can be: its prediction widened by
-        how far it can turn (``spread`` per step). A candidate is better when some safe
-        second step keeps d_min from everywhere the neighbour can reach in two steps, and
-        better still when flying straight on for four steps would not close on the
-        neighbour flying straight on, so that converging UAVs turn apart early, before the
-        area's edge or a threat leaves them no room.
+        Separation is judged against where a neighbour can be: its committed next step
+        when its intent was heard in an earlier slot of this step, else its Eq. 14
+        prediction widened by how far it can turn (:func:`_reach`). Beyond the margin
+        over this step, a candidate is better when some safe second step keeps d_min from
+        everywhere the neighbour can reach in two, when one of its max-turn circles stays
+        clear of the neighbour, when it does not close on a near neighbour, and when
+        flying straight on for four steps would not close on the neighbour flying straight
+        on: so that converging UAVs turn apart early, before the area's edge or a threat
+        leaves them no room.
         """
         d, phi = self._d, math.radians(self._phi)
         x, y = obs.x_m, obs.y_m
@@ -258,7 +272,7 @@ class Agent(ABC):
         near = [nb for nb in neighbours
                 if math.hypot(nb.x_m - x, nb.y_m - y) <= 8.0 * d + dmin + (nb.age_steps + 1) * spread]
         if not near:
-            return ok, m1, np.full(n, np.inf), m4, np.ones(n, bool)
+            return _Safety(ok, m1, np.full(n, np.inf), m4, np.ones(n, bool), np.ones(n, bool))
         h2 = hr[:, None] + np.radians(self._offsets)[None, :]
         n2x, n2y = nx[:, None] + d * np.cos(h2), ny[:, None] + d * np.sin(h2)
         second = self._hard(nx[:, None], ny[:, None], n2x, n2y, h2)
@@ -267,6 +281,15 @@ class Agent(ABC):
         # neighbour will be next: a pose that has one need not fly into a corner it shares.
         rho = self._rho
         escape = np.zeros(n, bool)
+        # Not closing in on a neighbour that is already near keeps two UAVs from squeezing
+        # each other into a corner in the first place.
+        opening = np.ones(n, bool)
+        close_m = dmin + 2.0 * _reach(2.0) * spread
+        for nb in near:
+            gap = math.hypot(nb.x_m - x, nb.y_m - y)
+            if gap < close_m:
+                qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
+                opening &= np.hypot(nx - qx, ny - qy) >= gap
         for cx, cy in circles:
             clear = ~np.isnan(cx)
             for nb in near:
@@ -288,26 +311,26 @@ class Agent(ABC):
                 np.minimum(slack2, np.hypot(px - qx, py - qy) - unc - dmin, out=slack2)
         # The best second step's margin: >= 0 when some safe second step keeps d_min.
         two = np.max(np.where(second, slack2, -np.inf), axis=1)
-        return ok, m1, two, np.minimum(m1, m4), escape
+        return _Safety(ok, m1, two, np.minimum(m1, m4), escape, opening)
 
     def _choose(self, ev, pick) -> int:
         """Apply ``pick(mask)`` to the strictest tier of candidates that has any.
 
-        Tiers: safe this step with a separated safe second step, an escape circle and
-        room over four straight steps; the same without the four steps; with a separated
-        second step only. Past those the planner's own preference no longer counts: the
+        Tiers: safe this step with a separated safe second step, an escape circle, not
+        closing on a near neighbour and room over four straight steps; the same without
+        the four steps; without the closing test; with a separated second step only. Past those the planner's own preference no longer counts: the
         candidate with the most room over two steps, then over one, is taken.
         """
-        ok, m1, two, m4, escape = ev
-        safe = ok & (m1 >= 0.0)
-        for mask in (safe & (two >= 0.0) & escape & (m4 >= 0.0), safe & (two >= 0.0) & escape, safe & (two >= 0.0)):
+        safe = ev.ok & (ev.m1 >= 0.0)
+        two = safe & (ev.two >= 0.0)
+        for mask in (two & ev.escape & ev.opening & (ev.m4 >= 0.0), two & ev.escape & ev.opening, two & ev.escape, two):
             if mask.any():
                 return pick(mask)
-        for mask, room in ((safe, two), (ok, m1)):
+        for mask, room in ((safe, ev.two), (ev.ok, ev.m1)):
             if mask.any():
                 idx = np.flatnonzero(mask)
                 return int(idx[np.argmax(room[idx])])
-        return int(np.argmax(m1))  # cannot happen while the viability invariant holds
+        return int(np.argmax(ev.m1))  # cannot happen while the viability invariant holds
 
     def _pick(self, ev, preference: np.ndarray) -> int:
         """Best candidate by ``preference`` (higher first) in the safest tier that has one."""
@@ -344,12 +367,12 @@ class Agent(ABC):
             if claim is not None and claim.uav != self.id and step - claim.step <= self._track_timeout:
                 if (claim.cost_m, claim.uav) < (dist, self.id):
                     continue
-            valid[tid] = (tr.sighting.value / (dist + self._d), dist)
+            valid[tid] = tr.sighting.value / (dist + self._d)
         if self._target in valid:
             return self._target
         if not valid:
             return None
-        return max(valid, key=lambda t: (valid[t][0], -t))
+        return max(valid, key=lambda t: (valid[t], -t))
 
     def _attack_heading(self, obs: Observation, tid: int) -> tuple[float, tuple[float, float]]:
         tr = self.know.tracks[tid]
@@ -365,7 +388,7 @@ class Agent(ABC):
         if not threats:
             return False
         blocker = first_blocking(obs.x_m, obs.y_m, goal[0], goal[1], threats)
-        if blocker is None or not must_avoid(obs.x_m, obs.y_m, self._reach, blocker):
+        if blocker is None or not must_avoid(obs.x_m, obs.y_m, self._judgment_reach_m, blocker):
             return False
         path = avoidance_path(
             obs.x_m, obs.y_m, obs.heading_deg, goal[0], goal[1], blocker, threats,
@@ -399,6 +422,16 @@ class Agent(ABC):
             self._avoid_path = None
         self.phase = new
 
+    @property
+    def _attacking(self) -> bool:
+        return self.phase is Phase.ATTACK or (self.phase is Phase.AVOID and self._resume is Phase.ATTACK)
+
+    def _goal(self, obs: Observation) -> tuple[float, tuple[float, float]]:
+        """In ATTACK or ESCAPE: the heading wanted and the point it leads to."""
+        if self._attacking:
+            return self._attack_heading(obs, self._target)
+        return heading_to(obs.x_m, obs.y_m, *self._escape_goal), self._escape_goal
+
     def decide(self, obs: Observation, rng: np.random.Generator) -> Decision:
         """The next step; updates this agent's own memory (maps, tracks, phase)."""
         out = self._ingest(obs)
@@ -406,55 +439,33 @@ class Agent(ABC):
         self._update_maps(obs, neighbours)
 
         target = self._choose_target(obs)
-        attacking = self.phase is Phase.ATTACK or (self.phase is Phase.AVOID and self._resume is Phase.ATTACK)
-        if target is not None and (not attacking or target != self._target):
+        if target is not None and (not self._attacking or target != self._target):
             self._target = target
             if self.phase is not Phase.ATTACK:
                 self._event(Event.TARGET)
-        elif target is None and attacking:
+        elif target is None and self._attacking:
             self._target = None
             self._event(Event.DONE)
         self._phase_events(obs)
 
-        heading = None
-        if self.phase is Phase.ATTACK:
-            want, goal = self._attack_heading(obs, self._target)
-            if self._try_avoid(obs, goal):
-                self._event(Event.BLOCKED)
-            else:
-                heading = self._toward(obs, want, neighbours)
-        elif self.phase is Phase.ESCAPE:
-            goal = self._escape_goal
-            if self._try_avoid(obs, goal):
-                self._event(Event.BLOCKED)
-            else:
-                heading = self._toward(obs, heading_to(obs.x_m, obs.y_m, *goal), neighbours)
+        if self.phase in (Phase.ATTACK, Phase.ESCAPE):
+            want, goal = self._goal(obs)
+            if not self._try_avoid(obs, goal):
+                return self._decision(obs, self._toward(obs, want, neighbours), out)
+            self._event(Event.BLOCKED)
         if self.phase is Phase.AVOID:
-            goal = self._attack_heading(obs, self._target)[1] if self._resume is Phase.ATTACK else self._avoid_goal
-            if self._way_clear(obs, goal) or self._avoid_path is None or len(self._avoid_path) < 2:
-                self._event(Event.CLEAR)
-                return self._decide_resumed(obs, rng, neighbours, out)
-            heading = self._toward(obs, self._follow(obs), neighbours)
-        if self.phase is Phase.SEARCH:
-            heading = self._search(obs, rng, neighbours)
-        return self._decision(obs, heading, out)
-
-    def _decide_resumed(self, obs, rng, neighbours, out) -> Decision:
-        """After leaving AVOID: decide in the phase resumed, without a second ingest."""
-        if self.phase is Phase.ATTACK and self._target is not None:
-            heading = self._toward(obs, self._attack_heading(obs, self._target)[0], neighbours)
-        elif self.phase is Phase.ESCAPE:
-            heading = self._toward(obs, heading_to(obs.x_m, obs.y_m, *self._escape_goal), neighbours)
-        else:
-            self.phase = Phase.SEARCH
-            heading = self._search(obs, rng, neighbours)
-        return self._decision(obs, heading, out)
+            goal = self._goal(obs)[1] if self._resume is not Phase.SEARCH else self._avoid_goal
+            if not (self._way_clear(obs, goal) or self._avoid_path is None or len(self._avoid_path) < 2):
+                return self._decision(obs, self._toward(obs, self._follow(obs), neighbours), out)
+            self._event(Event.CLEAR)
+            if self.phase is not Phase.SEARCH:  # back to the attack or the escape it came from
+                return self._decision(obs, self._toward(obs, self._goal(obs)[0], neighbours), out)
+        return self._decision(obs, self._search(obs, rng, neighbours), out)
 
     def _decision(self, obs: Observation, heading: float, out: list[Message]) -> Decision:
         heading = wrap_deg(heading)
         h = math.radians(heading)
-        attacking = self.phase is Phase.ATTACK or (self.phase is Phase.AVOID and self._resume is Phase.ATTACK)
-        tid = self._target if attacking else None
+        tid = self._target if self._attacking else None
         if tid is not None:
             tx, ty = self.know.tracks[tid].at(obs.step, self.sc.uav_model.step_s)
             out.append(TargetClaim(self.id, obs.step, tid, math.hypot(tx - obs.x_m, ty - obs.y_m)))

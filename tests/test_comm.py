@@ -51,3 +51,15 @@ def test_eq14_prediction_of_a_late_neighbour():
     nb3 = [n for n in nt.predicted(12) if n.uav == 3][0]
     assert math.hypot(nb3.x_m, nb3.y_m) == pytest.approx(400.0)
     assert [n.uav for n in nt.predicted(18)] == [3]             # uav 2 timed out (age 11)
+
+
+def test_intent_is_used_only_for_the_step_it_was_committed_in():
+    from disomp_mav.comm import StepIntent
+
+    nt = NeighbourTable(step_m=200.0, timeout_steps=10)
+    nt.update(_report(2, 5, 100.0, 100.0, 0.0))
+    nt.intend(StepIntent(2, 5, 300.0, 100.0, 0.0))
+    (nb,) = nt.predicted(5)
+    assert nb.next_xy == (300.0, 100.0)
+    (nb,) = nt.predicted(6)  # the report is a step old: the old intent no longer applies
+    assert nb.next_xy is None and nb.age_steps == 1

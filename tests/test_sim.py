@@ -29,7 +29,7 @@ def _check_invariants(sc, s):
 def run(request):
     name, planner = request.param
     sc = load_scenario(name)
-    return sc, [simulate(sc, planner, 600, seed) for seed in (0, 1)]
+    return sc, [simulate(sc, planner, 800, seed) for seed in (0, 1, 2)]
 
 
 def test_invariants_hold_over_every_run(run):
