@@ -47,9 +47,12 @@ def _measure(sc, steps: int):
 def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}")
     sc = load_scenario("paper")
-    s = simulate(sc, "disomp", 1000, 0).summary
-    print(f"paper, 2 UAVs, 1000 steps: decision median {s['decision_ms']['median']:.3f} ms, p99 {s['decision_ms']['p99']:.3f} ms"
-          f"  (paper, MATLAB: 90 ms; target <= 1 ms)")
+    runs = [simulate(sc, "disomp", 1000, seed).summary["decision_ms"] for seed in range(3)]
+    med = sorted(r["median"] for r in runs)[1]
+    medians = ", ".join("%.3f" % r["median"] for r in runs)
+    p99s = ", ".join("%.3f" % r["p99"] for r in runs)
+    print(f"paper, 2 UAVs, 1000 steps, seeds 0-2: decision medians {medians} ms, p99s {p99s} ms; "
+          f"median of medians {med:.3f} ms (paper, MATLAB: 90 ms; target <= 1 ms)")
     print()
     print("| UAVs | grid | decision median (ms) | p99 (ms) | run memory peak (MiB) | per UAV (MiB) |")
     print("|---:|---:|---:|---:|---:|---:|")
