@@ -1,0 +1,66 @@
+"""Safety invariants over many runs: no UAV in a threat, no turn above phi_max, none outside
+the area, no two closer than d_min.
+
+    python benchmarks/sweep_invariants.py --seeds 20 --steps 1000            # built-in scenarios
+    python benchmarks/sweep_invariants.py --seeds 10 --steps 2000 --dense    # 2-4 UAVs in 4 km x 4 km
+
+Prints every run that breaks one, then the count and the closest pair seen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from concurrent.futures import ProcessPoolExecutor
+
+from disomp_mav.kinematic import simulate
+from disomp_mav.scenario import BUILTIN_NAMES, Area, UavStart, load_scenario
+
+PLANNERS = ("disomp", "scan", "random")
+
+
+def dense(n: int):
+    """n UAVs (2 to 4) and no targets in a 4 km x 4 km area."""
+    sc = load_scenario("paper")
+    starts = [UavStart(1, 1000.0, 2000.0), UavStart(2, 3000.0, 2000.0), UavStart(3, 2000.0, 1000.0), UavStart(4, 2000.0, 3000.0)]
+    return dataclasses.replace(sc, name=f"dense{n}", area=Area(width_m=4000.0, height_m=4000.0, cell_m=20.0),
+                               uav=tuple(starts[:n]), target=())
+
+
+def _one(job):
+    name, planner, seed, steps = job
+    sc = dense(int(name[5:])) if name.startswith("dense") else load_scenario(name)
+    s = simulate(sc, planner, steps, seed).summary
+    bad = []
+    if s["min_separation_m"] is not None and s["min_separation_m"] < sc.uav_model.min_separation_m:
+        bad.append(f"separation {s['min_separation_m']:.1f} m")
+    if s["min_threat_clearance_m"] is not None and s["min_threat_clearance_m"] < 0:
+        bad.append(f"inside a threat by {-s['min_threat_clearance_m']:.1f} m")
+    if s["min_border_clearance_m"] < 0:
+        bad.append("outside the area")
+    if s["max_turn_deg"] > sc.uav_model.max_turn_deg + 1e-9 or s["turns_clamped"]:
+        bad.append(f"turn {s['max_turn_deg']:.2f} deg")
+    return name, planner, seed, bad, s["min_separation_m"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--dense", action="store_true", help="the 4 km area with 2, 3 and 4 UAVs instead of the built-ins")
+    args = ap.parse_args()
+    names = ["dense2", "dense3", "dense4"] if args.dense else list(BUILTIN_NAMES)
+    jobs = [(n, p, seed, args.steps) for n in names for p in PLANNERS for seed in range(args.seeds)]
+    broken, closest = 0, float("inf")
+    with ProcessPoolExecutor() as ex:
+        for name, planner, seed, bad, sep in ex.map(_one, jobs):
+            if bad:
+                broken += 1
+                print(f"{name} {planner} seed {seed}: {'; '.join(bad)}")
+            if sep is not None:
+                closest = min(closest, sep)
+    print(f"{len(jobs)} runs of {args.steps} steps: {broken} broke an invariant; closest pair {closest:.1f} m")
+
+
+if __name__ == "__main__":
+    main()
