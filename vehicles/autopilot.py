@@ -1,0 +1,188 @@
+"""Autopilot: L1 lateral guidance, altitude and airspeed control, attitude loops.
+
+Frames: local metres north/east of home (as :class:`vehicles.fdm.AircraftState`), compass
+headings, altitude AMSL. The guidance laws are ArduPilot's (AP_L1_Control): a lateral
+acceleration ``K_L1 V^2 / L1 sin(Nu)`` toward a point L1 ahead on the track, or onto a
+loiter circle, turned into a bank angle ``atan(a / g)`` and clamped to ``roll_limit_deg``.
+
+The bank limit is what makes the aircraft respect a planner's turn-angle limit. A planner
+step of length d at speed V with at most phi_max of heading change per step needs a
+turning radius of at least R = d / (2 sin(phi_max / 2)); a coordinated turn at bank b has
+R = V^2 / (g tan b), so the bank limit is
+
+    b_max = atan(V^2 / (g R)) = atan(2 V^2 sin(phi_max / 2) / (g d))
+
+(:func:`bank_limit_for_turn`). The closed loop needs a margin below it: the roll response
+lags, and L1 guidance overshoots a corner slightly, so ``margin_deg`` (default 5) is taken
+off and the tests check the heading change per step stays within phi_max plus a stated
+tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .fdm import Airframe, AircraftState, Controls
+
+__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "waypoint_reached", "G_MPS2"]
+
+G_MPS2 = 9.80665
+
+
+def bank_limit_for_turn(step_m: float, max_turn_deg: float, airspeed_mps: float, margin_ratio: float = 0.1) -> float:
+    """Bank limit (deg) that keeps a coordinated turn within ``max_turn_deg`` per ``step_m``,
+    less ``margin_ratio`` of it for the closed loop's overshoot."""
+    radius = step_m / (2.0 * math.sin(math.radians(max_turn_deg) / 2.0))
+    return (1.0 - margin_ratio) * math.degrees(math.atan(airspeed_mps**2 / (G_MPS2 * radius)))
+
+
+@dataclass(frozen=True)
+class NavCommand:
+    """What to fly: a track from ``prev`` to ``next`` (metres N/E from home), or a loiter.
+
+    ``loiter_radius_m`` > 0 circles ``next`` clockwise, < 0 counter-clockwise; 0 follows
+    the track prev -> next.
+    """
+
+    prev_ne: tuple[float, float]
+    next_ne: tuple[float, float]
+    alt_m: float
+    airspeed_mps: float
+    loiter_radius_m: float = 0.0
+
+
+def _cross(ax: float, ay: float, bx: float, by: float) -> float:
+    return ax * by - ay * bx
+
+
+class Autopilot:
+    """Turns a :class:`NavCommand` and the aircraft state into surface commands."""
+
+    def __init__(self, airframe: Airframe, roll_limit_deg: float | None = None, l1_period_s: float = 15.0, l1_damping: float = 0.75):
+        self.af = airframe
+        self.roll_limit_deg = airframe.roll_limit_deg if roll_limit_deg is None else roll_limit_deg
+        self.l1_period_s = l1_period_s
+        self.l1_damping = l1_damping
+        self._thr_i = 0.0
+        self._pitch_i = 0.0
+        self._roll_i = 0.0
+        self.bank_cmd_deg = 0.0
+        self.pitch_cmd_deg = 0.0
+
+    # ------------------------------------------------------------------ lateral
+
+    def _l1_dist(self, speed: float) -> float:
+        return max(1.0, self.l1_damping * self.l1_period_s * speed / math.pi)
+
+    def lateral_accel(self, s: AircraftState, cmd: NavCommand) -> float:
+        """Demanded lateral acceleration (m/s^2, positive to the right)."""
+        vx, vy = s.vn_mps, s.ve_mps
+        speed = max(math.hypot(vx, vy), 1.0)
+        l1 = self._l1_dist(speed)
+        k_l1 = 4.0 * self.l1_damping**2
+        px, py = s.north_m, s.east_m
+        if cmd.loiter_radius_m != 0.0:
+            return self._loiter(px, py, vx, vy, speed, l1, k_l1, cmd)
+        ax, ay = cmd.prev_ne
+        bx, by = cmd.next_ne
+        abx, aby = bx - ax, by - ay
+        ab_len = math.hypot(abx, aby)
+        if ab_len < 1e-3:  # no track: head straight for the point
+            abx, aby, ab_len = bx - px, by - py, max(math.hypot(bx - px, by - py), 1e-3)
+            ax, ay = px, py
+        ux, uy = abx / ab_len, aby / ab_len
+        awx, awy = px - ax, py - ay
+        wp_a_dist = math.hypot(awx, awy)
+        along = awx * ux + awy * uy
+        if wp_a_dist > l1 and along / max(wp_a_dist, 1.0) < -0.7071:
+            # far behind the segment's start: fly to the start
+            nu = math.atan2(_cross(vx, vy, -awx, -awy), vx * -awx + vy * -awy)
+        elif along > ab_len + speed * 3.0:
+            # past the end: fly back to it
+            bwx, bwy = px - bx, py - by
+            nu = math.atan2(_cross(vx, vy, -bwx, -bwy), vx * -bwx + vy * -bwy)
+        else:
+            xtrack_err = _cross(awx, awy, ux, uy)
+            nu2 = math.atan2(_cross(vx, vy, ux, uy), vx * ux + vy * uy)
+            nu1 = math.asin(max(-0.7071, min(0.7071, xtrack_err / l1)))
+            nu = nu1 + nu2
+        nu = max(-math.pi / 2, min(math.pi / 2, nu))
+        # In a north/east frame a positive cross product is a turn to the right.
+        return k_l1 * speed * speed / l1 * math.sin(nu)
+
+    def _loiter(self, px, py, vx, vy, speed, l1, k_l1, cmd: NavCommand) -> float:
+        cx, cy = cmd.next_ne
+        # As ArduPlane: never ask for a tighter circle than the bank limit can fly.
+        radius = max(abs(cmd.loiter_radius_m), speed * speed / (G_MPS2 * math.tan(math.radians(self.roll_limit_deg))))
+        direction = 1.0 if cmd.loiter_radius_m > 0 else -1.0  # +1 clockwise (right turns)
+        awx, awy = px - cx, py - cy
+        dist = max(math.hypot(awx, awy), 0.1)
+        ux, uy = awx / dist, awy / dist
+        # capture: L1 toward the centre
+        xtrack_cap = _cross(ux, uy, vx, vy)
+        ltrack_cap = -(vx * ux + vy * uy)
+        nu = max(-math.pi / 2, min(math.pi / 2, math.atan2(xtrack_cap, ltrack_cap)))
+        acc_cap = k_l1 * speed * speed / l1 * math.sin(nu)
+        # circle: PD on the radial error plus the centripetal term
+        omega = 2.0 * math.pi / self.l1_period_s
+        kx, kv = omega * omega, 2.0 * self.l1_damping * omega
+        xtrack_vel_circ = -ltrack_cap
+        xtrack_err_circ = dist - radius
+        acc_pd = (xtrack_err_circ * kx + xtrack_vel_circ * kv) * direction
+        vel_tangent = xtrack_cap * direction
+        if ltrack_cap < 0.0 and vel_tangent < 0.0:
+            acc_pd = max(acc_pd, 0.0)
+        acc_ctr = vel_tangent * vel_tangent / max(0.5 * radius, radius + xtrack_err_circ)
+        acc_circ = direction * (acc_pd + acc_ctr)
+        if xtrack_err_circ > 0.0 and direction * acc_cap < direction * acc_circ:
+            return acc_cap
+        return acc_circ
+
+    # ------------------------------------------------------------------ all loops
+
+    def update(self, s: AircraftState, cmd: NavCommand, dt_s: float) -> Controls:
+        """Surface and throttle commands for one control step of ``dt_s``."""
+        af = self.af
+        acc = self.lateral_accel(s, cmd)
+        lim = self.roll_limit_deg
+        self.bank_cmd_deg = max(-lim, min(lim, math.degrees(math.atan(acc / G_MPS2))))
+        phi = math.radians(s.roll_deg)
+        roll_err = math.radians(self.bank_cmd_deg) - phi
+        if abs(roll_err) < math.radians(5.0):  # integrate only near the target: no wind-up on roll-in
+            self._roll_i = max(-0.3, min(0.3, self._roll_i + af.roll_ki * roll_err * dt_s))
+        aileron = af.roll_kp * roll_err + self._roll_i - af.roll_kd * s.p_rad_s
+
+        # Altitude: climb-rate demand, flown by pitch; airspeed by throttle.
+        v = max(s.airspeed_mps, 1.0)
+        climb_cmd = max(-3.0, min(3.0, 0.25 * (cmd.alt_m - s.alt_m)))
+        climb = -s.vd_mps
+        gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
+        self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
+        bank_comp = 3.0 * (1.0 / max(math.cos(phi), 0.5) - 1.0) * 10.0
+        self.pitch_cmd_deg = max(-15.0, min(20.0, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb) + bank_comp))
+        theta = math.radians(s.pitch_deg)
+        elevator = -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * s.q_rad_s)
+
+        v_cmd = max(af.min_airspeed_mps, min(af.max_airspeed_mps, cmd.airspeed_mps))
+        err = v_cmd - s.airspeed_mps
+        self._thr_i = max(-0.5, min(0.5, self._thr_i + af.throttle_ki * err * dt_s))
+        throttle = af.trim_throttle + af.throttle_kp * err + self._thr_i + 0.05 * climb_cmd
+
+        # Yaw damper, washed out against the turn rate a coordinated turn needs, and
+        # sideslip feedback. JSBSim's convention: positive rudder yaws the nose left.
+        r_coord = G_MPS2 * math.tan(phi) / v * math.cos(phi)
+        rudder = af.yaw_damper * (s.r_rad_s - r_coord) - af.sideslip_k * s.beta_rad
+        return Controls(aileron, elevator, rudder, max(0.0, min(1.0, throttle)))
+
+
+def waypoint_reached(prev_ne: tuple[float, float], next_ne: tuple[float, float], pos_ne: tuple[float, float], radius_m: float) -> bool:
+    """ArduPlane's acceptance: within ``radius_m`` of the waypoint, or past the line through
+    it perpendicular to the track from ``prev_ne``."""
+    dx, dy = next_ne[0] - pos_ne[0], next_ne[1] - pos_ne[1]
+    if math.hypot(dx, dy) <= radius_m:
+        return True
+    tx, ty = next_ne[0] - prev_ne[0], next_ne[1] - prev_ne[1]
+    if math.hypot(tx, ty) < 1e-6:
+        return False
+    return (pos_ne[0] - next_ne[0]) * tx + (pos_ne[1] - next_ne[1]) * ty >= 0.0

@@ -1,0 +1,202 @@
+"""JSBSim flight model wrapper: an air-started aircraft, its state, its controls.
+
+Frames: positions are reported as WGS84 lat/lon and altitude AMSL, and as local metres
+north/east of the home point (a flat-earth projection about home, good to centimetres over
+the tens of kilometres a mission covers); velocities are NED; attitude is roll/pitch/yaw
+in degrees, yaw a compass heading (0 = north, 90 = east), as MAVLink has them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import jsbsim
+
+__all__ = ["Airframe", "AIRFRAMES", "AircraftState", "Controls", "Fdm", "EARTH_RADIUS_M"]
+
+EARTH_RADIUS_M = 6378137.0
+_FT = 0.3048
+_AIRFRAME_DIR = Path(__file__).resolve().parent / "airframes"
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """One airframe: where its JSBSim model is and how the autopilot should fly it."""
+
+    name: str
+    model: str
+    path: Path | None  # None: JSBSim's own aircraft folder
+    cruise_airspeed_mps: float
+    min_airspeed_mps: float
+    max_airspeed_mps: float
+    trim_throttle: float
+    roll_limit_deg: float
+    # attitude-loop gains (per radian of error, normalised surface command)
+    roll_kp: float
+    roll_ki: float
+    roll_kd: float
+    pitch_kp: float
+    pitch_kd: float
+    yaw_damper: float
+    sideslip_k: float
+    throttle_kp: float
+    throttle_ki: float
+    climb_kp: float = 1.0   # deg of pitch per m/s of climb-rate error
+    climb_ki: float = 1.5   # deg of pitch per m of climb error
+
+
+AIRFRAMES: dict[str, Airframe] = {
+    "disomp_uav": Airframe(
+        name="disomp_uav", model="disomp_uav", path=_AIRFRAME_DIR,
+        cruise_airspeed_mps=25.0, min_airspeed_mps=16.0, max_airspeed_mps=32.0, trim_throttle=0.2,
+        roll_limit_deg=45.0, roll_kp=1.2, roll_ki=0.3, roll_kd=0.12, pitch_kp=2.0, pitch_kd=0.25, yaw_damper=0.3, sideslip_k=1.0,
+        throttle_kp=0.08, throttle_ki=0.03,
+    ),
+    "c172x": Airframe(
+        name="c172x", model="c172x", path=None,
+        cruise_airspeed_mps=50.0, min_airspeed_mps=32.0, max_airspeed_mps=60.0, trim_throttle=0.7,
+        roll_limit_deg=35.0, roll_kp=2.5, roll_ki=0.8, roll_kd=0.6, pitch_kp=8.0, pitch_kd=3.0, yaw_damper=0.6, sideslip_k=6.0,
+        throttle_kp=0.06, throttle_ki=0.02, climb_kp=1.0, climb_ki=0.3,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Controls:
+    """Normalised commands: surfaces in [-1, 1], throttle in [0, 1]."""
+
+    aileron: float = 0.0
+    elevator: float = 0.0
+    rudder: float = 0.0
+    throttle: float = 0.0
+
+
+@dataclass(frozen=True)
+class AircraftState:
+    t_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float          # AMSL
+    north_m: float        # from home
+    east_m: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+    airspeed_mps: float
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float        # compass heading of the nose
+    p_rad_s: float
+    q_rad_s: float
+    r_rad_s: float
+    beta_rad: float
+    throttle: float
+
+    @property
+    def groundspeed_mps(self) -> float:
+        return math.hypot(self.vn_mps, self.ve_mps)
+
+    @property
+    def course_deg(self) -> float:
+        """Compass direction of the ground track."""
+        return math.degrees(math.atan2(self.ve_mps, self.vn_mps)) % 360.0
+
+
+class Fdm:
+    """One JSBSim aircraft, air-started at a home point, heading, altitude and airspeed."""
+
+    def __init__(
+        self,
+        airframe: str,
+        home_lat_deg: float,
+        home_lon_deg: float,
+        home_alt_m: float,
+        heading_deg: float,
+        alt_agl_m: float,
+        airspeed_mps: float | None = None,
+        rate_hz: float = 120.0,
+    ):
+        try:
+            self.airframe = AIRFRAMES[airframe]
+        except KeyError:
+            raise ValueError(f"unknown airframe {airframe!r} (known: {', '.join(AIRFRAMES)})") from None
+        af = self.airframe
+        self.home = (home_lat_deg, home_lon_deg, home_alt_m)
+        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir(), None)
+        fdm.set_debug_level(0)
+        if af.path is not None:
+            fdm.set_aircraft_path(str(af.path))
+        if not fdm.load_model(af.model):
+            raise RuntimeError(f"JSBSim could not load airframe {af.model!r}")
+        fdm.set_dt(1.0 / rate_hz)
+        v = af.cruise_airspeed_mps if airspeed_mps is None else airspeed_mps
+        fdm["ic/lat-geod-deg"] = home_lat_deg
+        fdm["ic/long-gc-deg"] = home_lon_deg
+        fdm["ic/terrain-elevation-ft"] = home_alt_m / _FT
+        fdm["ic/h-sl-ft"] = (home_alt_m + alt_agl_m) / _FT
+        fdm["ic/vt-fps"] = v / _FT
+        fdm["ic/psi-true-deg"] = heading_deg
+        fdm["ic/gamma-deg"] = 0.0
+        fdm.run_ic()
+        fdm["propulsion/set-running"] = -1
+        fdm["fcs/mixture-cmd-norm"] = 1.0
+        fdm["fcs/throttle-cmd-norm"] = af.trim_throttle
+        # Spin the propeller up, then restart the flight from the initial conditions: an
+        # engine delivering power into a stopped propeller gives JSBSim an enormous torque
+        # (power / rpm), which would flick the airframe over at the first step. The
+        # propeller keeps its speed through run_ic; the airframe does not keep the tumble.
+        for _ in range(int(2.0 * rate_hz)):
+            fdm.run()
+        fdm.run_ic()
+        self._t0 = fdm["simulation/sim-time-sec"]
+        self._fdm = fdm
+        self.dt_s = fdm.get_delta_t()
+        self._cos_lat = math.cos(math.radians(home_lat_deg))
+
+    def step(self, controls: Controls) -> None:
+        """Advance one flight-model step with the given commands."""
+        f = self._fdm
+        f["fcs/aileron-cmd-norm"] = max(-1.0, min(1.0, controls.aileron))
+        f["fcs/elevator-cmd-norm"] = max(-1.0, min(1.0, controls.elevator))
+        f["fcs/rudder-cmd-norm"] = max(-1.0, min(1.0, controls.rudder))
+        f["fcs/throttle-cmd-norm"] = max(0.0, min(1.0, controls.throttle))
+        f.run()
+
+    def local_of(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """(north_m, east_m) of a point from home."""
+        n = math.radians(lat_deg - self.home[0]) * EARTH_RADIUS_M
+        e = math.radians(lon_deg - self.home[1]) * EARTH_RADIUS_M * self._cos_lat
+        return n, e
+
+    def global_of(self, north_m: float, east_m: float) -> tuple[float, float]:
+        """(lat_deg, lon_deg) of a point given in metres from home."""
+        lat = self.home[0] + math.degrees(north_m / EARTH_RADIUS_M)
+        lon = self.home[1] + math.degrees(east_m / (EARTH_RADIUS_M * self._cos_lat))
+        return lat, lon
+
+    def state(self) -> AircraftState:
+        f = self._fdm
+        lat, lon = f["position/lat-geod-deg"], f["position/long-gc-deg"]
+        n, e = self.local_of(lat, lon)
+        return AircraftState(
+            t_s=f["simulation/sim-time-sec"] - self._t0,
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_m=f["position/h-sl-ft"] * _FT,
+            north_m=n,
+            east_m=e,
+            vn_mps=f["velocities/v-north-fps"] * _FT,
+            ve_mps=f["velocities/v-east-fps"] * _FT,
+            vd_mps=f["velocities/v-down-fps"] * _FT,
+            airspeed_mps=f["velocities/vt-fps"] * _FT,
+            roll_deg=f["attitude/phi-deg"],
+            pitch_deg=f["attitude/theta-deg"],
+            yaw_deg=f["attitude/psi-deg"] % 360.0,
+            p_rad_s=f["velocities/p-rad_sec"],
+            q_rad_s=f["velocities/q-rad_sec"],
+            r_rad_s=f["velocities/r-rad_sec"],
+            beta_rad=f["aero/beta-rad"],
+            throttle=f["fcs/throttle-pos-norm"],
+        )
