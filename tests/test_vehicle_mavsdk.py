@@ -1,0 +1,157 @@
+"""A real MAVSDK client over UDP on 127.0.0.1 against the simulated vehicle (no mocks)."""
+
+import math
+import socket
+import threading
+import time
+
+import pytest
+
+from vehicles.drivers import UdpLink, run_realtime
+from vehicles.mavlink_face import VehicleMavlink
+from vehicles.vehicle import MISSION, NAV, Vehicle
+
+mavsdk = pytest.importorskip("mavsdk")  # a test dependency ([test] extra): missing means a broken install
+from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk import Vehicle as VehicleType  # noqa: E402
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+
+HOME = (-35.363261, 149.165230, 584.0)
+SPEEDUP = 10.0
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _wait(pred, timeout_s: float, what: str):
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        value = pred()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def sim():
+    port = _free_port()
+    vehicle = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=90.0)
+    face = VehicleMavlink(vehicle)
+    link = UdpLink(f"udpout:127.0.0.1:{port}")
+    stop = threading.Event()
+    thread = threading.Thread(target=run_realtime, args=(vehicle, face, link, SPEEDUP),
+                              kwargs={"stop": stop.is_set, "seconds": 3000.0}, daemon=True)
+    thread.start()
+    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    m.add_any_connection(f"udpin://127.0.0.1:{port}")
+    system = m.first_autopilot(15.0)
+    assert system is not None, "MAVSDK found no autopilot"
+    yield vehicle, face, system
+    stop.set()
+    thread.join(timeout=10)
+    link.close()
+    m.destroy()
+
+
+def test_found_as_a_fixed_wing_ardupilot(sim):
+    _, _, system = sim
+    assert system.has_autopilot()
+    assert system.autopilot_type() == Autopilot.ARDUPILOT
+    assert system.vehicle_type() == VehicleType.FIXED_WING
+
+
+def test_telemetry_position_heading_home_and_health(sim):
+    vehicle, _, system = sim
+    t = Telemetry(system)
+    time.sleep(1.0)
+    pos = t.position()
+    s = vehicle.state
+    # the vehicle moves 25 m/s x SPEEDUP while we read: compare loosely, in metres
+    d_m = math.hypot((pos.latitude_deg - s.lat_deg) * 111_320, (pos.longitude_deg - s.lon_deg) * 111_320 * math.cos(math.radians(s.lat_deg)))
+    assert d_m < 150.0
+    assert abs(pos.relative_altitude_m - (s.alt_m - HOME[2])) < 10.0
+    home = t.home()
+    assert home.latitude_deg == pytest.approx(HOME[0], abs=1e-6)
+    assert home.longitude_deg == pytest.approx(HOME[1], abs=1e-6)
+    assert home.absolute_altitude_m == pytest.approx(HOME[2], abs=0.01)
+    yaw = t.attitude_euler().yaw_deg % 360.0
+    assert abs((yaw - vehicle.state.yaw_deg + 180.0) % 360.0 - 180.0) < 40.0  # it loiters: turning while we read
+    h = t.health()
+    assert h.is_global_position_ok and h.is_home_position_ok and h.is_gyrometer_calibration_ok and h.is_armable
+    assert t.armed()
+
+
+def _items():
+    """Home as item 0 (ArduPilot's convention), then five waypoints 600-900 m apart."""
+    from vehicles.fdm import EARTH_RADIUS_M
+
+    def at(n, e, seq, cmd=NAV.WAYPOINT):
+        lat = HOME[0] + math.degrees(n / EARTH_RADIUS_M)
+        lon = HOME[1] + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(HOME[0]))))
+        return RawItem(seq, 6, cmd, 1 if seq == 0 else 0, 1, 0.0, 0.0, 0.0, 0.0, int(lat * 1e7), int(lon * 1e7), 100.0 if seq else 0.0, 0)
+
+    pts = [(900, 0), (900, 900), (0, 900), (-600, 300), (0, -300)]
+    return [at(0, 0, 0)] + [at(n, e, i + 1) for i, (n, e) in enumerate(pts)]
+
+
+def test_mission_raw_upload_downloads_back_equal_and_is_flown_in_order(sim):
+    vehicle, face, system = sim
+    mr = MissionRaw(system)
+    items = _items()
+    mr.upload_mission(items)
+    down = mr.download_mission()
+    fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z", "mission_type")
+    assert [tuple(getattr(i, f) for f in fields) for i in down] == [tuple(getattr(i, f) for f in fields) for i in items]
+    assert len(vehicle.missions[MISSION]) == 6
+    reached = []
+    orig = face.poll
+
+    def spy(now_s, _orig=orig):
+        reached.extend(vehicle.reached)
+        return _orig(now_s)
+
+    face.poll = spy
+    try:
+        mr.start_mission()
+        _wait(lambda: Telemetry(system).flight_mode() == FlightMode.MISSION, 10.0, "MISSION mode")
+        _wait(lambda: len(reached) >= 5, 60.0, "every waypoint reached")
+    finally:
+        face.poll = orig
+    assert reached[:5] == [1, 2, 3, 4, 5]
+    prog = mr.mission_progress()
+    assert prog.current >= 5
+
+
+def test_goto_location_flies_there_and_loiters(sim):
+    vehicle, _, system = sim
+    from vehicles.fdm import EARTH_RADIUS_M
+
+    n, e = 1500.0, -1200.0
+    lat = HOME[0] + math.degrees(n / EARTH_RADIUS_M)
+    lon = HOME[1] + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(HOME[0]))))
+    Action(system).goto_location(lat, lon, HOME[2] + 120.0, 0.0)
+    radius = abs(vehicle.params["WP_LOITER_RAD"])
+
+    def dist():
+        s = vehicle.state
+        return math.hypot(s.north_m - n, s.east_m - e)
+
+    _wait(lambda: dist() < radius + 30.0, 60.0, "arrival at the go-to point")
+    time.sleep(3.0)  # 30 s of flight at x10 to settle onto the circle
+    samples = []
+    t_end = time.monotonic() + 4.0  # 40 s of flight at x10: more than one loiter circle
+    while time.monotonic() < t_end:
+        samples.append(dist())
+        time.sleep(0.05)
+    assert vehicle.mode.name == "GUIDED"
+    assert max(samples) < radius + 40.0 and min(samples) > radius - 40.0
+    assert abs(vehicle.state.alt_m - (HOME[2] + 120.0)) < 10.0

@@ -1,0 +1,424 @@
+"""The vehicle's MAVLink face, ArduPlane-like, as a core without sockets or clock.
+
+    face.receive(data, now_s)   # raw bytes from the link
+    face.poll(now_s) -> [bytes] # frames to send: replies, retries and due telemetry
+
+Identities: the vehicle's sysid, compid 1 (MAV_COMP_ID_AUTOPILOT1), MAV_TYPE_FIXED_WING,
+MAV_AUTOPILOT_ARDUPILOTMEGA, ArduPlane custom modes, MAVLink 2. Supported: streamed
+telemetry with SET_MESSAGE_INTERVAL and REQUEST_MESSAGE, COMMAND_LONG and COMMAND_INT
+(every one answered by COMMAND_ACK; unknown ones MAV_RESULT_UNSUPPORTED), SET_MODE, guided
+go-to by MISSION_ITEM_INT with current = 2, the mission protocol for missions, fences and
+rally points (MISSION_START; upload with re-requests, download, clear, set-current, item reached; the
+legacy MISSION_REQUEST / MISSION_ITEM too), and parameters. A corrupt or unknown frame is
+dropped and counted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .modes import Mode
+from .vehicle import FENCE, MISSION, RALLY, MissionItem, Vehicle
+
+__all__ = ["VehicleMavlink", "DEFAULT_RATES_HZ", "FaceStats"]
+
+M = mavlink
+COMPID = M.MAV_COMP_ID_AUTOPILOT1
+FORCE_DISARM_MAGIC = 21196
+# ArduPlane 4.5.0, official release
+FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+DEFAULT_RATES_HZ = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+}
+
+UPLOAD_TIMEOUT_S = 1.0
+UPLOAD_RETRIES = 5
+_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z: virtual time starts here
+
+
+@dataclass
+class FaceStats:
+    received: int = 0
+    bad: int = 0       # corrupt frames (CRC, length)
+    unknown: int = 0   # message ids this dialect does not know
+    ignored: int = 0   # addressed to someone else
+    sent: int = 0
+
+
+@dataclass
+class _Upload:
+    mission_type: int
+    count: int
+    peer: tuple[int, int]
+    items: list = field(default_factory=list)
+    last_s: float = 0.0
+    retries: int = 0
+
+
+def _result(ok: bool) -> int:
+    return M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_FAILED
+
+
+class VehicleMavlink:
+    """MAVLink for one :class:`vehicles.vehicle.Vehicle`."""
+
+    def __init__(self, vehicle: Vehicle, boot_s: float = 0.0):
+        self.vehicle = vehicle
+        self.mav = M.MAVLink(None, srcSystem=vehicle.sysid, srcComponent=COMPID)
+        self.mav.robust_parsing = True
+        self.stats = FaceStats()
+        self._boot_s = boot_s
+        self._rates = dict(DEFAULT_RATES_HZ)
+        self._next_due = {msgid: boot_s for msgid in self._rates}
+        self._queue: list[bytes] = []
+        self._upload: _Upload | None = None
+        self._last_seq_reported = -1
+
+    # ------------------------------------------------------------------ plumbing
+
+    def _send(self, msg) -> None:
+        self._queue.append(msg.pack(self.mav))
+
+    def _ack(self, command: int, result: int, peer: tuple[int, int]) -> None:
+        self._send(self.mav.command_ack_encode(command, result, 0, 0, peer[0], peer[1]))
+
+    def _for_me(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.vehicle.sysid) and tc in (0, COMPID)
+
+    def receive(self, data: bytes, now_s: float) -> None:
+        """Feed bytes from the link; replies are queued for :meth:`poll`."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed frames even when robust
+            self.stats.bad += 1
+            return
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.bad += 1
+                continue
+            if kind.startswith("UNKNOWN"):
+                self.stats.unknown += 1
+                continue
+            self.stats.received += 1
+            if not self._for_me(msg):
+                self.stats.ignored += 1
+                continue
+            handler = getattr(self, "_on_" + kind.lower(), None)
+            if handler is not None:
+                handler(msg, now_s)
+
+    def poll(self, now_s: float) -> list[bytes]:
+        """Frames to send now: queued replies, mission re-requests, due telemetry."""
+        v = self.vehicle
+        up = self._upload
+        if up is not None and now_s - up.last_s >= UPLOAD_TIMEOUT_S:
+            if up.retries >= UPLOAD_RETRIES:
+                self._send(self.mav.mission_ack_encode(up.peer[0], up.peer[1], M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type))
+                self._upload = None
+            else:
+                up.retries += 1
+                self._request_item(up, now_s)
+        while v.reached:
+            self._send(self.mav.mission_item_reached_encode(v.reached.pop(0)))
+        if v.current_seq != self._last_seq_reported:
+            self._last_seq_reported = v.current_seq
+            self._next_due[M.MAVLINK_MSG_ID_MISSION_CURRENT] = now_s
+        for msgid, rate in self._rates.items():
+            if rate <= 0.0 or now_s < self._next_due[msgid]:
+                continue
+            self._next_due[msgid] = max(self._next_due[msgid] + 1.0 / rate, now_s)
+            self._send(self._telemetry(msgid, now_s))
+        out, self._queue = self._queue, []
+        self.stats.sent += len(out)
+        return out
+
+    # ------------------------------------------------------------------ telemetry
+
+    def _boot_ms(self, now_s: float) -> int:
+        return int(max(0.0, now_s - self._boot_s) * 1000) & 0xFFFFFFFF
+
+    def _heartbeat(self):
+        v = self.vehicle
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if v.mode in (Mode.AUTO, Mode.GUIDED, Mode.RTL, Mode.LOITER):
+            base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
+        if v.mode is Mode.AUTO:
+            base |= M.MAV_MODE_FLAG_AUTO_ENABLED
+        if v.armed:
+            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
+        return self.mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status)
+
+    def _telemetry(self, msgid: int, now_s: float):
+        v, s = self.vehicle, self.vehicle.state
+        ms = self._boot_ms(now_s)
+        lat, lon = int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7))
+        home = v.home
+        if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return self._heartbeat()
+        if msgid == M.MAVLINK_MSG_ID_SYS_STATUS:
+            return self.mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, 12600, -1, 100, 0, 0, 0, 0, 0, 0)
+        if msgid == M.MAVLINK_MSG_ID_GPS_RAW_INT:
+            return self.mav.gps_raw_int_encode(int(now_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, lat, lon, int(s.alt_m * 1000),
+                                               100, 150, int(s.groundspeed_mps * 100), int(s.course_deg * 100) % 36000, 14)
+        if msgid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self.mav.global_position_int_encode(ms, lat, lon, int(s.alt_m * 1000), int((s.alt_m - home[2]) * 1000),
+                                                       int(s.vn_mps * 100), int(s.ve_mps * 100), int(s.vd_mps * 100),
+                                                       int(s.yaw_deg * 100) % 36000)
+        if msgid == M.MAVLINK_MSG_ID_ATTITUDE:
+            yaw = math.radians(s.yaw_deg)
+            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+            return self.mav.attitude_encode(ms, math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw,
+                                            s.p_rad_s, s.q_rad_s, s.r_rad_s)
+        if msgid == M.MAVLINK_MSG_ID_VFR_HUD:
+            return self.mav.vfr_hud_encode(s.airspeed_mps, s.groundspeed_mps, int(round(s.yaw_deg)) % 360,
+                                           int(round(100 * s.throttle)), s.alt_m, -s.vd_mps)
+        if msgid == M.MAVLINK_MSG_ID_HOME_POSITION:
+            return self.mav.home_position_encode(int(round(home[0] * 1e7)), int(round(home[1] * 1e7)), int(home[2] * 1000),
+                                                 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(now_s * 1e6))
+        if msgid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return self.mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_IN_AIR)
+        if msgid == M.MAVLINK_MSG_ID_MISSION_CURRENT:
+            n = len(v.missions[MISSION])
+            return self.mav.mission_current_encode(v.current_seq, n, M.MISSION_STATE_ACTIVE if v.mode is Mode.AUTO else M.MISSION_STATE_PAUSED,
+                                                   1 if v.mode is Mode.AUTO else 0)
+        if msgid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+            return self.mav.system_time_encode(_EPOCH_US + int(now_s * 1e6), ms)
+        if msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self.mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                     0, 0, v.sysid)
+        raise KeyError(msgid)
+
+    _ON_REQUEST = set(DEFAULT_RATES_HZ) | {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+
+    # ------------------------------------------------------------------ commands
+
+    def _on_command_long(self, msg, now_s):
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7],
+                      None, (msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+
+    def _on_command_int(self, msg, now_s):
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.x / 1e7, msg.y / 1e7, msg.z],
+                      msg.frame, (msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+
+    def _alt_amsl(self, alt: float, frame: int | None) -> float:
+        relative = frame is None or frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+        return alt + self.vehicle.home[2] if relative else alt
+
+    def _command(self, command: int, p: list[float], frame: int | None, peer, now_s) -> None:
+        v = self.vehicle
+        if command == M.MAV_CMD_REQUEST_MESSAGE:
+            msgid = int(p[0])
+            if msgid not in self._ON_REQUEST:
+                return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
+            self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
+            return self._send(self._telemetry(msgid, now_s))
+        if command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
+            return self._send(self._telemetry(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now_s))
+        if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msgid, interval_us = int(p[0]), p[1]
+            if msgid not in self._ON_REQUEST:
+                return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
+            if interval_us == 0:
+                rate = DEFAULT_RATES_HZ.get(msgid, 0.0)
+            elif interval_us < 0:
+                rate = 0.0
+            else:
+                rate = 1e6 / interval_us
+            self._rates[msgid] = rate
+            self._next_due[msgid] = now_s
+            return self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
+        if command == M.MAV_CMD_DO_SET_MODE:
+            ok = int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and v.set_mode(int(p[1]))
+            return self._ack(command, _result(bool(ok)), peer)
+        if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            ok = v.arm(p[0] >= 0.5, force=int(p[1]) == FORCE_DISARM_MAGIC)
+            return self._ack(command, _result(ok), peer)
+        if command == M.MAV_CMD_DO_REPOSITION:
+            change_mode = int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+            if not change_mode and v.mode is not Mode.GUIDED:
+                return self._ack(command, M.MAV_RESULT_FAILED, peer)  # ArduPlane: only in GUIDED
+            lat, lon = p[4], p[5]
+            if not (math.isfinite(lat) and math.isfinite(lon)) or (lat == 0 and lon == 0):
+                return self._ack(command, M.MAV_RESULT_FAILED, peer)
+            if p[0] > 0:
+                v.set_speed(p[0])
+            alt = self._alt_amsl(p[6], frame) if math.isfinite(p[6]) else None
+            v.goto(lat, lon, alt)
+            return self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
+        if command == M.MAV_CMD_DO_CHANGE_SPEED:
+            return self._ack(command, _result(v.set_speed(p[1])), peer)
+        if command == M.MAV_CMD_MISSION_START:
+            first = int(p[0])
+            if first > 0 and not v.set_current(first):
+                return self._ack(command, M.MAV_RESULT_FAILED, peer)
+            return self._ack(command, _result(v.set_mode(Mode.AUTO)), peer)
+        if command == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            ok = v.set_current(int(p[0]))
+            self._ack(command, _result(ok), peer)
+            if ok:
+                self._send(self._telemetry(M.MAVLINK_MSG_ID_MISSION_CURRENT, now_s))
+            return None
+        return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
+
+    def _on_set_mode(self, msg, now_s):
+        if msg.target_system == self.vehicle.sysid and msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self.vehicle.set_mode(msg.custom_mode)
+
+    # ------------------------------------------------------------------ missions
+
+    def _request_item(self, up: _Upload, now_s: float) -> None:
+        up.last_s = now_s
+        seq = len(up.items)
+        self._send(self.mav.mission_request_int_encode(up.peer[0], up.peer[1], seq, up.mission_type))
+
+    def _on_mission_count(self, msg, now_s):
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        mtype = getattr(msg, "mission_type", MISSION)
+        if mtype not in (MISSION, FENCE, RALLY):
+            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_UNSUPPORTED, mtype))
+        if msg.count == 0:
+            self.vehicle.set_mission(mtype, [])
+            self._upload = None
+            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, mtype))
+        self._upload = _Upload(mtype, msg.count, peer)
+        self._request_item(self._upload, now_s)
+
+    def _take_item(self, item: MissionItem, peer, now_s) -> None:
+        up = self._upload
+        if up is None or item.mission_type != up.mission_type:
+            return  # not uploading that: a stray or late duplicate, dropped
+        expected = len(up.items)
+        if item.seq == expected:
+            up.items.append(item)
+            up.retries = 0
+            if len(up.items) == up.count:
+                self.vehicle.set_mission(up.mission_type, up.items)
+                self._upload = None
+                return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
+        # a duplicate or a skip: ask again for the one we need
+        self._request_item(up, now_s)
+
+    def _on_mission_item_int(self, msg, now_s):
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
+                           msg.param3, msg.param4, msg.x, msg.y, msg.z, getattr(msg, "mission_type", MISSION))
+        if msg.current == 2:  # guided go-to, as ArduPlane
+            self.vehicle.goto(msg.x / 1e7, msg.y / 1e7, self._alt_amsl(msg.z, msg.frame))
+            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
+        self._take_item(item, peer, now_s)
+
+    def _on_mission_item(self, msg, now_s):
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
+                           msg.param3, msg.param4, int(round(msg.x * 1e7)), int(round(msg.y * 1e7)), msg.z,
+                           getattr(msg, "mission_type", MISSION))
+        if msg.current == 2:
+            self.vehicle.goto(msg.x, msg.y, self._alt_amsl(msg.z, msg.frame))
+            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
+        self._take_item(item, peer, now_s)
+
+    def _on_mission_request_list(self, msg, now_s):
+        mtype = getattr(msg, "mission_type", MISSION)
+        items = self.vehicle.missions.get(mtype, [])
+        self._send(self.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), len(items), mtype))
+
+    def _item_for(self, msg):
+        mtype = getattr(msg, "mission_type", MISSION)
+        items = self.vehicle.missions.get(mtype, [])
+        if not 0 <= msg.seq < len(items):
+            self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), M.MAV_MISSION_INVALID_SEQUENCE, mtype))
+            return None
+        return items[msg.seq]
+
+    def _on_mission_request_int(self, msg, now_s):
+        it = self._item_for(msg)
+        if it is not None:
+            self._send(self.mav.mission_item_int_encode(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
+                                                        int(it.seq == self.vehicle.current_seq), it.autocontinue, it.param1,
+                                                        it.param2, it.param3, it.param4, it.x, it.y, it.z, it.mission_type))
+
+    def _on_mission_request(self, msg, now_s):
+        it = self._item_for(msg)
+        if it is not None:
+            self._send(self.mav.mission_item_encode(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
+                                                    int(it.seq == self.vehicle.current_seq), it.autocontinue, it.param1,
+                                                    it.param2, it.param3, it.param4, it.x / 1e7, it.y / 1e7, it.z, it.mission_type))
+
+    def _on_mission_clear_all(self, msg, now_s):
+        mtype = getattr(msg, "mission_type", MISSION)
+        if mtype == M.MAV_MISSION_TYPE_ALL:
+            for t in (MISSION, FENCE, RALLY):
+                self.vehicle.set_mission(t, [])
+        elif mtype in (MISSION, FENCE, RALLY):
+            self.vehicle.set_mission(mtype, [])
+        self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), M.MAV_MISSION_ACCEPTED, mtype))
+
+    def _on_mission_set_current(self, msg, now_s):
+        if self.vehicle.set_current(msg.seq):
+            self._send(self._telemetry(M.MAVLINK_MSG_ID_MISSION_CURRENT, now_s))
+
+    # ------------------------------------------------------------------ parameters
+
+    def _param_value(self, name: str):
+        names = self.vehicle.params.names()
+        return self.mav.param_value_encode(name.encode(), self.vehicle.params[name], M.MAV_PARAM_TYPE_REAL32,
+                                           len(names), names.index(name))
+
+    def _on_param_request_list(self, msg, now_s):
+        for name in self.vehicle.params.names():
+            self._send(self._param_value(name))
+
+    def _on_param_request_read(self, msg, now_s):
+        names = self.vehicle.params.names()
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        if msg.param_index >= 0:
+            if msg.param_index < len(names):
+                self._send(self._param_value(names[msg.param_index]))
+        elif name in names:
+            self._send(self._param_value(name))
+
+    def _on_param_set(self, msg, now_s):
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        if name not in self.vehicle.params.names():
+            return
+        self.vehicle.params.set(name, msg.param_value)
+        self._send(self._param_value(name))  # the value now held: the new one, or the old if refused

@@ -1,0 +1,323 @@
+"""The simulated vehicle: a JSBSim airframe, the autopilot, modes, missions and parameters.
+
+No MAVLink here and no clock: :meth:`Vehicle.step` advances one flight-model step and the
+MAVLink face (:mod:`vehicles.mavlink_face`) reads and commands the vehicle through its
+methods. Positions on the interface are WGS84 (degrees, altitude AMSL in metres), as MAVLink
+has them; internally the autopilot flies in metres north/east of home.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from .autopilot import Autopilot, NavCommand, waypoint_reached
+from .fdm import AircraftState, Controls, Fdm
+from .modes import Mode, can_enter
+
+__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
+
+MISSION, FENCE, RALLY = 0, 1, 2  # MAV_MISSION_TYPE
+
+
+class NAV:
+    """The MAV_CMD numbers the vehicle flies."""
+
+    WAYPOINT = 16
+    LOITER_UNLIM = 17
+    LOITER_TURNS = 18
+    LOITER_TIME = 19
+    RETURN_TO_LAUNCH = 20
+    DO_CHANGE_SPEED = 178
+
+
+_RELATIVE_FRAMES = {3, 6, 10, 11}  # GLOBAL_RELATIVE_ALT(_INT), GLOBAL_TERRAIN_ALT(_INT)
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One item as MISSION_ITEM_INT carries it: x, y in degE7 for global frames."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = MISSION
+
+
+# name -> (default, min, max); ArduPlane's names. Airspeeds in m/s, distances in metres.
+PARAM_DEFAULTS: dict[str, tuple[float, float, float]] = {
+    "SYSID_THISMAV": (1, 1, 255),
+    "ROLL_LIMIT_DEG": (45, 5, 80),
+    "WP_RADIUS": (60, 1, 1000),
+    "WP_LOITER_RAD": (80, -1000, 1000),
+    "AIRSPEED_CRUISE": (25, 5, 100),
+    "AIRSPEED_MIN": (16, 5, 100),
+    "AIRSPEED_MAX": (32, 5, 100),
+    "RTL_ALTITUDE": (100, 0, 1000),
+    "NAVL1_PERIOD": (15, 1, 60),
+    "NAVL1_DAMPING": (0.75, 0.6, 1.0),
+}
+
+
+class Params:
+    """A small, self-consistent parameter set: values keep their ranges, and the airspeeds
+    their order (AIRSPEED_MIN <= AIRSPEED_CRUISE <= AIRSPEED_MAX)."""
+
+    def __init__(self, overrides: dict[str, float] | None = None):
+        self._values = {k: float(v[0]) for k, v in PARAM_DEFAULTS.items()}
+        for k, v in (overrides or {}).items():
+            self._values[k] = float(v)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def names(self) -> list[str]:
+        return list(self._values)
+
+    def set(self, name: str, value: float) -> bool:
+        """Set one parameter; False (and no change) when unknown, out of range or inconsistent."""
+        if name not in PARAM_DEFAULTS or not math.isfinite(value):
+            return False
+        _, lo, hi = PARAM_DEFAULTS[name]
+        if not lo <= value <= hi:
+            return False
+        trial = {**self._values, name: float(value)}
+        if not trial["AIRSPEED_MIN"] <= trial["AIRSPEED_CRUISE"] <= trial["AIRSPEED_MAX"]:
+            return False
+        self._values = trial
+        return True
+
+
+@dataclass
+class _Nav:
+    """Where the vehicle is going: a track to a point, or a loiter around one."""
+
+    prev_ne: tuple[float, float]
+    target_ne: tuple[float, float]
+    alt_m: float
+    loiter: bool = False
+    radius_m: float = 0.0
+
+
+@dataclass
+class Vehicle:
+    """One air-started aircraft with ArduPlane's modes, missions and parameters."""
+
+    sysid: int
+    fdm: Fdm
+    params: Params
+    autopilot: Autopilot = field(init=False)
+    mode: Mode = Mode.LOITER
+    armed: bool = True
+    missions: dict[int, list[MissionItem]] = field(default_factory=lambda: {MISSION: [], FENCE: [], RALLY: []})
+    current_seq: int = 0
+    airspeed_cmd_mps: float = 0.0
+    reached: list[int] = field(default_factory=list)  # MISSION_ITEM_REACHED to report
+    _nav: _Nav | None = None
+    _item_state: dict = field(default_factory=dict)
+
+    @classmethod
+    def air_start(cls, sysid: int, airframe: str, home_lat_deg: float, home_lon_deg: float, home_alt_m: float,
+                  heading_deg: float, alt_agl_m: float = 100.0, params: dict[str, float] | None = None,
+                  rate_hz: float = 100.0) -> "Vehicle":
+        fdm = Fdm(airframe, home_lat_deg, home_lon_deg, home_alt_m, heading_deg, alt_agl_m, rate_hz=rate_hz)
+        af = fdm.airframe
+        p = Params({"SYSID_THISMAV": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg,
+                    "AIRSPEED_CRUISE": af.cruise_airspeed_mps, "AIRSPEED_MIN": af.min_airspeed_mps,
+                    "AIRSPEED_MAX": af.max_airspeed_mps, "RTL_ALTITUDE": alt_agl_m,
+                    "WP_LOITER_RAD": round(1.5 * af.cruise_airspeed_mps**2 / (9.80665 * math.tan(math.radians(af.roll_limit_deg)))),
+                    **(params or {})})
+        v = cls(sysid, fdm, p)
+        v.airspeed_cmd_mps = p["AIRSPEED_CRUISE"]
+        s = fdm.state()
+        v._nav = _Nav((s.north_m, s.east_m), (s.north_m, s.east_m), s.alt_m, loiter=True, radius_m=p["WP_LOITER_RAD"])
+        return v
+
+    def __post_init__(self):
+        self.autopilot = Autopilot(self.fdm.airframe)
+        self._state = self.fdm.state()
+
+    # ------------------------------------------------------------------ reading
+
+    @property
+    def state(self) -> AircraftState:
+        return self._state
+
+    @property
+    def home(self) -> tuple[float, float, float]:
+        return self.fdm.home
+
+    @property
+    def has_mission(self) -> bool:
+        return len(self.missions[MISSION]) > 1  # item 0 is home, as in ArduPilot
+
+    # ------------------------------------------------------------------ commanding
+
+    def set_mode(self, custom_mode: int) -> bool:
+        if not can_enter(custom_mode, self.has_mission):
+            return False
+        mode = Mode(custom_mode)
+        s = self._state
+        here = (s.north_m, s.east_m)
+        if mode is Mode.LOITER:
+            self._nav = _Nav(here, here, s.alt_m, loiter=True, radius_m=self.params["WP_LOITER_RAD"])
+        elif mode is Mode.RTL:
+            self._nav = _Nav(here, (0.0, 0.0), self.home[2] + self.params["RTL_ALTITUDE"])
+        elif mode is Mode.AUTO:
+            if self.current_seq < 1 or self.current_seq >= len(self.missions[MISSION]):
+                self.current_seq = 1
+            self._start_item(here)
+        elif mode is Mode.GUIDED and (self._nav is None or self.mode is not Mode.GUIDED):
+            # GUIDED without a target circles where it is, as ArduPlane does
+            self._nav = _Nav(here, here, s.alt_m, loiter=True, radius_m=self.params["WP_LOITER_RAD"])
+        self.mode = mode
+        return True
+
+    def arm(self, arm: bool, force: bool = False) -> bool:
+        """Arm, or disarm; in the air, ArduPlane only disarms when forced."""
+        if not arm and not force:
+            return False
+        self.armed = arm
+        return True
+
+    def goto(self, lat_deg: float, lon_deg: float, alt_m: float | None = None) -> None:
+        """Guided go-to: fly to the point and loiter there, in GUIDED."""
+        s = self._state
+        alt = s.alt_m if alt_m is None or not math.isfinite(alt_m) else alt_m
+        self._nav = _Nav((s.north_m, s.east_m), self.fdm.local_of(lat_deg, lon_deg), alt)
+        self.mode = Mode.GUIDED
+
+    def set_speed(self, airspeed_mps: float) -> bool:
+        if not self.params["AIRSPEED_MIN"] <= airspeed_mps <= self.params["AIRSPEED_MAX"]:
+            return False
+        self.airspeed_cmd_mps = airspeed_mps
+        return True
+
+    def set_mission(self, mission_type: int, items: list[MissionItem]) -> None:
+        self.missions[mission_type] = [replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)]
+        if mission_type == MISSION:
+            self.current_seq = 0
+            if self.mode is Mode.AUTO:
+                self.set_mode(Mode.LOITER)
+
+    def set_current(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.missions[MISSION]):
+            return False
+        self.current_seq = seq
+        if self.mode is Mode.AUTO:
+            s = self._state
+            self._start_item((s.north_m, s.east_m))
+        return True
+
+    # ------------------------------------------------------------------ flying
+
+    def _item_target(self, it: MissionItem) -> tuple[tuple[float, float], float]:
+        s = self._state
+        if it.x == 0 and it.y == 0:
+            ne = (s.north_m, s.east_m)
+        else:
+            ne = self.fdm.local_of(it.x / 1e7, it.y / 1e7)
+        alt = it.z + (self.home[2] if it.frame in _RELATIVE_FRAMES else 0.0)
+        if it.z == 0 and it.frame in _RELATIVE_FRAMES:
+            alt = s.alt_m
+        return ne, alt
+
+    def _start_item(self, from_ne: tuple[float, float]) -> None:
+        """Make mission item ``current_seq`` the active one (DO items act at once)."""
+        items = self.missions[MISSION]
+        while 1 <= self.current_seq < len(items) and items[self.current_seq].command == NAV.DO_CHANGE_SPEED:
+            speed = items[self.current_seq].param2
+            if speed > 0:
+                self.set_speed(speed)
+            self.current_seq += 1
+        if not 1 <= self.current_seq < len(items):
+            s = self._state
+            last = self._nav.target_ne if self._nav else (s.north_m, s.east_m)
+            self._nav = _Nav(from_ne, last, self._nav.alt_m if self._nav else s.alt_m, loiter=True,
+                             radius_m=self.params["WP_LOITER_RAD"])
+            self.current_seq = max(0, len(items) - 1)
+            return
+        it = items[self.current_seq]
+        self._item_state = {"arrived_t": None, "angle": None, "swept": 0.0}
+        if it.command == NAV.RETURN_TO_LAUNCH:
+            self._nav = _Nav(from_ne, (0.0, 0.0), self.home[2] + self.params["RTL_ALTITUDE"])
+            return
+        ne, alt = self._item_target(it)
+        if it.command in (NAV.LOITER_UNLIM, NAV.LOITER_TURNS, NAV.LOITER_TIME):
+            r = it.param3 if it.param3 else self.params["WP_LOITER_RAD"]
+            self._nav = _Nav(from_ne, ne, alt, loiter=False, radius_m=r)  # fly there first
+        elif it.command == NAV.WAYPOINT:
+            self._nav = _Nav(from_ne, ne, alt)
+        else:  # not flown here: skip it
+            self.current_seq += 1
+            self._start_item(from_ne)
+
+    def _advance(self) -> None:
+        self.reached.append(self.current_seq)
+        self.current_seq += 1
+        self._start_item(self._nav.target_ne)
+
+    def _update_auto(self, s: AircraftState) -> None:
+        items = self.missions[MISSION]
+        if not 1 <= self.current_seq < len(items) or self._nav is None:
+            return
+        it = items[self.current_seq]
+        nav, pos = self._nav, (s.north_m, s.east_m)
+        if it.command == NAV.WAYPOINT:
+            if waypoint_reached(nav.prev_ne, nav.target_ne, pos, self.params["WP_RADIUS"]):
+                self._advance()
+            return
+        if it.command in (NAV.LOITER_UNLIM, NAV.LOITER_TURNS, NAV.LOITER_TIME):
+            st = self._item_state
+            r = abs(nav.radius_m)
+            dist = math.hypot(pos[0] - nav.target_ne[0], pos[1] - nav.target_ne[1])
+            if not nav.loiter and dist <= r + self.params["WP_RADIUS"]:
+                nav.loiter = True
+                st["arrived_t"] = s.t_s
+                if it.command == NAV.LOITER_UNLIM:
+                    self.reached.append(self.current_seq)
+            if not nav.loiter:
+                return
+            ang = math.atan2(pos[1] - nav.target_ne[1], pos[0] - nav.target_ne[0])
+            if st["angle"] is not None:
+                st["swept"] += abs((ang - st["angle"] + math.pi) % (2 * math.pi) - math.pi)
+            st["angle"] = ang
+            if it.command == NAV.LOITER_TURNS and st["swept"] >= 2 * math.pi * max(it.param1, 0.0):
+                self._advance()
+            elif it.command == NAV.LOITER_TIME and s.t_s - st["arrived_t"] >= max(it.param1, 0.0):
+                self._advance()
+
+    def _nav_command(self, s: AircraftState) -> NavCommand:
+        nav = self._nav
+        pos = (s.north_m, s.east_m)
+        # GUIDED and RTL targets, once reached, are loitered around.
+        if not nav.loiter and self.mode in (Mode.GUIDED, Mode.RTL):
+            if math.hypot(pos[0] - nav.target_ne[0], pos[1] - nav.target_ne[1]) <= abs(self.params["WP_LOITER_RAD"]):
+                nav.loiter, nav.radius_m = True, self.params["WP_LOITER_RAD"]
+        if nav.loiter:
+            r = nav.radius_m or self.params["WP_LOITER_RAD"]
+            return NavCommand(nav.target_ne, nav.target_ne, nav.alt_m, self.airspeed_cmd_mps, loiter_radius_m=r)
+        return NavCommand(nav.prev_ne, nav.target_ne, nav.alt_m, self.airspeed_cmd_mps)
+
+    def step(self) -> None:
+        """One flight-model step: guidance for the mode, the autopilot, the airframe."""
+        s = self._state
+        self.autopilot.roll_limit_deg = self.params["ROLL_LIMIT_DEG"]
+        self.autopilot.l1_period_s = self.params["NAVL1_PERIOD"]
+        self.autopilot.l1_damping = self.params["NAVL1_DAMPING"]
+        if self.mode is Mode.AUTO:
+            self._update_auto(s)
+        controls = self.autopilot.update(s, self._nav_command(s), self.fdm.dt_s)
+        if not self.armed:
+            controls = Controls(controls.aileron, controls.elevator, controls.rudder, 0.0)
+        self.fdm.step(controls)
+        self._state = self.fdm.state()
