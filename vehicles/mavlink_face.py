@@ -120,12 +120,22 @@ class VehicleMavlink:
         return ts in (0, self.vehicle.sysid) and tc in (0, COMPID)
 
     def receive(self, data: bytes, now_s: float) -> None:
-        """Feed bytes from the link; replies are queued for :meth:`poll`."""
+        """Feed one datagram from the link; replies are queued for :meth:`poll`.
+
+        A datagram holds whole frames, so whatever of it does not parse is dropped with
+        it: a corrupt length in one datagram can never swallow the next one.
+        """
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some malformed frames even when robust
+            msgs = []
             self.stats.bad += 1
-            return
+        finally:
+            if len(self.mav.buf) - self.mav.buf_index:
+                self.stats.bad += 1  # a partial frame left over: dropped
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            self.mav.expected_length = M.HEADER_LEN_V1 + 2
+            self.mav.have_prefix_error = False
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
@@ -290,11 +300,8 @@ class VehicleMavlink:
                 return self._ack(command, M.MAV_RESULT_FAILED, peer)
             return self._ack(command, _result(v.set_mode(Mode.AUTO)), peer)
         if command == M.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ok = v.set_current(int(p[0]))
-            self._ack(command, _result(ok), peer)
-            if ok:
-                self._send(self._telemetry(M.MAVLINK_MSG_ID_MISSION_CURRENT, now_s))
-            return None
+            self._last_seq_reported = -1  # poll() reports MISSION_CURRENT
+            return self._ack(command, _result(v.set_current(int(p[0]))), peer)
         return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
 
     def _on_set_mode(self, msg, now_s):
@@ -391,8 +398,8 @@ class VehicleMavlink:
         self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), M.MAV_MISSION_ACCEPTED, mtype))
 
     def _on_mission_set_current(self, msg, now_s):
-        if self.vehicle.set_current(msg.seq):
-            self._send(self._telemetry(M.MAVLINK_MSG_ID_MISSION_CURRENT, now_s))
+        self.vehicle.set_current(msg.seq)
+        self._last_seq_reported = -1  # poll() reports MISSION_CURRENT
 
     # ------------------------------------------------------------------ parameters
 
