@@ -62,6 +62,50 @@ def _scenario(args) -> int:
     return 0
 
 
+def _vehicle(args) -> int:
+    # The CLI is where the packages are wired together (DESIGN.md section 2): imported here,
+    # so that the planner never depends on the flight model.
+    from vehicles.drivers import UdpLink, UrlError, parse_url, run_realtime
+    from vehicles.fdm import AIRFRAMES
+    from vehicles.mavlink_face import VehicleMavlink
+    from vehicles.vehicle import Vehicle
+
+    if args.airframe not in AIRFRAMES:
+        raise ScenarioError(f"--airframe: unknown airframe {args.airframe!r} (known: {', '.join(AIRFRAMES)})")
+    try:
+        lat, lon, alt = (float(v) for v in args.home.split(","))
+    except ValueError:
+        raise ScenarioError(f"--home: expected LAT,LON,ALT_M, got {args.home!r}") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise ScenarioError(f"--home: {lat},{lon} is not a WGS84 position")
+    if not 1 <= args.sysid <= 250:
+        raise ScenarioError(f"--sysid: must be 1..250, got {args.sysid}")
+    try:
+        parse_url(args.connect)
+    except UrlError as exc:
+        raise ScenarioError(f"--connect: {exc}") from None
+    vehicle = Vehicle.air_start(args.sysid, args.airframe, lat, lon, alt, args.heading_deg, args.alt_agl_m)
+    face = VehicleMavlink(vehicle)
+    link = UdpLink(args.connect)
+
+    def report(v):
+        s = v.state
+        print(f"t {s.t_s:7.1f} s  sysid {v.sysid}  {v.mode.name:<6} {s.lat_deg:.7f},{s.lon_deg:.7f}  alt {s.alt_m - v.home[2]:6.1f} m  "
+              f"heading {s.yaw_deg:5.1f}  airspeed {s.airspeed_mps:4.1f} m/s", flush=True)
+
+    print(f"vehicle {args.sysid} ({args.airframe}) air-started at {lat:.7f},{lon:.7f}, {args.alt_agl_m:g} m above "
+          f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {args.connect}, x{args.speedup:g} real time", flush=True)
+    try:
+        run_realtime(vehicle, face, link, args.speedup, seconds=args.duration_s, report=report)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.close()
+        st = face.stats
+        print(f"vehicle {args.sysid}: received {st.received}, sent {st.sent}, dropped {st.bad} corrupt and {st.unknown} unknown frames")
+    return 0
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -91,6 +135,18 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=_positive, default=None, help="processes (default: all cores)")
     camp.add_argument("--out", default="runs/campaign")
     camp.set_defaults(func=_campaign)
+
+    veh = sub.add_parser("vehicle", help="fly one simulated ArduPlane-like vehicle (JSBSim) over MAVLink")
+    veh.add_argument("--sysid", type=int, default=1)
+    veh.add_argument("--airframe", default="disomp_uav")
+    veh.add_argument("--home", default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
+    veh.add_argument("--heading-deg", type=float, default=0.0, help="start heading, compass degrees")
+    veh.add_argument("--alt-agl-m", type=float, default=100.0, help="start altitude above home")
+    veh.add_argument("--connect", default="udpout:127.0.0.1:14550",
+                     help="udpout:HOST:PORT sends to a client; udpin:HOST:PORT waits for one")
+    veh.add_argument("--speedup", type=float, default=1.0, help="virtual seconds per wall second")
+    veh.add_argument("--duration-s", type=float, default=None, help="stop after this much virtual time")
+    veh.set_defaults(func=_vehicle)
 
     scn = sub.add_parser("scenario", help="list built-ins, print one as TOML, or document the fields")
     scn.add_argument("name", nargs="?", help="built-in name or TOML file to print")

@@ -65,8 +65,6 @@
 
   <propulsion>
     <engine file="Zenoah_G-26A">
-      <location unit="IN"> <x> 1 </x> <y> 0 </y> <z> 0 </z> </location>
-      <orient unit="DEG"> <pitch> 0 </pitch> <roll> 0 </roll> <yaw> 0 </yaw> </orient>
       <thruster file="APC_18x8E">
         <location unit="IN"> <x> 0 </x> <y> 0 </y> <z> 0 </z> </location>
         <orient unit="DEG"> <pitch> 0 </pitch> <roll> 0 </roll> <yaw> 0 </yaw> </orient>
