@@ -11,13 +11,12 @@ from vehicles.drivers import UdpLink, run_realtime
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.vehicle import MISSION, NAV, Vehicle
 
-mavsdk = pytest.importorskip("mavsdk")  # a test dependency ([test] extra): missing means a broken install
-from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk import Vehicle as VehicleType  # noqa: E402
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
-from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk
+from mavsdk import Vehicle as VehicleType
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission_raw import MissionItem as RawItem
+from mavsdk.plugins.mission_raw import MissionRaw
+from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 HOME = (-35.363261, 149.165230, 584.0)
 SPEEDUP = 10.0
