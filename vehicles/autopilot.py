@@ -25,9 +25,14 @@ from dataclasses import dataclass
 
 from .fdm import Airframe, AircraftState, Controls
 
-__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "waypoint_reached", "G_MPS2"]
+__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2"]
 
 G_MPS2 = 9.80665
+
+
+def turn_radius_m(airspeed_mps: float, bank_deg: float) -> float:
+    """Radius of a coordinated level turn at ``bank_deg``: V^2 / (g tan b)."""
+    return airspeed_mps**2 / (G_MPS2 * math.tan(math.radians(bank_deg)))
 
 
 def bank_limit_for_turn(step_m: float, max_turn_deg: float, airspeed_mps: float, margin_ratio: float = 0.1) -> float:
@@ -114,7 +119,7 @@ class Autopilot:
     def _loiter(self, px, py, vx, vy, speed, l1, k_l1, cmd: NavCommand) -> float:
         cx, cy = cmd.next_ne
         # As ArduPlane: never ask for a tighter circle than the bank limit can fly.
-        radius = max(abs(cmd.loiter_radius_m), speed * speed / (G_MPS2 * math.tan(math.radians(self.roll_limit_deg))))
+        radius = max(abs(cmd.loiter_radius_m), turn_radius_m(speed, self.roll_limit_deg))
         direction = 1.0 if cmd.loiter_radius_m > 0 else -1.0  # +1 clockwise (right turns)
         awx, awy = px - cx, py - cy
         dist = max(math.hypot(awx, awy), 0.1)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .autopilot import G_MPS2, Autopilot, NavCommand, waypoint_reached
+from .autopilot import Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AIRFRAMES, Fdm
 
 __all__ = ["CheckResult", "CheckReport", "check_airframe"]
@@ -106,7 +106,7 @@ def _check_turn(name: str) -> CheckResult:
     alt = HOME[2] + ALT_AGL_M
     v = af.cruise_airspeed_mps
     lim = ap.roll_limit_deg
-    radius = 0.8 * v * v / (G_MPS2 * math.tan(math.radians(lim)))  # tighter than the limit allows
+    radius = 0.8 * turn_radius_m(v, lim)  # tighter than the limit allows
     cmd = NavCommand((0.0, 0.0), (radius, 0.0), alt, v, loiter_radius_m=radius)
     _fly(fdm, ap, cmd, 40.0)
     banks, betas, alts = [], [], []
@@ -125,7 +125,7 @@ def _check_polyline(name: str) -> CheckResult:
     af = fdm.airframe
     alt = HOME[2] + ALT_AGL_M
     v = af.cruise_airspeed_mps
-    turn_r = v * v / (G_MPS2 * math.tan(math.radians(ap.roll_limit_deg)))
+    turn_r = turn_radius_m(v, ap.roll_limit_deg)
     leg = max(30.0 * v, 8.0 * turn_r)  # 30 s per leg, and room to settle after each turn
     wps = [(leg, 0.0), (leg, leg), (2 * leg, leg), (2 * leg, -0.5 * leg), (0.5 * leg, -leg)]
     radius = 2.0 * v

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from .autopilot import Autopilot, NavCommand, waypoint_reached
+from .autopilot import Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
 from .modes import Mode, can_enter
 
@@ -134,7 +134,7 @@ class Vehicle:
         p = Params({"SYSID_THISMAV": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg,
                     "AIRSPEED_CRUISE": af.cruise_airspeed_mps, "AIRSPEED_MIN": af.min_airspeed_mps,
                     "AIRSPEED_MAX": af.max_airspeed_mps, "RTL_ALTITUDE": alt_agl_m,
-                    "WP_LOITER_RAD": round(1.5 * af.cruise_airspeed_mps**2 / (9.80665 * math.tan(math.radians(af.roll_limit_deg)))),
+                    "WP_LOITER_RAD": round(1.5 * turn_radius_m(af.cruise_airspeed_mps, af.roll_limit_deg)),
                     **(params or {})})
         v = cls(sysid, fdm, p)
         v.airspeed_cmd_mps = p["AIRSPEED_CRUISE"]
