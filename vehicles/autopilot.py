@@ -164,7 +164,7 @@ class Autopilot:
         climb = -s.vd_mps
         gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
         self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
-        bank_comp = 3.0 * (1.0 / max(math.cos(phi), 0.5) - 1.0) * 10.0
+        bank_comp = 30.0 * (1.0 / max(math.cos(phi), 0.5) - 1.0)  # deg: a banked turn needs more lift
         self.pitch_cmd_deg = max(-15.0, min(20.0, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb) + bank_comp))
         theta = math.radians(s.pitch_deg)
         elevator = -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * s.q_rad_s)
