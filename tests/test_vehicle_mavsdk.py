@@ -83,7 +83,8 @@ def test_telemetry_position_heading_home_and_health(sim):
     assert home.longitude_deg == pytest.approx(HOME[1], abs=1e-6)
     assert home.absolute_altitude_m == pytest.approx(HOME[2], abs=0.01)
     yaw = t.attitude_euler().yaw_deg % 360.0
-    assert abs((yaw - vehicle.state.yaw_deg + 180.0) % 360.0 - 180.0) < 40.0  # it loiters: turning while we read
+    # it loiters, turning about 15 deg/s of flight: what MAVSDK last heard is at most a few frames old
+    assert abs((yaw - vehicle.state.yaw_deg + 180.0) % 360.0 - 180.0) < 15.0
     h = t.health()
     assert h.is_global_position_ok and h.is_home_position_ok and h.is_gyrometer_calibration_ok and h.is_armable
     assert t.armed()
