@@ -1,0 +1,173 @@
+"""MAVLink frames from a byte stream: v1 and v2, signed or not, known ids or not.
+
+A frame's CRC is checked when its message id is in the dialect's table (the CRC needs the
+message's CRC_EXTRA); a frame with an id the table does not know (a custom dialect) is
+passed on unchecked, as mavlink-router does. A frame that fails its check is dropped and
+the search for the next one starts one byte after its start byte, so one corrupt frame
+never costs the next.
+
+Also here: where ``target_system`` and ``target_component`` sit in each known payload,
+computed once from pymavlink's message classes, for routing.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as _dialect
+from pymavlink.generator.mavcrc import x25crc
+
+__all__ = ["Frame", "Framer", "MESSAGE_INFO", "MessageInfo", "crc_ok"]
+
+STX_V1, STX_V2 = 0xFE, 0xFD
+_SIGNED = 0x01
+
+
+@dataclass(frozen=True)
+class MessageInfo:
+    crc_extra: int
+    min_len: int
+    target_system_ofs: int | None
+    target_component_ofs: int | None
+
+
+def _build_info() -> dict[int, MessageInfo]:
+    out = {}
+    token = re.compile(r"(\d*)([a-zA-Z?])")
+    for msgid, cls in _dialect.mavlink_map.items():
+        fmt = cls.unpacker.format.lstrip("<>!=@")
+        offsets, ofs = {}, 0
+        for name, (count, code) in zip(cls.ordered_fieldnames, token.findall(fmt)):
+            offsets[name] = ofs
+            ofs += struct.calcsize("<" + (count or "") + code)
+        out[msgid] = MessageInfo(cls.crc_extra, ofs, offsets.get("target_system"), offsets.get("target_component"))
+    return out
+
+
+MESSAGE_INFO: dict[int, MessageInfo] = _build_info()
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame as it arrived (``raw``), and what routing needs of it."""
+
+    raw: bytes
+    version: int
+    msgid: int
+    sysid: int
+    compid: int
+    payload: bytes
+    signed: bool
+    known: bool
+
+    def target(self) -> tuple[int, int]:
+        """(target_system, target_component); (0, 0) for a broadcast or an unknown id."""
+        info = MESSAGE_INFO.get(self.msgid) if self.known else None
+        if info is None or info.target_system_ofs is None:
+            return 0, 0
+        p = self.payload
+        ts = p[info.target_system_ofs] if info.target_system_ofs < len(p) else 0  # v2 trims trailing zeros
+        tc = 0
+        if info.target_component_ofs is not None and info.target_component_ofs < len(p):
+            tc = p[info.target_component_ofs]
+        return ts, tc
+
+
+def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
+    c = x25crc(header_and_payload)
+    c.accumulate(bytes([crc_extra]))
+    return c.crc == crc
+
+
+class Framer:
+    """Splits a byte stream into frames; counts what it had to drop."""
+
+    def __init__(self):
+        self._buf = bytearray()
+        self.frames = 0
+        self.dropped = 0        # corrupt frames (bad CRC)
+        self.junk_bytes = 0     # bytes skipped while looking for a start byte
+
+    def feed(self, data: bytes, datagram: bool = False) -> list[Frame]:
+        """Frames completed by ``data``. With ``datagram`` (UDP), ``data`` holds whole frames:
+        whatever is left over is dropped with it instead of waiting for more bytes."""
+        self._buf.extend(data)
+        out = []
+        buf = self._buf
+        i = 0
+        n = len(buf)
+        while i < n:
+            got = self._frame_at(buf, i, n)
+            if got is None:  # not enough bytes yet for the frame that starts here
+                break
+            frame, total = got
+            if frame is None:  # no frame starts here
+                i += 1
+                continue
+            if not frame.known and self._known_frame_inside(buf, i + 1, i + total, n):
+                # An unknown id cannot be checked; when a checked frame starts inside it,
+                # the unknown one was noise that happened to start with a start byte.
+                self.junk_bytes += 1
+                i += 1
+                continue
+            out.append(frame)
+            self.frames += 1
+            i += total
+        if datagram and i < n:
+            self.junk_bytes += n - i
+            i = n
+        del buf[:i]
+        return out
+
+    def _known_frame_inside(self, buf, start: int, end: int, n: int) -> bool:
+        for j in range(start, min(end, n)):
+            if buf[j] in (STX_V1, STX_V2):
+                got = self._frame_at(buf, j, n, count=False)
+                if got is not None and got[0] is not None and got[0].known:
+                    return True
+        return False
+
+    def _frame_at(self, buf, i: int, n: int, count: bool = True):
+        """(frame or None, length) for a frame starting at ``i``; None when more bytes are needed."""
+        stx = buf[i]
+        if stx not in (STX_V1, STX_V2):
+            if count:
+                self.junk_bytes += 1
+            return None, 1
+        if stx == STX_V2:
+            if n - i < 10:
+                return None
+            plen, incompat = buf[i + 1], buf[i + 2]
+            if incompat & ~_SIGNED:
+                if count:
+                    self.junk_bytes += 1  # an incompatibility flag we cannot handle: not a frame
+                return None, 1
+            total = 10 + plen + 2 + (13 if incompat & _SIGNED else 0)
+            if n - i < total:
+                return None
+            sysid, compid = buf[i + 5], buf[i + 6]
+            msgid = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
+            payload = bytes(buf[i + 10:i + 10 + plen])
+            crc = buf[i + 10 + plen] | (buf[i + 11 + plen] << 8)
+            hdr_payload = bytes(buf[i + 1:i + 10 + plen])
+            signed, version = bool(incompat & _SIGNED), 2
+        else:
+            if n - i < 8:
+                return None
+            plen = buf[i + 1]
+            total = 6 + plen + 2
+            if n - i < total:
+                return None
+            sysid, compid, msgid = buf[i + 3], buf[i + 4], buf[i + 5]
+            payload = bytes(buf[i + 6:i + 6 + plen])
+            crc = buf[i + 6 + plen] | (buf[i + 7 + plen] << 8)
+            hdr_payload = bytes(buf[i + 1:i + 6 + plen])
+            signed, version = False, 1
+        info = MESSAGE_INFO.get(msgid)
+        if info is not None and not crc_ok(hdr_payload, crc, info.crc_extra):
+            if count:
+                self.dropped += 1  # resynchronise just after this false start
+            return None, 1
+        return Frame(bytes(buf[i:i + total]), version, msgid, sysid, compid, payload, signed, info is not None), total

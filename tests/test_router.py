@@ -1,0 +1,248 @@
+"""The router core in memory, with real pymavlink framing: routing rules, the link model,
+tlogs read back by mavlogdump, and a fuzz test."""
+
+import math
+import random
+import subprocess
+import sys
+
+import pytest
+from hypothesis import given, settings, strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from sim_bridge.framing import Framer
+from sim_bridge.linkmodel import LinkModel, LinkSettings
+from sim_bridge.router import Router
+from sim_bridge.tlog import TlogWriter, read_tlog
+
+LAT0, LON0 = -35.363261, 149.165230
+
+
+def enc(sysid, compid):
+    return M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+
+
+def hb(sysid, compid=1):
+    m = enc(sysid, compid)
+    return m.heartbeat_encode(1, 3, 0, 0, 0).pack(m)
+
+
+def cmd(src, target, target_comp=1):
+    m = enc(src, 190)
+    return m.command_long_encode(target, target_comp, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(m)
+
+
+def pos(sysid, north_m, east_m=0.0):
+    m = enc(sysid, 1)
+    lat = LAT0 + math.degrees(north_m / 6378137.0)
+    lon = LON0 + math.degrees(east_m / (6378137.0 * math.cos(math.radians(LAT0))))
+    return m.global_position_int_encode(0, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0).pack(m)
+
+
+def deliveries(router, now=1e9):
+    out = {}
+    for link, raw in router.poll(now):
+        out.setdefault(link, []).append(raw)
+    return out
+
+
+def test_learns_routes_targets_and_never_echoes():
+    r = Router()
+    gcs, v1, v2 = r.add_link("gcs"), r.add_link("v1"), r.add_link("v2")
+    r.receive(v1, hb(1), 0.0)
+    r.receive(v2, hb(2), 0.0)
+    # a broadcast goes everywhere but back
+    assert deliveries(r) == {gcs: [hb(1), hb(2)], v2: [hb(1)], v1: [hb(2)]}
+    r2 = Router()
+    a, b, c = r2.add_link("a"), r2.add_link("b"), r2.add_link("c")
+    r2.receive(b, hb(1), 0.0)
+    assert set(deliveries(r2)) == {a, c}
+    r2.receive(c, hb(2), 0.0)
+    deliveries(r2)
+    r2.receive(a, cmd(255, 1), 0.0)                # targeted at sysid 1: only where 1 was seen
+    assert deliveries(r2) == {b: [cmd(255, 1)]}
+    r2.receive(a, cmd(255, 2, 0), 0.0)             # target component 0: any component of 2
+    assert set(deliveries(r2)) == {c}
+    r2.receive(a, cmd(255, 9), 0.0)                # nobody has seen 9: dropped, counted
+    assert deliveries(r2) == {}
+    assert r2.stats()["a"].unroutable == 1
+
+
+def test_two_vehicles_with_the_same_compid_are_kept_apart():
+    r = Router()
+    gcs, v1, v2 = r.add_link("gcs"), r.add_link("v1"), r.add_link("v2")
+    r.receive(v1, hb(1, 1), 0.0)
+    r.receive(v2, hb(2, 1), 0.0)
+    deliveries(r)
+    r.receive(gcs, cmd(255, 2, 1), 0.0)
+    assert set(deliveries(r)) == {v2}
+
+
+def test_signed_v1_and_unknown_id_frames_are_forwarded_untouched():
+    r = Router()
+    a, b = r.add_link("a"), r.add_link("b")
+    m1 = M.MAVLink(None, 3, 1)
+    m1.WIRE_PROTOCOL_VERSION = "1.0"
+    v1 = M.MAVLink_heartbeat_message(1, 3, 0, 0, 0, 3).pack(m1, force_mavlink1=True)
+    signer = enc(4, 1)
+    signer.signing.secret_key = bytes(range(32))
+    signer.signing.sign_outgoing = True
+    signer.signing.link_id = 1
+    signer.signing.timestamp = 1000
+    signed = signer.heartbeat_encode(1, 3, 0, 0, 0).pack(signer)
+    unknown = bytearray(hb(5))
+    unknown[7:10] = (50123).to_bytes(3, "little")  # a custom dialect's id: CRC unknowable
+    for frame in (v1, signed, bytes(unknown)):
+        r.receive(a, frame, 0.0)
+    assert deliveries(r)[b] == [v1, signed, bytes(unknown)]
+    assert v1[0] == 0xFE and signed[2] & 1
+
+
+def test_corrupt_frame_is_dropped_counted_and_the_next_one_survives():
+    r = Router()
+    a, b = r.add_link("a"), r.add_link("b")
+    bad = bytearray(hb(1))
+    bad[12] ^= 0x55
+    r.receive(a, bytes(bad) + hb(2), 0.0)
+    assert deliveries(r)[b] == [hb(2)]
+    assert r.stats()["a"].corrupt == 1
+
+
+def _uav_router(**uav):
+    model = LinkModel(uav_settings=LinkSettings(**uav), seed=11)
+    r = Router(model)
+    l1 = r.add_link("uav1", "onboard", owner=1)
+    l2 = r.add_link("uav2", "onboard", owner=2)
+    l1b = r.add_link("uav1-camera", "onboard", owner=1)
+    return r, l1, l2, l1b
+
+
+def test_loss_30_percent_over_10000_messages():
+    r, l1, l2, l1b = _uav_router(loss_prob=0.3)
+    n = 10000
+    frame = hb(1)
+    for k in range(n):
+        r.receive(l1, frame, k * 0.01)
+    got = deliveries(r)
+    assert len(got[l2]) / n == pytest.approx(0.7, abs=0.03)
+    assert len(got[l1b]) == n  # onboard links of one UAV are perfect
+
+
+def test_bursty_loss_matches_its_long_run_rate_and_comes_in_bursts():
+    s = dict(burst=True, ge_good_to_bad_prob=0.05, ge_bad_to_good_prob=0.2, ge_loss_bad_prob=0.9)
+    r, l1, l2, _ = _uav_router(**s)
+    n = 20000
+    for k in range(n):
+        r.receive(l1, cmd(1, 0, 0)[:0] + hb(1), k * 0.01)
+    arrived = len(deliveries(r)[l2])
+    assert 1 - arrived / n == pytest.approx(LinkSettings(**s).long_run_loss, abs=0.03)
+
+
+def test_nothing_crosses_beyond_the_range():
+    r, l1, l2, _ = _uav_router(range_m=5000.0)
+    r.receive(l1, pos(1, 0.0), 0.0)
+    r.receive(l2, pos(2, 4999.0), 0.0)
+    deliveries(r)
+    r.receive(l1, hb(1), 1.0)
+    assert l2 in deliveries(r)
+    r.receive(l2, pos(2, 5001.0), 2.0)
+    deliveries(r)
+    before = r.stats()["uav2"].dropped_range
+    for k in range(100):
+        r.receive(l1, hb(1), 3.0 + k)
+    assert l2 not in deliveries(r)
+    assert r.stats()["uav2"].dropped_range - before == 100
+
+
+def test_latency_within_its_bounds():
+    r, l1, l2, _ = _uav_router(latency_s=0.2, jitter_s=0.05)
+    for k in range(500):
+        r.receive(l1, hb(1), float(k))
+    times = []
+    for k in range(500):
+        for t in (k + 0.19, k + 0.2, k + 0.225, k + 0.25, k + 0.2501):
+            for link, _ in r.poll(t):
+                if link == l2:
+                    times.append(t - k)
+    assert len(times) == 500
+    assert min(times) >= 0.2 and max(times) <= 0.2501
+
+
+def test_bandwidth_cap_holds():
+    cap = 2000.0  # bytes per second
+    r, l1, l2, _ = _uav_router(bandwidth_Bps=cap, max_queue_s=0.5)
+    frame = hb(1)
+    sent = 0
+    for k in range(2000):  # 21-byte frames at 20 kB/s offered, for 2 s
+        r.receive(l1, frame, k * 0.001)
+        sent += len(frame)
+    delivered = 0
+    for t in range(1, 41):
+        delivered += sum(len(raw) for link, raw in r.poll(t * 0.1) if link == l2)
+    assert delivered <= cap * (4.0 + 0.5) + len(frame)  # over the 4 s watched, plus what queued
+    assert delivered >= cap * 2.0
+    assert r.stats()["uav2"].dropped_bandwidth > 0
+
+
+def test_tlogs_per_link_and_merged_read_back_by_mavlogdump(tmp_path):
+    merged = TlogWriter(tmp_path / "merged.tlog")
+    r = Router(merged_tlog=merged)
+    a = r.add_link("a", tlog=TlogWriter(tmp_path / "a.tlog"))
+    b = r.add_link("b", tlog=TlogWriter(tmp_path / "b.tlog"))
+    frames = [hb(1), pos(1, 100.0), cmd(255, 1)]
+    r.receive(a, frames[0], 0.5)
+    r.receive(a, frames[1], 0.6)
+    r.receive(b, frames[2], 0.7)
+    deliveries(r)
+    r.close()
+    assert [raw for _, raw in read_tlog(tmp_path / "merged.tlog")] == frames
+    proc = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT,GLOBAL_POSITION_INT,COMMAND_LONG",
+                           str(tmp_path / "merged.tlog")], capture_output=True, text=True, timeout=60)
+    if proc.returncode != 0 or not proc.stdout.strip():  # older pymavlink: the script is not a module
+        import shutil
+        script = shutil.which("mavlogdump.py")
+        assert script, proc.stderr
+        proc = subprocess.run([sys.executable, script, str(tmp_path / "merged.tlog")], capture_output=True, text=True, timeout=60)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 3 and "HEARTBEAT" in lines[0] and "GLOBAL_POSITION_INT" in lines[1] and "COMMAND_LONG" in lines[2]
+    assert "2026-01-01" in lines[0]
+    a_log = [raw for _, raw in read_tlog(tmp_path / "a.tlog")]
+    assert a_log[:2] == frames[:2] and frames[2] in a_log  # what came in on a, and what went out to it
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["valid", "noise", "mutant"]), st.integers(0, 2**32 - 1)), min_size=1, max_size=60),
+       st.booleans())
+def test_fuzz_never_raises_and_every_valid_frame_is_delivered(parts, stream):
+    r = Router()
+    a, b = r.add_link("a"), r.add_link("b")
+    expected = []
+    chunks = []
+    for kind, seed in parts:
+        rng = random.Random(seed)
+        if kind == "valid":
+            f = [hb(rng.randint(1, 250)), pos(rng.randint(1, 250), rng.uniform(-1e4, 1e4)), cmd(255, 0, 0)][seed % 3]
+            expected.append(f)
+            chunks.append(f)
+        elif kind == "noise":
+            chunks.append(bytes(rng.randrange(256) for _ in range(rng.randint(1, 80))))
+        else:
+            f = bytearray(hb(7))
+            f[rng.randrange(1, len(f))] ^= 1 << rng.randrange(8)
+            chunks.append(bytes(f))
+    if stream:  # one TCP-like stream, cut at random places
+        data = b"".join(chunks)
+        rng = random.Random(len(data))
+        i = 0
+        while i < len(data):
+            j = i + rng.randint(1, 50)
+            r.receive(a, data[i:j], 0.0, datagram=False)
+            i = j
+        r.receive(a, b"\xfe" + b"\x00" * 300, 0.0, datagram=False)  # flush any false start waiting for bytes
+    else:  # datagrams: each valid frame in a datagram of its own, junk in others
+        for c in chunks:
+            r.receive(a, c, 0.0, datagram=True)
+    got = [raw for link, raw in r.poll(1.0) if link == b]
+    # every valid frame arrives, in order; a mutated heartbeat can itself be valid-looking
+    it = iter(got)
+    assert all(any(g == e for g in it) for e in expected)
