@@ -106,6 +106,47 @@ def _vehicle(args) -> int:
     return 0
 
 
+def _router(args) -> int:
+    import signal
+
+    from sim_bridge.drivers import ConfigError, Endpoint, RouterConfig, RouterServer, config_from_dict, load_config
+
+    try:
+        cfg = load_config(args.config) if args.config else config_from_dict({})
+        eps = list(cfg.endpoints)
+        owners = {}
+        for spec in args.onboard:
+            name, _, sysid = spec.partition("=")
+            if not sysid.isdigit():
+                raise ConfigError(f"--onboard: expected NAME=SYSID, got {spec!r}")
+            owners[name] = int(sysid)
+        for flag, mode in (("udpin", "udpin"), ("udpout", "udpout"), ("tcp", "tcp")):
+            for spec in getattr(args, flag):
+                name, _, addr = spec.partition("=")
+                if not name or not addr:
+                    raise ConfigError(f"--{flag}: expected NAME=HOST:PORT, got {spec!r}")
+                kind = "onboard" if name in owners else "ground"
+                eps.append(Endpoint(name, f"{mode}:{addr}", kind, owners.get(name)))
+        if not args.no_gcs and not any(e.name == "gcs" for e in eps):
+            eps.append(Endpoint("gcs", f"udpin:{args.gcs_host}:14550"))
+        cfg = RouterConfig(tuple(eps), cfg.uav, cfg.ground, cfg.seed if args.seed is None else args.seed,
+                           args.tlog_dir or cfg.tlog_dir)
+        server = RouterServer(cfg)
+    except (ConfigError, OSError) as exc:
+        raise ScenarioError(str(exc)) from None
+    print("router: " + ", ".join(f"{e.name}={e.url}" + (f" (UAV {e.owner})" if e.owner else "") for e in cfg.endpoints)
+          + (f"; tlogs in {cfg.tlog_dir}" if cfg.tlog_dir else ""), flush=True)
+    signal.signal(signal.SIGUSR1, lambda *_: print(server.stats_table(), flush=True))
+    try:
+        server.run(seconds=args.duration_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(server.stats_table(), flush=True)
+        server.close()
+    return 0
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -147,6 +188,19 @@ def _parser() -> argparse.ArgumentParser:
     veh.add_argument("--speedup", type=float, default=1.0, help="virtual seconds per wall second")
     veh.add_argument("--duration-s", type=float, default=None, help="stop after this much virtual time")
     veh.set_defaults(func=_vehicle)
+
+    rt = sub.add_parser("router", help="route MAVLink between vehicles, planners and ground stations, with a link model")
+    rt.add_argument("--config", help="TOML file: [uav], [ground], seed, tlog_dir, [[endpoint]]")
+    rt.add_argument("--udpin", action="append", default=[], metavar="NAME=HOST:PORT", help="wait for a client on its own port")
+    rt.add_argument("--udpout", action="append", default=[], metavar="NAME=HOST:PORT", help="send to a fixed address")
+    rt.add_argument("--tcp", action="append", default=[], metavar="NAME=HOST:PORT", help="TCP server; each client is a link")
+    rt.add_argument("--onboard", action="append", default=[], metavar="NAME=SYSID", help="mark endpoint NAME as onboard UAV SYSID")
+    rt.add_argument("--gcs-host", default="0.0.0.0", help="address of the ground station port 14550")
+    rt.add_argument("--no-gcs", action="store_true", help="no ground station port")
+    rt.add_argument("--tlog-dir", help="write one tlog per link and a merged one here")
+    rt.add_argument("--seed", type=int, default=None)
+    rt.add_argument("--duration-s", type=float, default=None)
+    rt.set_defaults(func=_router)
 
     scn = sub.add_parser("scenario", help="list built-ins, print one as TOML, or document the fields")
     scn.add_argument("name", nargs="?", help="built-in name or TOML file to print")
