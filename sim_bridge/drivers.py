@@ -27,6 +27,21 @@ from .tlog import TlogWriter
 __all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer"]
 
 
+MAX_DATAGRAM = 1400  # bytes: under a typical MTU
+
+
+def _chunks(frames: list[bytes], limit: int):
+    buf, size = [], 0
+    for f in frames:
+        if buf and size + len(f) > limit:
+            yield b"".join(buf)
+            buf, size = [], 0
+        buf.append(f)
+        size += len(f)
+    if buf:
+        yield b"".join(buf)
+
+
 class ConfigError(ValueError):
     """A router configuration that cannot be used; one line."""
 
@@ -231,17 +246,25 @@ class RouterServer:
             self.router.receive(ref, data, now, datagram=False)
 
     def _send(self, now):
+        """Send what is due; frames for one endpoint share datagrams of up to
+        ``MAX_DATAGRAM`` bytes (MAVLink readers take several frames per datagram), which
+        saves a system call per frame."""
+        batches: dict[int, list[bytes]] = {}
         for link, raw in self.router.poll(now):
+            batches.setdefault(link, []).append(raw)
+        for link, frames in batches.items():
             if link in self._udp:
                 ep = self._udp[link]
-                if ep.peer is not None:
+                if ep.peer is None:
+                    continue
+                for chunk in _chunks(frames, MAX_DATAGRAM):
                     try:
-                        ep.sock.sendto(raw, ep.peer)
-                    except (BlockingIOError, ConnectionRefusedError, OSError):
-                        pass
+                        ep.sock.sendto(chunk, ep.peer)
+                    except OSError:
+                        pass  # nobody listening, or the buffer is full: UDP drops it
             elif link in self._tcp:
                 try:
-                    self._tcp[link].sock.sendall(raw)
+                    self._tcp[link].sock.sendall(b"".join(frames))
                 except OSError:
                     pass
 

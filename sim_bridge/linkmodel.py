@@ -82,9 +82,19 @@ class LinkModel:
     _links: dict[int, _Endpoint] = field(default_factory=dict)
     _bad_state: dict[tuple[int, int], bool] = field(default_factory=dict)
     positions: dict[int, tuple[float, float]] = field(default_factory=dict)  # sysid -> (lat, lon) degrees
+    _perfect: dict[tuple[int, int], bool] = field(default_factory=dict)
 
     def __post_init__(self):
         self._rng = random.Random(self.seed)
+
+    def is_perfect(self, src_link: int, dst_link: int) -> bool:
+        """True when every frame crosses this hop at once: no draw, no queue (cached)."""
+        key = (src_link, dst_link)
+        got = self._perfect.get(key)
+        if got is None:
+            st = self._settings(self._links[src_link], self._links[dst_link])
+            got = self._perfect[key] = st is None or st == PERFECT
+        return got
 
     def add(self, link: int, kind: str, owner: int | None = None, settings: LinkSettings | None = None) -> None:
         if kind not in ("onboard", "ground"):
@@ -92,6 +102,7 @@ class LinkModel:
         if kind == "onboard" and owner is None:
             raise ValueError("an onboard link needs the sysid of the UAV it belongs to")
         self._links[link] = _Endpoint(kind, owner, settings)
+        self._perfect.clear()
 
     def distance_m(self, a: int, b: int) -> float | None:
         pa, pb = self.positions.get(a), self.positions.get(b)

@@ -66,6 +66,7 @@ class Router:
         self._links: dict[int, _Link] = {}
         self._queue: list[tuple[float, int, int, bytes]] = []  # (due, order, dst, raw)
         self._order = 0
+        self._now: list[tuple[int, bytes]] = []  # frames on perfect hops: out at the next poll
         self.merged_tlog = merged_tlog
 
     # ------------------------------------------------------------------ links
@@ -116,6 +117,9 @@ class Router:
                 lk.stats.unroutable += 1
                 return
         for dst in dests:
+            if self.model.is_perfect(link, dst):
+                self._now.append((dst, fr.raw))
+                continue
             verdict = self.model.judge(link, dst, len(fr.raw), now_s)
             if verdict.due_s is None:
                 st = self._links[dst].stats
@@ -135,15 +139,21 @@ class Router:
         q = self._queue
         while q and q[0][0] <= now_s:
             _, _, dst, raw = heapq.heappop(q)
+            out.append((dst, raw))
+        if self._now:
+            out += self._now
+            self._now = []
+        for dst, raw in out:
             lk = self._links[dst]
             lk.stats.tx_msgs += 1
             lk.stats.tx_bytes += len(raw)
             if lk.tlog is not None:
                 lk.tlog.write(now_s, raw)
-            out.append((dst, raw))
         return out
 
     def next_due_s(self) -> float | None:
+        if self._now:
+            return float("-inf")
         return self._queue[0][0] if self._queue else None
 
     def close(self) -> None:
