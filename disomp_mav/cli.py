@@ -147,6 +147,36 @@ def _router(args) -> int:
     return 0
 
 
+def _world(args) -> int:
+    from sim_bridge.drivers import ConfigError, run_world
+    from sim_bridge.world import World
+
+    sc = load_scenario(args.scenario)
+    uav_links = {}
+    for spec in args.uav_link:
+        sysid, _, url = spec.partition("=")
+        if not sysid.isdigit() or not url:
+            raise ScenarioError(f"--uav-link: expected SYSID=URL, got {spec!r}")
+        uav_links[int(sysid)] = url
+    world = World(sc, seed=args.seed)
+
+    def report(w, now):
+        alive = int(w.targets.alive.sum())
+        print(f"t {now:7.1f} s  {len(w.positions)} UAVs heard, {alive}/{len(w.targets.ids)} targets alive, "
+              f"{sum(e.kind == 'destroyed' for e in w.events)} destroyed", flush=True)
+
+    print(f"world: scenario {sc.name}, {len(sc.target)} targets, {len(sc.threat)} threats; MAVLink on {args.connect}", flush=True)
+    try:
+        run_world(world, args.connect, uav_links, args.speedup, args.duration_s, report=report)
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
+    except KeyboardInterrupt:
+        pass
+    for e in world.events:
+        print(f"t {e.t_s:7.1f} s  UAV {e.uav} {e.kind} target {e.target}")
+    return 0
+
+
 def _positive(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -201,6 +231,16 @@ def _parser() -> argparse.ArgumentParser:
     rt.add_argument("--seed", type=int, default=None)
     rt.add_argument("--duration-s", type=float, default=None)
     rt.set_defaults(func=_router)
+
+    wd = sub.add_parser("world", help="the ground truth: targets, threats, sensing, strikes, ADSB_VEHICLE")
+    wd.add_argument("--scenario", default="paper")
+    wd.add_argument("--connect", default="udpout:127.0.0.1:14560", help="the world's link to the router")
+    wd.add_argument("--uav-link", action="append", default=[], metavar="SYSID=URL",
+                    help="send UAV SYSID's camera reports on a link of its own")
+    wd.add_argument("--seed", type=int, default=0)
+    wd.add_argument("--speedup", type=float, default=1.0)
+    wd.add_argument("--duration-s", type=float, default=None)
+    wd.set_defaults(func=_world)
 
     scn = sub.add_parser("scenario", help="list built-ins, print one as TOML, or document the fields")
     scn.add_argument("name", nargs="?", help="built-in name or TOML file to print")

@@ -21,7 +21,7 @@ from .geometry import segment_point_distance, segments_distance_min, wrap_deg
 from .grid import CoverageMap, Grid
 from .scenario import Scenario
 
-__all__ = ["RunResult", "simulate", "grid_of"]
+__all__ = ["RunResult", "TargetTruth", "simulate", "grid_of"]
 
 
 def grid_of(sc: Scenario) -> Grid:
@@ -41,7 +41,7 @@ class RunResult:
     target_paths: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
 
 
-class _Targets:
+class TargetTruth:
     """Ground truth of the targets."""
 
     def __init__(self, sc: Scenario, rng: np.random.Generator):
@@ -113,7 +113,7 @@ def simulate(
     grid = grid_of(sc)
     seq = np.random.SeedSequence(seed)
     rng_targets, rng_comm, rng_init = (np.random.default_rng(s) for s in seq.spawn(3))
-    targets = _Targets(sc, rng_targets)
+    targets = TargetTruth(sc, rng_targets)
     channel = CommChannel(sc.comm, rng_comm)
     truth_cov = CoverageMap(grid, m.detect_radius_m)
     init_heading = {u.id: (u.heading_deg if u.heading_deg is not None else float(rng_init.uniform(-180, 180))) for u in sc.uav}

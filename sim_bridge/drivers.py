@@ -24,7 +24,7 @@ from .linkmodel import LinkModel, LinkSettings
 from .router import Router
 from .tlog import TlogWriter
 
-__all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer"]
+__all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer", "run_world"]
 
 
 MAX_DATAGRAM = 1400  # bytes: under a typical MTU
@@ -302,3 +302,79 @@ class RouterServer:
             ls.close()
         self._sel.close()
         self.router.close()
+
+
+class _UdpClient:
+    """A single UDP socket for ``udpout`` (fixed peer) or ``udpin`` (answer the last sender)."""
+
+    def __init__(self, url: str, where: str):
+        mode, host, port = _split_url(url, where)
+        if mode == "tcp":
+            raise ConfigError(f"{where}: {url!r}: the world connects over UDP (udpin or udpout)")
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        if mode == "udpin":
+            self.sock.bind((host, port))
+            self.peer, self.answer_last = None, True
+        else:
+            self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+            self.peer, self.answer_last = (host, port), False
+
+    def recv_all(self) -> list[bytes]:
+        out = []
+        for _ in range(256):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                break
+            if self.answer_last:
+                self.peer = addr
+            out.append(data)
+        return out
+
+    def send(self, frames: list[bytes]) -> None:
+        if self.peer is None:
+            return
+        for chunk in _chunks(frames, MAX_DATAGRAM):
+            try:
+                self.sock.sendto(chunk, self.peer)
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def run_world(world, connect: str, uav_links: dict[int, str] | None = None, speedup: float = 1.0,
+              seconds: float | None = None, stop=None, report=None, report_every_s: float = 10.0) -> None:
+    """Drive a :class:`sim_bridge.world.World` in real time (times ``speedup``): its own frames,
+    and any UAV's camera frames without a link of their own, go out on ``connect``; a UAV
+    listed in ``uav_links`` gets its camera frames on its own link (an onboard link of that UAV
+    at the router)."""
+    if speedup <= 0:
+        raise ValueError(f"speedup must be positive, got {speedup}")
+    main = _UdpClient(connect, "--connect")
+    cams = {sysid: _UdpClient(url, f"--uav-link {sysid}") for sysid, url in (uav_links or {}).items()}
+    t0 = time.monotonic()
+    next_report = 0.0
+    try:
+        while not (stop and stop()):
+            now = (time.monotonic() - t0) * speedup
+            if seconds is not None and now >= seconds:
+                break
+            for link in (main, *cams.values()):
+                for data in link.recv_all():
+                    world.receive(data, now)
+            out: dict[int, list[bytes]] = {}
+            for sysid, frame in world.poll(now):
+                out.setdefault(sysid if sysid in cams else 0, []).append(frame)
+            for sysid, frames in out.items():
+                (cams[sysid] if sysid in cams else main).send(frames)
+            if report is not None and now >= next_report:
+                report(world, now)
+                next_report = now + report_every_s
+            time.sleep(0.01)
+    finally:
+        main.close()
+        for c in cams.values():
+            c.close()

@@ -1,0 +1,101 @@
+"""The world: sensing at R_S, threats, strikes resolved once, ADSB_VEHICLE for ground stations."""
+
+import dataclasses
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from disomp_mav.geodesy import LocalFrame
+from disomp_mav.scenario import Target, Threat, UavStart, load_scenario
+from sim_bridge import dialect
+from sim_bridge.world import CAMERA_COMPID, WORLD_SYSID, World
+
+
+def _scenario(**kw):
+    sc = load_scenario("paper")
+    sc = dataclasses.replace(sc, target_model=dataclasses.replace(sc.target_model, speed_mps=0.0), **kw)
+    return sc
+
+
+def _pos_frame(world, sysid, x, y, compid=1):
+    lat, lon = world.frame.to_global(x, y)
+    m = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    return m.global_position_int_encode(0, int(round(lat * 1e7)), int(round(lon * 1e7)), 0, 0, 0, 0, 0, 0).pack(m)
+
+
+def _decode(world, frames):
+    rx = world.D.MAVLink(None)
+    return [(ch, m) for ch, f in frames for m in rx.parse_buffer(f)]
+
+
+def test_target_at_rs_minus_1_m_is_reported_and_at_rs_plus_1_m_is_not():
+    sc = _scenario(target=(Target(1, 10000.0, 10000.0, 30.0, 0.0), Target(2, 10000.0, 12000.0, 20.0, 0.0)))
+    w = World(sc)
+    rs = sc.uav_model.detect_radius_m
+    w.receive(_pos_frame(w, 1, 10000.0 + rs - 1.0, 10000.0), 0.0)
+    w.receive(_pos_frame(w, 2, 10000.0 + rs + 1.0, 12000.0), 0.0)
+    reports = [(ch, m) for ch, m in _decode(w, w.poll(0.0)) if m.get_type() == "DISOMP_TARGET_REPORT"]
+    assert [(ch, m.target_id, m.get_srcSystem(), m.get_srcComponent()) for ch, m in reports] == [(1, 1, 1, CAMERA_COMPID)]
+    r = reports[0][1]
+    assert r.value == 30.0
+    lat, lon = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg).to_global(10000.0, 10000.0)
+    assert r.lat == round(lat * 1e7) and r.lon == round(lon * 1e7)
+    assert [(e.uav, e.target, e.kind) for e in w.events] == [(1, 1, "detected")]
+
+
+def test_only_the_autopilots_position_counts():
+    sc = _scenario(target=(Target(1, 10000.0, 10000.0, 30.0, 0.0),))
+    w = World(sc)
+    w.receive(_pos_frame(w, 1, 10000.0, 10000.0, compid=191), 0.0)  # a planner's own report: ignored
+    assert w.positions == {}
+
+
+def test_threat_reported_within_sensing_range():
+    sc = _scenario(target=(), threat=(Threat(1, 10000.0, 10000.0, 1000.0),))
+    w = World(sc)
+    reach = 1000.0 * sc.uav_model.threat_margin_ratio + sc.uav_model.threat_sense_m
+    w.receive(_pos_frame(w, 1, 10000.0 + reach - 5.0, 10000.0), 0.0)
+    w.receive(_pos_frame(w, 2, 10000.0 + reach + 5.0, 10000.0), 0.0)
+    threats = [(ch, m) for ch, m in _decode(w, w.poll(0.0)) if m.get_type() == "DISOMP_THREAT_REPORT"]
+    assert [(ch, m.threat_id, m.radius_m) for ch, m in threats] == [(1, 1, 1000.0)]
+
+
+def _claim(world, uav, target, cost=0.0):
+    D = world.D
+    m = D.MAVLink(None, srcSystem=uav, srcComponent=191)
+    return m.disomp_target_status_encode(0, target, uav, D.DISOMP_TARGET_STATE_CLAIMED, cost).pack(m)
+
+
+def test_a_strike_resolves_at_ra_and_only_once():
+    sc = _scenario(target=(Target(4, 10000.0, 10000.0, 20.0, 0.0),))
+    w = World(sc)
+    ra = sc.uav_model.attack_radius_m
+    w.receive(_pos_frame(w, 1, 10000.0 + ra + 10.0, 10000.0), 0.0)
+    w.receive(_claim(w, 1, 4), 0.0)
+    assert not any(m.get_type() == "DISOMP_TARGET_STATUS" for _, m in _decode(w, w.poll(0.1)))
+    w.receive(_pos_frame(w, 1, 10000.0 + ra - 10.0, 10000.0), 0.2)
+    status = [(ch, m) for ch, m in _decode(w, w.poll(0.3)) if m.get_type() == "DISOMP_TARGET_STATUS"]
+    assert [(ch, m.target_id, m.uav_sysid, m.state, m.get_srcSystem()) for ch, m in status] == \
+        [(WORLD_SYSID, 4, 1, w.D.DISOMP_TARGET_STATE_DESTROYED, WORLD_SYSID)]
+    w.receive(_claim(w, 1, 4), 0.4)  # a second claim on a destroyed target
+    w.receive(_pos_frame(w, 2, 10000.0, 10000.0), 0.4)
+    w.receive(_claim(w, 2, 4), 0.4)
+    assert not any(m.get_type() == "DISOMP_TARGET_STATUS" for _, m in _decode(w, w.poll(5.0)))
+    assert [e.kind for e in w.events if e.kind == "destroyed"] == ["destroyed"]
+    # and it is no longer sensed nor shown
+    kinds = [m.get_type() for _, m in _decode(w, w.poll(10.0))]
+    assert "DISOMP_TARGET_REPORT" not in kinds and "ADSB_VEHICLE" not in kinds
+
+
+def test_targets_move_in_simulation_time_and_show_as_adsb():
+    sc = load_scenario("paper")  # Table 1: target 1 at (3, 3) km moving east at 20 m/s
+    w = World(sc)
+    adsb = {m.ICAO_address - 0xD15000: m for _, m in _decode(w, w.poll(0.0)) if m.get_type() == "ADSB_VEHICLE"}
+    assert sorted(adsb) == list(range(1, 10)) and adsb[1].callsign == "TGT01"
+    lat0, lon0 = adsb[1].lat, adsb[1].lon
+    later = {m.ICAO_address - 0xD15000: m for _, m in _decode(w, w.poll(10.0)) if m.get_type() == "ADSB_VEHICLE"}
+    x0, y0 = w.frame.to_local(lat0 / 1e7, lon0 / 1e7)
+    x1, y1 = w.frame.to_local(later[1].lat / 1e7, later[1].lon / 1e7)
+    assert x1 - x0 == pytest.approx(200.0, abs=0.5) and y1 - y0 == pytest.approx(0.0, abs=0.5)
+    assert later[1].heading == 9000  # east, compass
