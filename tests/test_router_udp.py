@@ -114,3 +114,75 @@ def test_mavsdk_finds_both_vehicles_through_the_router(net):
         m.destroy()
     stats = server.router.stats()
     assert stats["v1"].rx_msgs > 0 and stats["sdk"].tx_msgs > 0
+
+
+def test_tcp_clients_are_links_of_their_own():
+    cfg = RouterConfig((Endpoint("tcp", "tcp:127.0.0.1:0"), Endpoint("udp", "udpin:127.0.0.1:0")))
+    server = RouterServer(cfg)
+    stop = threading.Event()
+    th = threading.Thread(target=server.run, kwargs={"stop": stop.is_set, "seconds": 30}, daemon=True)
+    th.start()
+    import socket as so
+
+    from pymavlink.dialects.v20 import ardupilotmega as M
+
+    a = so.create_connection(("127.0.0.1", server.port_of("tcp")), timeout=5)
+    b = so.create_connection(("127.0.0.1", server.port_of("tcp")), timeout=5)
+    try:
+        mav = M.MAVLink(None, srcSystem=9, srcComponent=1)
+        frame = mav.heartbeat_encode(1, 3, 0, 0, 0).pack(mav)
+        time.sleep(0.3)
+        a.sendall(frame[:7])  # a stream: one frame in two pieces
+        time.sleep(0.05)
+        a.sendall(frame[7:])
+        b.settimeout(5)
+        got = b""
+        t_end = time.monotonic() + 5
+        while len(got) < len(frame) and time.monotonic() < t_end:
+            got += b.recv(4096)
+        assert got == frame
+        assert len([n for n in server.router.stats() if n.startswith("tcp-")]) == 2
+    finally:
+        a.close()
+        b.close()
+        stop.set()
+        th.join(timeout=10)
+        server.close()
+
+
+def test_a_killed_router_keeps_its_tlog_but_the_last_second(tmp_path):
+    import os
+    import signal
+    import socket as so
+    import subprocess
+    import sys
+
+    from pymavlink.dialects.v20 import ardupilotmega as M
+
+    from sim_bridge.tlog import read_tlog
+
+    s = so.socket(so.AF_INET, so.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    proc = subprocess.Popen([sys.executable, "-m", "disomp_mav.cli", "router", "--no-gcs", "--udpin", f"in=127.0.0.1:{port}",
+                             "--tlog-dir", str(tmp_path), "--duration-s", "30"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.5)
+        mav = M.MAVLink(None, srcSystem=4, srcComponent=1)
+        tx = so.socket(so.AF_INET, so.SOCK_DGRAM)
+        sent_early = 0
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 2.5:  # 50 frames a second for 2.5 s
+            tx.sendto(mav.system_time_encode(int(time.monotonic() * 1e6), 0).pack(mav), ("127.0.0.1", port))
+            if time.monotonic() - t0 < 1.4:
+                sent_early += 1
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)  # no chance to flush or close
+        proc.wait(timeout=10)
+        tx.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    records = read_tlog(tmp_path / "merged.tlog")
+    assert len(records) >= sent_early  # everything older than a second before the kill is on disk
