@@ -246,3 +246,30 @@ def test_fuzz_never_raises_and_every_valid_frame_is_delivered(parts, stream):
     # every valid frame arrives, in order; a mutated heartbeat can itself be valid-looking
     it = iter(got)
     assert all(any(g == e for g in it) for e in expected)
+
+
+def test_the_readme_router_config_loads(pytestconfig, tmp_path):
+    from sim_bridge.drivers import load_config
+
+    text = (pytestconfig.rootpath / "README.md").read_text()
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "router.toml"
+    path.write_text(block)
+    cfg = load_config(path)
+    assert cfg.uav.range_m == 8000.0 and cfg.uav.bandwidth_Bps == 20000.0
+    assert [(e.name, e.kind, e.owner) for e in cfg.endpoints] == [("uav1", "onboard", 1), ("gcs", "ground", None)]
+
+
+def test_bad_router_configs_are_one_line(tmp_path):
+    from sim_bridge.drivers import ConfigError, load_config
+
+    for text, expected in (("[uav]\nloss_prob = 1.5\n", "uav.loss_prob: must be in [0, 1]"),
+                           ("[uav]\nrange = 3\n", "uav.range: unknown field"),
+                           ("[[endpoint]]\nname = 'a'\nurl = 'serial:/dev/x:1'\n", "endpoint[0].url"),
+                           ("[[endpoint]]\nname = 'a'\nurl = 'udpin:1.2.3.4:5'\nkind = 'onboard'\n", "endpoint[0].owner"),
+                           ("seed = 'x'\n", "seed: expected an integer")):
+        p = tmp_path / "r.toml"
+        p.write_text(text)
+        with pytest.raises(ConfigError) as exc:
+            load_config(p)
+        assert str(exc.value).startswith(str(p)) and expected in str(exc.value) and "\n" not in str(exc.value)
