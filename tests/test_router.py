@@ -273,3 +273,18 @@ def test_bad_router_configs_are_one_line(tmp_path):
         with pytest.raises(ConfigError) as exc:
             load_config(p)
         assert str(exc.value).startswith(str(p)) and expected in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_same_seed_same_deliveries():
+    def run(seed):
+        model = LinkModel(uav_settings=LinkSettings(loss_prob=0.2, latency_s=0.05, jitter_s=0.05, burst=False), seed=seed)
+        r = Router(model)
+        l1, l2, l3 = (r.add_link(f"u{k}", "onboard", owner=k) for k in (1, 2, 3))
+        out = []
+        for k in range(2000):
+            r.receive([l1, l2, l3][k % 3], hb(k % 3 + 1), k * 0.01)
+            out += [(round(k * 0.01, 2), link, raw) for link, raw in r.poll(k * 0.01)]
+        return out
+
+    assert run(5) == run(5)
+    assert run(5) != run(6)
