@@ -201,7 +201,7 @@ class RouterServer:
     def port_of(self, name: str) -> int:
         """The local port an endpoint is bound to (useful with port 0)."""
         for link, ep in self._udp.items():
-            if self.router._links[link].name == name:
+            if self.router.name_of(link) == name:
                 return ep.sock.getsockname()[1]
         for ls, ep in self._listeners:
             if ep.name == name:
@@ -275,11 +275,7 @@ class RouterServer:
         for key, _ in self._sel.select(wait):
             self._read(key, self.now_s())
         self._send(self.now_s())
-        if self.router.merged_tlog is not None:
-            self.router.merged_tlog.maybe_flush(self.now_s())
-        for lk in self.router._links.values():
-            if lk.tlog is not None:
-                lk.tlog.maybe_flush(self.now_s())
+        self.router.flush_tlogs(self.now_s())
 
     def run(self, stop=None, seconds: float | None = None) -> None:
         t_end = None if seconds is None else self.now_s() + seconds

@@ -78,6 +78,17 @@ class Router:
         self.model.add(link, kind, owner, settings)
         return link
 
+    def name_of(self, link: int) -> str:
+        return self._links[link].name
+
+    def flush_tlogs(self, now_s: float) -> None:
+        """Give every tlog the chance to flush (they flush at most every half second)."""
+        for lk in self._links.values():
+            if lk.tlog is not None:
+                lk.tlog.maybe_flush(now_s)
+        if self.merged_tlog is not None:
+            self.merged_tlog.maybe_flush(now_s)
+
     def stats(self) -> dict[str, LinkStats]:
         return {lk.name: lk.stats for lk in self._links.values()}
 
