@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import platform
-import time
 import tracemalloc
 
 import numpy as np

@@ -151,7 +151,7 @@ def main() -> None:
         print("MAVProxy not installed (pip install mavproxy): only our router measured")
     print(f"8 endpoints on 127.0.0.1 (1 source, {N_OUT} receivers), {SECONDS:g} s of SYSTEM_TIME frames as fast as one "
           "Python sender can (or at 2000/s), on the same two cores as the router")
-    print(f"| router | offered (frames/s) | routed in (frames/s) | delivered out (frames/s) | latency p50 (ms) | p99 (ms) |")
+    print("| router | offered (frames/s) | routed in (frames/s) | delivered out (frames/s) | latency p50 (ms) | p99 (ms) |")
     print("|---|---:|---:|---:|---:|---:|")
     for name, r in results.items():
         print(f"| {name} | {r['offered_per_s']:.0f} | {r['in_per_s']:.0f} | {r['out_per_s']:.0f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} |")

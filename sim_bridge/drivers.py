@@ -137,12 +137,45 @@ def config_from_dict(data: dict) -> RouterConfig:
                         seed, data.get("tlog_dir"))
 
 
-@dataclass
-class _UdpEndpoint:
-    link: int
-    sock: socket.socket
-    peer: tuple[str, int] | None
-    answer_last: bool
+class _UdpClient:
+    """A single UDP socket for ``udpout`` (fixed peer) or ``udpin`` (answer the last sender)."""
+
+    def __init__(self, url: str, where: str):
+        mode, host, port = _split_url(url, where)
+        if mode == "tcp":
+            raise ConfigError(f"{where}: {url!r}: a UDP link must be udpin or udpout")
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        if mode == "udpin":
+            self.sock.bind((host, port))
+            self.peer, self.answer_last = None, True
+        else:
+            self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+            self.peer, self.answer_last = (host, port), False
+
+    def recv_all(self) -> list[bytes]:
+        out = []
+        for _ in range(256):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                break
+            if self.answer_last:
+                self.peer = addr
+            out.append(data)
+        return out
+
+    def send(self, frames: list[bytes]) -> None:
+        if self.peer is None:
+            return
+        for chunk in _chunks(frames, MAX_DATAGRAM):
+            try:
+                self.sock.sendto(chunk, self.peer)
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 @dataclass
@@ -164,7 +197,7 @@ class RouterServer:
         merged = TlogWriter(tdir / "merged.tlog", epoch_us) if tdir else None
         self.router = Router(LinkModel(config.uav, config.ground, config.seed), merged_tlog=merged)
         self._sel = selectors.DefaultSelector()
-        self._udp: dict[int, _UdpEndpoint] = {}
+        self._udp: dict[int, _UdpClient] = {}
         self._tcp: dict[int, _TcpClient] = {}
         self._listeners: list[tuple[socket.socket, Endpoint]] = []
         self._epoch_us = epoch_us
@@ -181,15 +214,8 @@ class RouterServer:
                 self._sel.register(ls, selectors.EVENT_READ, ("listen", ep))
                 continue
             link = self._add_link(ep.name, ep)
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.setblocking(False)
-            if mode == "udpin":
-                s.bind((host, port))
-                self._udp[link] = _UdpEndpoint(link, s, None, True)
-            else:
-                s.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
-                self._udp[link] = _UdpEndpoint(link, s, (host, port), False)
-            self._sel.register(s, selectors.EVENT_READ, ("udp", link))
+            self._udp[link] = _UdpClient(ep.url, ep.name)
+            self._sel.register(self._udp[link].sock, selectors.EVENT_READ, ("udp", link))
 
     def _add_link(self, name: str, ep: Endpoint) -> int:
         tlog = TlogWriter(self._tdir / f"{name}.tlog", self._epoch_us) if self._tdir else None
@@ -211,14 +237,7 @@ class RouterServer:
     def _read(self, key, now):
         kind, ref = key.data
         if kind == "udp":
-            ep = self._udp[ref]
-            for _ in range(256):
-                try:
-                    data, addr = ep.sock.recvfrom(65535)
-                except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                    break
-                if ep.answer_last:
-                    ep.peer = addr
+            for data in self._udp[ref].recv_all():
                 self.router.receive(ref, data, now, datagram=True)
         elif kind == "listen":
             ls = key.fileobj
@@ -254,14 +273,7 @@ class RouterServer:
             batches.setdefault(link, []).append(raw)
         for link, frames in batches.items():
             if link in self._udp:
-                ep = self._udp[link]
-                if ep.peer is None:
-                    continue
-                for chunk in _chunks(frames, MAX_DATAGRAM):
-                    try:
-                        ep.sock.sendto(chunk, ep.peer)
-                    except OSError:
-                        pass  # nobody listening, or the buffer is full: UDP drops it
+                self._udp[link].send(frames)
             elif link in self._tcp:
                 try:
                     self._tcp[link].sock.sendall(b"".join(frames))
@@ -291,54 +303,13 @@ class RouterServer:
 
     def close(self) -> None:
         for ep in self._udp.values():
-            ep.sock.close()
+            ep.close()
         for c in self._tcp.values():
             c.sock.close()
         for ls, _ in self._listeners:
             ls.close()
         self._sel.close()
         self.router.close()
-
-
-class _UdpClient:
-    """A single UDP socket for ``udpout`` (fixed peer) or ``udpin`` (answer the last sender)."""
-
-    def __init__(self, url: str, where: str):
-        mode, host, port = _split_url(url, where)
-        if mode == "tcp":
-            raise ConfigError(f"{where}: {url!r}: the world connects over UDP (udpin or udpout)")
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        if mode == "udpin":
-            self.sock.bind((host, port))
-            self.peer, self.answer_last = None, True
-        else:
-            self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
-            self.peer, self.answer_last = (host, port), False
-
-    def recv_all(self) -> list[bytes]:
-        out = []
-        for _ in range(256):
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                break
-            if self.answer_last:
-                self.peer = addr
-            out.append(data)
-        return out
-
-    def send(self, frames: list[bytes]) -> None:
-        if self.peer is None:
-            return
-        for chunk in _chunks(frames, MAX_DATAGRAM):
-            try:
-                self.sock.sendto(chunk, self.peer)
-            except OSError:
-                pass
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 def run_world(world, connect: str, uav_links: dict[int, str] | None = None, speedup: float = 1.0,

@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from sim_bridge.framing import Framer
 from sim_bridge.linkmodel import LinkModel, LinkSettings
 from sim_bridge.router import Router
 from sim_bridge.tlog import TlogWriter, read_tlog

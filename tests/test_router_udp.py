@@ -76,7 +76,6 @@ def test_targeted_command_reaches_only_its_vehicle(net):
     c = _gcs(server)
     try:
         _collect(c, 1.0, ["HEARTBEAT"])
-        before = [face.stats.received for _, face, _ in vehicles]
         c.mav.command_long_send(2, 1, 178, 0, 0, 27.0, -1, 0, 0, 0, 0)  # DO_CHANGE_SPEED to vehicle 2 only
         acks = _collect(c, 1.5, ["COMMAND_ACK"])
         assert [a.get_srcSystem() for a in acks] == [2]

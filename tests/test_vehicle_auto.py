@@ -2,7 +2,6 @@
 
 import math
 
-import pytest
 
 from vehicles.drivers import run_lockstep
 from vehicles.mavlink_face import VehicleMavlink

@@ -1,7 +1,6 @@
 """The vehicle's MAVLink face, driven in memory with real pymavlink framing, and the
 QGC WPL 110 path through pymavlink's waypoint loader over UDP on 127.0.0.1."""
 
-import os
 import random
 import socket
 import threading

@@ -1,14 +1,12 @@
 """The world: sensing at R_S, threats, strikes resolved once, ADSB_VEHICLE for ground stations."""
 
 import dataclasses
-import math
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from disomp_mav.geodesy import LocalFrame
-from disomp_mav.scenario import Target, Threat, UavStart, load_scenario
-from sim_bridge import dialect
+from disomp_mav.scenario import Target, Threat, load_scenario
 from sim_bridge.world import CAMERA_COMPID, WORLD_SYSID, World
 
 
