@@ -8,7 +8,10 @@ in degrees, yaw a compass heading (0 = north, 90 = east), as MAVLink has them.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,6 +107,25 @@ class AircraftState:
         return math.degrees(math.atan2(self.ve_mps, self.vn_mps)) % 360.0
 
 
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Hold back what C++ code prints on file descriptor 1 (JSBSim's banner and load log)."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (embedded, some test runners): nothing to hide
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class Fdm:
     """One JSBSim aircraft, air-started at a home point, heading, altitude and airspeed."""
 
@@ -124,11 +146,13 @@ class Fdm:
             raise ValueError(f"unknown airframe {airframe!r} (known: {', '.join(AIRFRAMES)})") from None
         af = self.airframe
         self.home = (home_lat_deg, home_lon_deg, home_alt_m)
-        fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir(), None)
-        fdm.set_debug_level(0)
-        if af.path is not None:
-            fdm.set_aircraft_path(str(af.path))
-        if not fdm.load_model(af.model):
+        with _quiet_stdout():
+            fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir(), None)
+            fdm.set_debug_level(0)
+            if af.path is not None:
+                fdm.set_aircraft_path(str(af.path))
+            loaded = fdm.load_model(af.model)
+        if not loaded:
             raise RuntimeError(f"JSBSim could not load airframe {af.model!r}")
         fdm.set_dt(1.0 / rate_hz)
         v = af.cruise_airspeed_mps if airspeed_mps is None else airspeed_mps
