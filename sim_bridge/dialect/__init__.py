@@ -61,8 +61,14 @@ def _cache_path() -> Path:
     for name in _INCLUDES:
         if (src / name).exists():
             h.update((src / name).read_bytes())
+    name = f"disomp_{h.hexdigest()[:16]}.py"
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "disomp-mav" / "dialect"
-    return base / f"disomp_{h.hexdigest()[:16]}.py"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError:  # no writable home: the temporary folder will do
+        base = Path(tempfile.gettempdir()) / "disomp-mav-dialect"
+        base.mkdir(parents=True, exist_ok=True)
+    return base / name
 
 
 def load():
