@@ -65,7 +65,9 @@ def _scenario(args) -> int:
 def _vehicle(args) -> int:
     # The CLI is where the packages are wired together (DESIGN.md section 2): imported here,
     # so that the planner never depends on the flight model.
-    from vehicles.drivers import UdpLink, UrlError, parse_url, run_realtime
+    from disomp_mav.mavlink.links import open_link
+    from disomp_mav.mavlink.url import UrlError, parse_url
+    from vehicles.drivers import run_realtime
     from vehicles.fdm import AIRFRAMES
     from vehicles.mavlink_face import VehicleMavlink
     from vehicles.vehicle import Vehicle
@@ -86,7 +88,7 @@ def _vehicle(args) -> int:
         raise ScenarioError(f"--connect: {exc}") from None
     vehicle = Vehicle.air_start(args.sysid, args.airframe, lat, lon, alt, args.heading_deg, args.alt_agl_m)
     face = VehicleMavlink(vehicle)
-    link = UdpLink(args.connect)
+    link = open_link(args.connect)
 
     def report(v):
         s = v.state
@@ -120,7 +122,7 @@ def _router(args) -> int:
             if not sysid.isdigit():
                 raise ConfigError(f"--onboard: expected NAME=SYSID, got {spec!r}")
             owners[name] = int(sysid)
-        for flag, mode in (("udpin", "udpin"), ("udpout", "udpout"), ("tcp", "tcp")):
+        for flag, mode in (("udpin", "udpin"), ("udpout", "udpout"), ("tcp", "tcpin")):
             for spec in getattr(args, flag):
                 name, _, addr = spec.partition("=")
                 if not name or not addr:

@@ -28,10 +28,15 @@ __all__ = [
 
 @dataclass(frozen=True)
 class StateReport:
-    """Eq. 13: a UAV's position and heading at ``step``."""
+    """Eq. 13: a UAV's position and heading at ``step``.
+
+    In the kinematic simulator ``step`` is a whole step; in SITL a report is a neighbour's
+    telemetry (GLOBAL_POSITION_INT) and ``step`` the fraction of steps at which it was
+    sampled, so Eq. 14 moves it on by exactly the time it is old.
+    """
 
     uav: int
-    step: int
+    step: float
     x_m: float
     y_m: float
     heading_deg: float
@@ -79,12 +84,13 @@ class CommChannel:
 
     Range is judged between sender and receiver positions at the send step; loss is
     independent per receiver; every message arrives ``delay_steps`` steps after it was
-    sent (the next decision at the earliest). Randomness comes from the generator passed
-    in, so a run is reproducible for a seed.
+    sent (the next decision at the earliest; default: the parameters' ``delay_steps``).
+    Randomness comes from the generator passed in, so a run is reproducible for a seed.
     """
 
-    def __init__(self, params: CommParams, rng: np.random.Generator):
+    def __init__(self, params: CommParams, rng: np.random.Generator, delay_steps: int | None = None):
         self.params = params
+        self.delay_steps = params.delay_steps if delay_steps is None else delay_steps
         self._rng = rng
         self._queue: dict[int, dict[int, list[Message]]] = {}
         self.sent = 0
@@ -109,7 +115,7 @@ class CommChannel:
         if not messages:
             return
         sx, sy = positions[sender]
-        due = self._queue.setdefault(step + (0 if same_step else 1) + self.params.delay_steps, {})
+        due = self._queue.setdefault(step + (0 if same_step else 1) + self.delay_steps, {})
         for receiver, (rx, ry) in positions.items():
             if receiver == sender:
                 continue
@@ -139,7 +145,7 @@ class Neighbour:
     x_m: float
     y_m: float
     heading_deg: float
-    age_steps: int
+    age_steps: float
     next_xy: tuple[float, float] | None = None  # its committed position at the next step, if heard
     next_heading_deg: float | None = None
 
@@ -169,7 +175,9 @@ class NeighbourTable:
         """Every neighbour heard within the timeout, dead-reckoned to ``step``.
 
         Eq. 14: a report from step k_j < k is moved (k - k_j) steps of length d along its
-        heading; a fresh report is used as it is.
+        heading; a fresh report is used as it is. A neighbour whose committed next step for
+        ``step`` has been heard is known exactly: from its fresh report, or, when the report
+        is older, from the start of that step (its end less one step along its course).
         """
         out = []
         for uav in sorted(self._latest):
@@ -177,11 +185,16 @@ class NeighbourTable:
             age = step - r.step
             if age > self._timeout:
                 continue
+            intent = self._intents.get(uav)
+            if intent is not None and intent.step == step:
+                if age == 0:
+                    out.append(Neighbour(uav, r.x_m, r.y_m, r.heading_deg, 0, (intent.x_m, intent.y_m), intent.heading_deg))
+                else:
+                    hi = math.radians(intent.heading_deg)
+                    sx, sy = intent.x_m - self._step_m * math.cos(hi), intent.y_m - self._step_m * math.sin(hi)
+                    out.append(Neighbour(uav, sx, sy, intent.heading_deg, 0, (intent.x_m, intent.y_m), intent.heading_deg))
+                continue
             h = math.radians(r.heading_deg)
             ahead = max(age, 0) * self._step_m
-            intent = self._intents.get(uav)
-            if age == 0 and intent is not None and intent.step == step:
-                out.append(Neighbour(uav, r.x_m, r.y_m, r.heading_deg, 0, (intent.x_m, intent.y_m), intent.heading_deg))
-            else:
-                out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
+            out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
         return out

@@ -9,7 +9,9 @@ from pathlib import Path
 
 from .kinematic import RunResult
 
-__all__ = ["write_run", "plot_run", "write_json"]
+__all__ = ["write_run", "write_trajectory", "plot_run", "write_json"]
+
+TRAJECTORY_COLUMNS = ["step", "t_s", "uav", "x_m", "y_m", "heading_deg"]
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -24,16 +26,21 @@ def write_run(result: RunResult, out_dir: str | Path, plot: bool = True) -> Path
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "summary.json", result.summary)
-    tmp = out / "trajectory.csv.tmp"
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["step", "uav", "x_m", "y_m", "heading_deg"])
-        for step, uav, x, y, h in result.trajectory:
-            w.writerow([step, uav, f"{x:.3f}", f"{y:.3f}", f"{h:.4f}"])
-    os.replace(tmp, out / "trajectory.csv")
+    write_trajectory(out / "trajectory.csv", result.trajectory)
     if plot:
         plot_run(result, out / "mission.png")
     return out
+
+
+def write_trajectory(path: Path, rows) -> None:
+    """trajectory.csv: one row per UAV per step (``t_s``: simulated seconds from step 0)."""
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(TRAJECTORY_COLUMNS)
+        for r in sorted(rows, key=lambda r: (r.step, r.uav)):
+            w.writerow([r.step, f"{r.t_s:.3f}", r.uav, f"{r.x_m:.3f}", f"{r.y_m:.3f}", f"{r.heading_deg:.4f}"])
+    os.replace(tmp, path)
 
 
 def plot_run(result: RunResult, path: str | Path) -> None:
@@ -52,8 +59,8 @@ def plot_run(result: RunResult, path: str | Path) -> None:
         ax.add_patch(Circle((t.x_m / km, t.y_m / km), t.radius_m / km, fill=False, color="tab:red", lw=1.2))
         ax.text(t.x_m / km, t.y_m / km, f"threat {t.id}", color="tab:red", ha="center", va="center", fontsize=8)
     paths: dict[int, list[tuple[float, float]]] = {}
-    for _, uav, x, y, _ in result.trajectory:
-        paths.setdefault(uav, []).append((x / km, y / km))
+    for r in result.trajectory:
+        paths.setdefault(r.uav, []).append((r.x_m / km, r.y_m / km))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for n, (uav, pts) in enumerate(sorted(paths.items())):
         xs, ys = zip(*pts)

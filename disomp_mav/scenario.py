@@ -33,6 +33,7 @@ __all__ = [
     "TargetModel",
     "Target",
     "Threat",
+    "Event",
     "Scenario",
     "ScenarioError",
     "BUILTIN_NAMES",
@@ -110,7 +111,6 @@ class UavStart:
     y_m: float = _f(0.0, "start position, north of the origin")
     heading_deg: float | None = _f(None, "start heading; absent: drawn from the run's seed", lo=-360.0, hi=360.0)
     join_step: int = _f(0, "step at which the UAV enters the mission", lo=0)
-    lost_step: int | None = _f(None, "step at which the UAV is lost (stops flying and reporting); absent: never", lo=0)
 
 
 @dataclass(frozen=True)
@@ -139,6 +139,8 @@ class CommParams:
     range_m: float = _f(math.inf, "largest distance over which a message arrives", lo=0.0)
     loss_prob: float = _f(0.0, "probability that a message is lost, independently", lo=0.0, hi=1.0)
     delay_steps: int = _f(0, "steps a message takes to arrive", lo=0)
+    latency_s: float = _f(0.0, "SITL: the link model's latency between two UAVs, on top of delay_steps; the kinematic simulator adds the whole steps it spans to the delay", lo=0.0)
+    jitter_s: float = _f(0.0, "SITL: a uniform extra delay in [0, jitter_s] per frame (the kinematic simulator has none)", lo=0.0)
     neighbour_timeout_steps: int = _f(30, "a neighbour unheard for this long is no longer predicted (Eq. 14)", lo=1)
 
 
@@ -174,6 +176,15 @@ class Threat:
 
 
 @dataclass(frozen=True)
+class Event:
+    """Something that happens to a UAV at a step."""
+
+    step: int = _f(0, "step at which it happens", lo=0)
+    uav: int = _f(1, "the UAV's id", lo=1, hi=250)
+    kind: str = _f("lost", "'lost': the UAV stops flying and reporting (in SITL its vehicle and planner stop)", choices=("lost",))
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole mission: area, UAVs, targets, threats and planner parameters."""
 
@@ -187,12 +198,17 @@ class Scenario:
     uav: tuple[UavStart, ...] = field(default=(), metadata={"doc": "the UAVs"})
     target: tuple[Target, ...] = field(default=(), metadata={"doc": "the targets"})
     threat: tuple[Threat, ...] = field(default=(), metadata={"doc": "the threats"})
+    event: tuple[Event, ...] = field(default=(), metadata={"doc": "what happens to UAVs during the mission"})
+
+    def lost_step(self, uav_id: int) -> int | None:
+        """The step at which UAV ``uav_id`` is lost, or None."""
+        return next((e.step for e in self.event if e.kind == "lost" and e.uav == uav_id), None)
 
 
 # ---------------------------------------------------------------------------- loading
 
 _TABLES = {"area": Area, "uav_model": UavModel, "aco": AcoParams, "comm": CommParams, "target_model": TargetModel}
-_ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat}
+_ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat, "event": Event}
 
 
 def _base_type(tp):
@@ -305,9 +321,18 @@ def _validate(sc: Scenario) -> None:
                 v = getattr(item, coord)
                 if not 0.0 <= v <= top:
                     raise ScenarioError(f"{key}[{i}].{coord}: {v:g} is outside the area [0, {top:g}]")
+    joins = {u.id: u.join_step for u in sc.uav}
+    lost: set[int] = set()
+    for i, e in enumerate(sc.event):
+        if e.uav not in joins:
+            raise ScenarioError(f"event[{i}].uav: no [[uav]] has id {e.uav}")
+        if e.step <= joins[e.uav]:
+            raise ScenarioError(f"event[{i}].step: {e.step} is not after UAV {e.uav}'s join_step {joins[e.uav]}")
+        if e.kind == "lost":
+            if e.uav in lost:
+                raise ScenarioError(f"event[{i}].uav: UAV {e.uav} is already lost")
+            lost.add(e.uav)
     for i, u in enumerate(sc.uav):
-        if u.lost_step is not None and u.lost_step <= u.join_step:
-            raise ScenarioError(f"uav[{i}].lost_step: {u.lost_step} is not after join_step {u.join_step}")
         for t in sc.threat:
             limit = t.radius_m * sc.uav_model.threat_margin_ratio
             if math.hypot(u.x_m - t.x_m, u.y_m - t.y_m) < limit:

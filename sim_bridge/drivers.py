@@ -20,26 +20,18 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from disomp_mav.mavlink.clock import Pacer
+from disomp_mav.mavlink.drive import run_core
+from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
+from disomp_mav.mavlink.links import LinkError, UdpLink, open_link
+from disomp_mav.mavlink.tlog import TlogWriter
+from disomp_mav.mavlink.url import UrlError, parse_url
+
 from .linkmodel import LinkModel, LinkSettings
 from .router import Router
-from .tlog import TlogWriter
+from .world import WORLD_LINK, camera_link
 
 __all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer", "run_world"]
-
-
-MAX_DATAGRAM = 1400  # bytes: under a typical MTU
-
-
-def _chunks(frames: list[bytes], limit: int):
-    buf, size = [], 0
-    for f in frames:
-        if buf and size + len(f) > limit:
-            yield b"".join(buf)
-            buf, size = [], 0
-        buf.append(f)
-        size += len(f)
-    if buf:
-        yield b"".join(buf)
 
 
 class ConfigError(ValueError):
@@ -64,17 +56,13 @@ class RouterConfig:
     tlog_dir: str | None = None
 
 
-def _split_url(url: str, where: str) -> tuple[str, str, int]:
+def _check_url(url, where: str) -> None:
+    if not isinstance(url, str):
+        raise ConfigError(f"{where}: expected an address string, got {url!r}")
     try:
-        mode, host, port = url.split(":")
-        port_n = int(port)
-    except ValueError:
-        raise ConfigError(f"{where}: {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT") from None
-    if mode not in ("udpin", "udpout", "tcp"):
-        raise ConfigError(f"{where}: {url!r}: unknown endpoint type {mode!r}")
-    if not 0 <= port_n < 65536:
-        raise ConfigError(f"{where}: {url!r}: port out of range")
-    return mode, host, port_n
+        parse_url(url)
+    except UrlError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def _settings(data, where: str) -> LinkSettings:
@@ -118,7 +106,7 @@ def config_from_dict(data: dict) -> RouterConfig:
         where = f"endpoint[{i}]"
         if not isinstance(e, dict) or "url" not in e or "name" not in e:
             raise ConfigError(f"{where}: needs name and url")
-        _split_url(e["url"], f"{where}.url")
+        _check_url(e["url"], f"{where}.url")
         kind = e.get("kind", "ground")
         if kind not in ("ground", "onboard"):
             raise ConfigError(f"{where}.kind: must be 'ground' or 'onboard', got {kind!r}")
@@ -137,98 +125,79 @@ def config_from_dict(data: dict) -> RouterConfig:
                         seed, data.get("tlog_dir"))
 
 
-class _UdpClient:
-    """A single UDP socket for ``udpout`` (fixed peer) or ``udpin`` (answer the last sender)."""
-
-    def __init__(self, url: str, where: str):
-        mode, host, port = _split_url(url, where)
-        if mode == "tcp":
-            raise ConfigError(f"{where}: {url!r}: a UDP link must be udpin or udpout")
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        if mode == "udpin":
-            self.sock.bind((host, port))
-            self.peer, self.answer_last = None, True
-        else:
-            self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
-            self.peer, self.answer_last = (host, port), False
-
-    def recv_all(self) -> list[bytes]:
-        out = []
-        for _ in range(256):
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                break
-            if self.answer_last:
-                self.peer = addr
-            out.append(data)
-        return out
-
-    def send(self, frames: list[bytes]) -> None:
-        if self.peer is None:
-            return
-        for chunk in _chunks(frames, MAX_DATAGRAM):
-            try:
-                self.sock.sendto(chunk, self.peer)
-            except OSError:
-                pass
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 @dataclass
 class _TcpClient:
     link: int
     sock: socket.socket
-    out: bytearray = field(default_factory=bytearray)
 
 
 class RouterServer:
-    """Sockets around a :class:`Router`; :meth:`run` loops until ``stop()`` or ``seconds``."""
+    """Sockets around a :class:`Router`; :meth:`run` loops until ``stop()`` or ``seconds``.
 
-    def __init__(self, config: RouterConfig):
+    Endpoints by address kind: ``udpin`` and ``udpout`` are one link each; ``tcpin`` listens
+    and makes every client a link of its own; ``tcp`` (a TCP server elsewhere, e.g. ArduPilot
+    SITL) and a serial device are one link each. Time is the router's wall clock since it
+    started, or, given a ``clock`` (:class:`disomp_mav.mavlink.clock.Pacer`), that clock's
+    virtual time, which then also stamps the tlogs (from the virtual epoch).
+    """
+
+    def __init__(self, config: RouterConfig, clock=None):
         self.config = config
-        self.t0_wall = time.time()
+        self._clock = clock
         self._t0 = time.monotonic()
         tdir = Path(config.tlog_dir) if config.tlog_dir else None
-        epoch_us = int(self.t0_wall * 1e6)
+        epoch_us = VIRTUAL_EPOCH_US if clock is not None else int(time.time() * 1e6)
+        self._epoch_us = epoch_us
+        self._tdir = tdir
         merged = TlogWriter(tdir / "merged.tlog", epoch_us) if tdir else None
         self.router = Router(LinkModel(config.uav, config.ground, config.seed), merged_tlog=merged)
         self._sel = selectors.DefaultSelector()
-        self._udp: dict[int, _UdpClient] = {}
+        self._udp: dict[int, UdpLink] = {}
+        self._streams: dict[int, object] = {}  # tcp clients of ours and serial ports
         self._tcp: dict[int, _TcpClient] = {}
         self._listeners: list[tuple[socket.socket, Endpoint]] = []
-        self._epoch_us = epoch_us
-        self._tdir = tdir
-        for ep in config.endpoints:
-            mode, host, port = _split_url(ep.url, ep.name)
-            if mode == "tcp":
-                ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-                ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                ls.bind((host, port))
-                ls.listen(8)
-                ls.setblocking(False)
-                self._listeners.append((ls, ep))
-                self._sel.register(ls, selectors.EVENT_READ, ("listen", ep))
-                continue
-            link = self._add_link(ep.name, ep)
-            self._udp[link] = _UdpClient(ep.url, ep.name)
-            self._sel.register(self._udp[link].sock, selectors.EVENT_READ, ("udp", link))
+        try:
+            for ep in config.endpoints:
+                self._open(ep)
+        except (LinkError, OSError) as exc:
+            self.close()
+            raise ConfigError(f"endpoint {ep.name}: {exc}") from None
+
+    def _open(self, ep: Endpoint) -> None:
+        u = parse_url(ep.url)
+        if u.kind == "tcpin":
+            ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                ls.bind((u.host, u.port))
+            except OSError:
+                ls.close()
+                raise
+            ls.listen(8)
+            ls.setblocking(False)
+            self._listeners.append((ls, ep))
+            self._sel.register(ls, selectors.EVENT_READ, ("listen", ep))
+            return
+        link_obj = open_link(u)
+        link = self._add_link(ep.name, ep)
+        if isinstance(link_obj, UdpLink):
+            self._udp[link] = link_obj
+            self._sel.register(link_obj.sock, selectors.EVENT_READ, ("udp", link))
+        else:
+            self._streams[link] = link_obj
 
     def _add_link(self, name: str, ep: Endpoint) -> int:
         tlog = TlogWriter(self._tdir / f"{name}.tlog", self._epoch_us) if self._tdir else None
         return self.router.add_link(name, ep.kind, ep.owner, ep.settings, tlog=tlog)
 
     def now_s(self) -> float:
-        return time.monotonic() - self._t0
+        return self._clock.now() if self._clock is not None else time.monotonic() - self._t0
 
     def port_of(self, name: str) -> int:
         """The local port an endpoint is bound to (useful with port 0)."""
         for link, ep in self._udp.items():
             if self.router.name_of(link) == name:
-                return ep.sock.getsockname()[1]
+                return ep.local_port
         for ls, ep in self._listeners:
             if ep.name == name:
                 return ls.getsockname()[1]
@@ -243,7 +212,7 @@ class RouterServer:
             ls = key.fileobj
             try:
                 conn, addr = ls.accept()
-            except BlockingIOError:
+            except OSError:  # nothing to accept after all, or out of descriptors: try later
                 return
             conn.setblocking(False)
             link = self._add_link(f"{ref.name}-{addr[0]}:{addr[1]}", ref)
@@ -274,6 +243,8 @@ class RouterServer:
         for link, frames in batches.items():
             if link in self._udp:
                 self._udp[link].send(frames)
+            elif link in self._streams:
+                self._streams[link].send(frames)
             elif link in self._tcp:
                 try:
                     self._tcp[link].sock.sendall(b"".join(frames))
@@ -283,11 +254,20 @@ class RouterServer:
     def step(self, timeout_s: float = 0.01) -> None:
         now = self.now_s()
         due = self.router.next_due_s()
-        wait = timeout_s if due is None else max(0.0, min(timeout_s, due - now))
+        if self._streams:
+            timeout_s = min(timeout_s, 0.005)  # stream links are polled, not selected
+        wait = timeout_s if due is None else max(0.0, min(timeout_s, (due - now) / self._speedup))
         for key, _ in self._sel.select(wait):
             self._read(key, self.now_s())
+        for link, stream in self._streams.items():
+            for data in stream.recv_all():
+                self.router.receive(link, data, self.now_s(), datagram=False)
         self._send(self.now_s())
         self.router.flush_tlogs(self.now_s())
+
+    @property
+    def _speedup(self) -> float:
+        return self._clock.speedup if self._clock is not None else 1.0
 
     def run(self, stop=None, seconds: float | None = None) -> None:
         t_end = None if seconds is None else self.now_s() + seconds
@@ -304,6 +284,8 @@ class RouterServer:
     def close(self) -> None:
         for ep in self._udp.values():
             ep.close()
+        for st in self._streams.values():
+            st.close()
         for c in self._tcp.values():
             c.sock.close()
         for ls, _ in self._listeners:
@@ -313,35 +295,27 @@ class RouterServer:
 
 
 def run_world(world, connect: str, uav_links: dict[int, str] | None = None, speedup: float = 1.0,
-              seconds: float | None = None, stop=None, report=None, report_every_s: float = 10.0) -> None:
-    """Drive a :class:`sim_bridge.world.World` in real time (times ``speedup``): its own frames,
-    and any UAV's camera frames without a link of their own, go out on ``connect``; a UAV
-    listed in ``uav_links`` gets its camera frames on its own link (an onboard link of that UAV
-    at the router)."""
-    if speedup <= 0:
-        raise ValueError(f"speedup must be positive, got {speedup}")
-    main = _UdpClient(connect, "--connect")
-    cams = {sysid: _UdpClient(url, f"--uav-link {sysid}") for sysid, url in (uav_links or {}).items()}
-    t0 = time.monotonic()
-    next_report = 0.0
+              seconds: float | None = None, stop=None, report=None, report_every_s: float = 10.0,
+              pacer: Pacer | None = None) -> None:
+    """Drive a :class:`sim_bridge.world.World` in real time (times ``speedup``, or on a shared
+    ``pacer``): its own frames, and any UAV's camera frames without a link of their own, go
+    out on ``connect``; a UAV listed in ``uav_links`` gets its camera frames on its own link
+    (an onboard link of that UAV at the router)."""
+    pacer = pacer or Pacer(speedup, name="world")
+    links = {WORLD_LINK: open_link(connect)}
     try:
-        while not (stop and stop()):
-            now = (time.monotonic() - t0) * speedup
-            if seconds is not None and now >= seconds:
-                break
-            for link in (main, *cams.values()):
-                for data in link.recv_all():
-                    world.receive(data, now)
-            out: dict[int, list[bytes]] = {}
-            for sysid, frame in world.poll(now):
-                out.setdefault(sysid if sysid in cams else 0, []).append(frame)
-            for sysid, frames in out.items():
-                (cams[sysid] if sysid in cams else main).send(frames)
-            if report is not None and now >= next_report:
+        for sysid, url in (uav_links or {}).items():
+            links[camera_link(sysid)] = open_link(url)
+        next_report = [-float("inf")]
+
+        def tick(now):
+            if report is not None and now >= next_report[0]:
                 report(world, now)
-                next_report = now + report_every_s
-            time.sleep(0.01)
+                next_report[0] = now + report_every_s
+
+        t0 = pacer.now()
+        run_core(world, links, pacer, default_link=WORLD_LINK, stop=stop,
+                 until_s=None if seconds is None else t0 + seconds, on_tick=tick)
     finally:
-        main.close()
-        for c in cams.values():
-            c.close()
+        for link in links.values():
+            link.close()

@@ -23,9 +23,10 @@ import heapq
 import struct
 from dataclasses import dataclass, field
 
-from .framing import Frame, Framer
+from disomp_mav.mavlink.framing import Frame, Framer
+from disomp_mav.mavlink.tlog import TlogWriter
+
 from .linkmodel import LinkModel, LinkSettings
-from .tlog import TlogWriter
 
 __all__ = ["Router", "LinkStats"]
 

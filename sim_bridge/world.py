@@ -1,20 +1,22 @@
-"""The world: ground truth that no UAV sees directly, as a core without sockets or clock.
+"""The world: ground truth that no UAV sees directly, as a MAVLink core without sockets or clock.
 
-    world.receive(data, now_s)          # MAVLink from the router
-    world.poll(now_s) -> [(sysid, frame)]
+    world.receive(link, data, now_s)     # MAVLink from the router
+    world.poll(now_s) -> [Outgoing]      # link "world" for its own frames, "uav<i>" for UAV i's camera
 
-For a scenario, the world moves the targets in simulation time (the kinematic simulator's
-target motion, one scenario step at a time), holds the threats, and reads each vehicle's
-position from its GLOBAL_POSITION_INT (compid 1). For each UAV it sends, from that UAV's
-camera (sysid i, compid 100), a DISOMP_TARGET_REPORT for every live target within R_S and
-a DISOMP_THREAT_REPORT for every threat within sensing range (lambda R_T +
-``threat_sense_m``), at ``sensor_rate_hz``. A UAV strikes by claiming a target
-(DISOMP_TARGET_STATUS, state CLAIMED); the world resolves the strike when that UAV is
-within R_A of the target, once, and reports DISOMP_TARGET_STATUS DESTROYED from its own
-sysid 251. It shows the live targets to ground stations as ADSB_VEHICLE.
+The truth is :class:`disomp_mav.world.truth.TargetTruth`, the kinematic simulator's own:
+targets move one scenario step per ``step_s`` of mission time (smoothly in between, along
+the step's heading), so the positions at each step boundary are the kinematic ones for the
+same seed. The world reads each vehicle's position from its GLOBAL_POSITION_INT (compid 1)
+and, for each UAV whose position is fresh, sends from that UAV's camera (sysid i, compid 100)
+to its planner (target i, compid 191) a DISOMP_TARGET_REPORT for every live target within R_S
+and a DISOMP_THREAT_REPORT for every threat within sensing range, at ``sensor_rate_hz``.
 
-``poll`` returns frames keyed by the sysid whose link should carry them: a UAV's camera
-frames by its sysid, the world's own by 251.
+A UAV strikes by claiming a target (DISOMP_TARGET_STATUS CLAIMED from its own planner: the
+claim's ``uav_sysid`` must be the sender's sysid). The world resolves the strike as soon as
+that UAV is within R_A of the target while its claim is fresh, once, and tells the striker's
+planner (DISOMP_TARGET_STATUS DESTROYED from sysid 251, addressed to it); the planner tells
+the others, as in the kinematic simulator. Ground stations see the live targets as
+ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251.
 """
 
 from __future__ import annotations
@@ -24,18 +26,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from disomp_mav import dialect
 from disomp_mav.geodesy import LocalFrame
-from disomp_mav.kinematic import TargetTruth
+from disomp_mav.mavlink.core import Outgoing
+from disomp_mav.mavlink.framing import Framer
+from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
+from disomp_mav.physical import MissionClock
 from disomp_mav.scenario import Scenario
+from disomp_mav.world.truth import TargetTruth, sensed_threats
 
-from . import dialect
-from .framing import Framer
+__all__ = ["World", "WorldEvent", "WORLD_SYSID", "CAMERA_COMPID", "WORLD_LINK", "camera_link"]
 
-__all__ = ["World", "WorldEvent", "WORLD_SYSID", "CAMERA_COMPID"]
-
-WORLD_SYSID = 251
-CAMERA_COMPID = 100
+WORLD_LINK = "world"
 _GLOBAL_POSITION_INT = 33
+
+
+def camera_link(sysid: int) -> str:
+    """The name of the world's link that carries UAV ``sysid``'s camera frames."""
+    return f"uav{sysid}"
 
 
 @dataclass(frozen=True)
@@ -48,28 +56,36 @@ class WorldEvent:
 
 @dataclass
 class World:
+    """The truth of ``scenario`` (as flown: see :func:`disomp_mav.physical.flown_at`), from
+    ``seed``, on ``clock`` (default: step 0 at mission time 0)."""
+
     scenario: Scenario
     seed: int = 0
+    clock: MissionClock | None = None
     sensor_rate_hz: float = 2.0
     adsb_rate_hz: float = 1.0
-    claim_timeout_s: float = 3.0
+    claim_steps: float = 1.5       # a claim stays valid this many steps (a planner claims every step)
+    fresh_s: float = 2.0           # a UAV whose position is older than this is not sensed for
     positions: dict[int, tuple[float, float]] = field(default_factory=dict)  # sysid -> local (x_east, y_north)
     events: list[WorldEvent] = field(default_factory=list)
 
     def __post_init__(self):
         sc = self.scenario
+        if self.clock is None:
+            self.clock = MissionClock(sc.uav_model.step_s)
         self.D = dialect.load()
         self.frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
         self.targets = TargetTruth(sc, np.random.default_rng(np.random.SeedSequence(self.seed).spawn(1)[0]))
-        self._steps = 0
+        self.destroyed_at: dict[int, tuple[float, float]] = {}
+        self._seen_at: dict[int, float] = {}
         self._framer = Framer()
         self._mav = {}  # (sysid, compid) -> encoder, so each source keeps its own sequence
         self._claims: dict[int, tuple[int, float]] = {}  # uav -> (target, t_s)
-        self._next_sensor = 0.0
-        self._next_adsb = 0.0
-        self._out: list[tuple[int, bytes]] = []
+        self._next_sensor = -math.inf
+        self._next_adsb = -math.inf
+        self._out: list[Outgoing] = []
         self._detected: set[tuple[int, int]] = set()
-        self._boot_s: float | None = None
+        self.bad_frames = 0
 
     # ------------------------------------------------------------------ input
 
@@ -79,93 +95,105 @@ class World:
             self._mav[key] = self.D.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         return self._mav[key]
 
-    def receive(self, data: bytes, now_s: float, datagram: bool = True) -> None:
+    def receive(self, link: str, data: bytes, now_s: float, datagram: bool = True) -> None:
+        """Frames from the router on any of the world's links."""
         rx = self._enc(WORLD_SYSID, 0)
         for fr in self._framer.feed(data, datagram=datagram):
-            if fr.msgid == _GLOBAL_POSITION_INT and fr.compid == 1 and len(fr.payload) >= 12:
+            if fr.msgid == _GLOBAL_POSITION_INT and fr.compid == AUTOPILOT_COMPID and len(fr.payload) >= 12:
                 lat, lon = np.frombuffer(fr.payload.ljust(12, b"\0")[4:12], dtype="<i4")
+                if lat == 0 and lon == 0:
+                    continue  # no fix yet: not a place
                 self.positions[fr.sysid] = self.frame.to_local(lat / 1e7, lon / 1e7)
-            elif fr.msgid == self.D.MAVLINK_MSG_ID_DISOMP_TARGET_STATUS:
+                self._seen_at[fr.sysid] = now_s
+            elif fr.msgid == self.D.MAVLINK_MSG_ID_DISOMP_TARGET_STATUS and fr.compid == PLANNER_COMPID:
                 try:
-                    (msg,) = rx.parse_buffer(fr.raw) or [None]
-                except Exception:
+                    msg = rx.decode(bytearray(fr.raw))
+                except self.D.MAVError:
+                    self.bad_frames += 1
                     continue
-                if msg is not None and msg.state == self.D.DISOMP_TARGET_STATE_CLAIMED:
+                # only a UAV's own planner claims for it
+                if msg.state == self.D.DISOMP_TARGET_STATE_CLAIMED and msg.uav_sysid == fr.sysid:
                     self._claims[msg.uav_sysid] = (msg.target_id, now_s)
 
     # ------------------------------------------------------------------ time
 
-    def _advance(self, now_s: float) -> None:
-        step_s = self.scenario.uav_model.step_s
-        while (self._steps + 1) * step_s <= now_s:
+    def _state(self, now_s: float):
+        """The targets at ``now_s``: whole steps taken, then the fraction of this one."""
+        step = self.clock.step_at(now_s)
+        while step >= self.targets.steps + 1:
             self.targets.move()
-            self._steps += 1
+        return self.targets.state_at(step - self.targets.steps)
 
     def _boot_ms(self, now_s: float) -> int:
-        if self._boot_s is None:
-            self._boot_s = now_s
-        return int((now_s - self._boot_s) * 1000) & 0xFFFFFFFF
+        return int(max(0.0, now_s) * 1000) & 0xFFFFFFFF
 
-    def _resolve_strikes(self, now_s: float) -> None:
+    def _fresh(self, uav: int, now_s: float) -> bool:
+        return now_s - self._seen_at.get(uav, -math.inf) <= self.fresh_s
+
+    def _resolve_strikes(self, now_s: float, state) -> None:
         ra = self.scenario.uav_model.attack_radius_m
-        t = self.targets
-        for uav, (tid, t_claim) in list(self._claims.items()):
-            if now_s - t_claim > self.claim_timeout_s or uav not in self.positions or tid not in t.ids:
+        claim_s = self.claim_steps * self.clock.step_s
+        for uav, (tid, t_claim) in sorted(self._claims.items()):
+            if now_s - t_claim > claim_s or uav not in self.positions or not self._fresh(uav, now_s):
                 continue
-            i = t.ids.index(tid)
             ux, uy = self.positions[uav]
-            if t.alive[i] and math.hypot(t.x[i] - ux, t.y[i] - uy) <= ra:
-                t.alive[i] = False
+            if self.targets.strike(tid, ux, uy, ra, state):
+                i = self.targets.index(tid)
+                self.destroyed_at[tid] = (float(state.x[i]), float(state.y[i]))
                 del self._claims[uav]
                 self.events.append(WorldEvent(now_s, uav, tid, "destroyed"))
-                m = self._enc(WORLD_SYSID, 1)
-                self._out.append((WORLD_SYSID, m.disomp_target_status_encode(
-                    self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0).pack(m)))
+                m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
+                self._out.append(Outgoing(WORLD_LINK, m.disomp_target_status_encode(
+                    uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0).pack(m)))
+                self._out.append(Outgoing(WORLD_LINK, m.statustext_encode(
+                    self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()).pack(m)))
 
-    def _sense(self, now_s: float) -> None:
+    def _sense(self, now_s: float, state) -> None:
         sc = self.scenario
         rs = sc.uav_model.detect_radius_m
-        t = self.targets
         ms = self._boot_ms(now_s)
         for uav in sorted(self.positions):
+            if not self._fresh(uav, now_s):
+                continue
             ux, uy = self.positions[uav]
             cam = self._enc(uav, CAMERA_COMPID)
-            for i in np.flatnonzero(t.alive & ((t.x - ux) ** 2 + (t.y - uy) ** 2 <= rs * rs)):
-                lat, lon = self.frame.to_global(float(t.x[i]), float(t.y[i]))
-                course = (90.0 - float(t.heading[i])) % 360.0  # scenario heading (ccw from east) -> compass
-                self._out.append((uav, cam.disomp_target_report_encode(ms, t.ids[i], int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                                                        course, float(t.speed[i]), float(t.value[i])).pack(cam)))
-                if (uav, t.ids[i]) not in self._detected:
-                    self._detected.add((uav, t.ids[i]))
-                    self.events.append(WorldEvent(now_s, uav, t.ids[i], "detected"))
-            for th in sc.threat:
-                if math.hypot(th.x_m - ux, th.y_m - uy) <= th.radius_m * sc.uav_model.threat_margin_ratio + sc.uav_model.threat_sense_m:
-                    lat, lon = self.frame.to_global(th.x_m, th.y_m)
-                    self._out.append((uav, cam.disomp_threat_report_encode(ms, th.id, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                                                            th.radius_m).pack(cam)))
+            link = camera_link(uav)
+            for i in self.targets.seen_from(ux, uy, rs, state):
+                lat, lon = self.frame.to_global(float(state.x[i]), float(state.y[i]))
+                course = (90.0 - float(state.heading[i])) % 360.0  # scenario heading (ccw from east) -> compass
+                self._out.append(Outgoing(link, cam.disomp_target_report_encode(
+                    uav, PLANNER_COMPID, ms, self.targets.ids[i], int(round(lat * 1e7)), int(round(lon * 1e7)),
+                    course, float(state.speed[i]), float(self.targets.value[i])).pack(cam)))
+                if (uav, self.targets.ids[i]) not in self._detected:
+                    self._detected.add((uav, self.targets.ids[i]))
+                    self.events.append(WorldEvent(now_s, uav, self.targets.ids[i], "detected"))
+            for th in sensed_threats(sc, ux, uy):
+                lat, lon = self.frame.to_global(th.x_m, th.y_m)
+                self._out.append(Outgoing(link, cam.disomp_threat_report_encode(
+                    uav, PLANNER_COMPID, ms, th.id, int(round(lat * 1e7)), int(round(lon * 1e7)), th.radius_m).pack(cam)))
 
-    def _adsb(self, now_s: float) -> None:
+    def _adsb(self, state) -> None:
         t = self.targets
-        m = self._enc(WORLD_SYSID, 1)
+        m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
         flags = (self.D.ADSB_FLAGS_VALID_COORDS | self.D.ADSB_FLAGS_VALID_ALTITUDE | self.D.ADSB_FLAGS_VALID_HEADING
                  | self.D.ADSB_FLAGS_VALID_VELOCITY | self.D.ADSB_FLAGS_VALID_CALLSIGN)
         alt_mm = int(self.scenario.area.origin_alt_m * 1000)
         for i in np.flatnonzero(t.alive):
-            lat, lon = self.frame.to_global(float(t.x[i]), float(t.y[i]))
-            course = (90.0 - float(t.heading[i])) % 360.0
-            self._out.append((WORLD_SYSID, m.adsb_vehicle_encode(
+            lat, lon = self.frame.to_global(float(state.x[i]), float(state.y[i]))
+            course = (90.0 - float(state.heading[i])) % 360.0
+            self._out.append(Outgoing(WORLD_LINK, m.adsb_vehicle_encode(
                 0xD15000 + t.ids[i], int(round(lat * 1e7)), int(round(lon * 1e7)), self.D.ADSB_ALTITUDE_TYPE_GEOMETRIC, alt_mm,
-                int(course * 100) % 36000, int(float(t.speed[i]) * 100), 0, f"TGT{t.ids[i]:02d}".encode(),
+                int(course * 100) % 36000, int(float(state.speed[i]) * 100), 0, f"TGT{t.ids[i]:02d}".encode(),
                 self.D.ADSB_EMITTER_TYPE_SERVICE_SURFACE, 1, flags, 0).pack(m)))
 
-    def poll(self, now_s: float) -> list[tuple[int, bytes]]:
-        self._advance(now_s)
-        self._resolve_strikes(now_s)
+    def poll(self, now_s: float) -> list[Outgoing]:
+        state = self._state(now_s)
+        self._resolve_strikes(now_s, state)
         if now_s >= self._next_sensor:
             self._next_sensor = now_s + 1.0 / self.sensor_rate_hz
-            self._sense(now_s)
+            self._sense(now_s, state)
         if now_s >= self._next_adsb:
             self._next_adsb = now_s + 1.0 / self.adsb_rate_hz
-            self._adsb(now_s)
+            self._adsb(state)
         out, self._out = self._out, []
         return out

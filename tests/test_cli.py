@@ -20,7 +20,8 @@ def test_run_writes_summary_trajectory_and_plot(tmp_path, capsys):
     assert (s["scenario"], s["planner"], s["seed"], s["steps"]) == ("paper-case4", "disomp", 3, 120)
     assert set(s["decision_ms"]) == {"median", "p99"}
     rows = list(csv.DictReader((out / "trajectory.csv").open()))
-    assert list(rows[0]) == ["step", "uav", "x_m", "y_m", "heading_deg"]
+    assert list(rows[0]) == ["step", "t_s", "uav", "x_m", "y_m", "heading_deg"]
+    assert [float(r["t_s"]) for r in rows if r["uav"] == "1"][:3] == [0.0, 1.0, 2.0]
     assert len(rows) == 2 * 121
     png = (out / "mission.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000

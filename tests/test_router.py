@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sim_bridge.linkmodel import LinkModel, LinkSettings
 from sim_bridge.router import Router
-from sim_bridge.tlog import TlogWriter, read_tlog
+from disomp_mav.mavlink.tlog import TlogWriter, read_tlog
 
 LAT0, LON0 = -35.363261, 149.165230
 

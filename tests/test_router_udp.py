@@ -8,7 +8,8 @@ import pytest
 from pymavlink import mavutil
 
 from sim_bridge.drivers import Endpoint, RouterConfig, RouterServer
-from vehicles.drivers import UdpLink, run_realtime
+from disomp_mav.mavlink import UdpLink
+from vehicles.drivers import run_realtime
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.vehicle import Vehicle
 
@@ -116,7 +117,7 @@ def test_mavsdk_finds_both_vehicles_through_the_router(net):
 
 
 def test_tcp_clients_are_links_of_their_own():
-    cfg = RouterConfig((Endpoint("tcp", "tcp:127.0.0.1:0"), Endpoint("udp", "udpin:127.0.0.1:0")))
+    cfg = RouterConfig((Endpoint("tcp", "tcpin:127.0.0.1:0"), Endpoint("udp", "udpin:127.0.0.1:0")))
     server = RouterServer(cfg)
     stop = threading.Event()
     th = threading.Thread(target=server.run, kwargs={"stop": stop.is_set, "seconds": 30}, daemon=True)
@@ -158,7 +159,7 @@ def test_a_killed_router_keeps_its_tlog_but_the_last_second(tmp_path):
 
     from pymavlink.dialects.v20 import ardupilotmega as M
 
-    from sim_bridge.tlog import read_tlog
+    from disomp_mav.mavlink.tlog import read_tlog
 
     s = so.socket(so.AF_INET, so.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from disomp_mav.kinematic import simulate
-from disomp_mav.scenario import BUILTIN_NAMES, Area, Target, UavStart, load_scenario
+from disomp_mav.scenario import BUILTIN_NAMES, Area, Event, Target, UavStart, load_scenario
 
 PLANNERS = ("disomp", "scan", "random")
 
@@ -43,8 +43,8 @@ def test_trajectory_is_consistent_with_the_summary(run):
     r = results[0]
     d = sc.uav_model.step_m
     by_uav = {}
-    for step, uav, x, y, h in r.trajectory:
-        by_uav.setdefault(uav, []).append((step, x, y, h))
+    for row in r.trajectory:
+        by_uav.setdefault(row.uav, []).append((row.step, row.x_m, row.y_m, row.heading_deg))
     for uav, rows in by_uav.items():
         steps = [row[0] for row in rows]
         assert steps == list(range(steps[0], steps[0] + len(steps)))
@@ -59,6 +59,7 @@ def test_trajectory_is_consistent_with_the_summary(run):
 def _strip_timing(summary):
     s = json.loads(json.dumps(summary))
     s.pop("decision_ms")
+    s.pop("wall_s")
     return s
 
 
@@ -131,11 +132,11 @@ def test_disomp_covers_more_than_random_walk():
 
 def test_joining_and_lost_uavs():
     sc = load_scenario("paper-case2")
-    sc = dataclasses.replace(sc, uav=(sc.uav[0], dataclasses.replace(sc.uav[1], lost_step=100), sc.uav[2]))
+    sc = dataclasses.replace(sc, event=(Event(step=100, uav=2, kind="lost"),))
     r = simulate(sc, "disomp", 300, 0)
     steps = {}
-    for step, uav, *_ in r.trajectory:
-        steps.setdefault(uav, []).append(step)
+    for row in r.trajectory:
+        steps.setdefault(row.uav, []).append(row.step)
     assert steps[1][0] == 0 and steps[1][-1] == 300
     assert steps[2][-1] == 100  # the position it had reached when it was lost at step 100
     assert steps[3][0] == 172 and steps[3][-1] == 300

@@ -10,7 +10,8 @@ import pytest
 from pymavlink import mavutil, mavwp
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from vehicles.drivers import UdpLink, UrlError, parse_url, run_realtime
+from disomp_mav.mavlink import UdpLink
+from vehicles.drivers import run_realtime
 from vehicles.mavlink_face import CAPABILITIES, UPLOAD_TIMEOUT_S, VehicleMavlink
 from vehicles.vehicle import MISSION, FENCE, Vehicle
 
@@ -210,13 +211,6 @@ def test_corrupt_and_unknown_frames_are_dropped_and_counted(gcs):
         gcs.face.receive(good, gcs.now)
     acks = gcs.replies("COMMAND_ACK")
     assert acks and acks[-1].result == M.MAV_RESULT_ACCEPTED
-
-
-def test_url_parsing():
-    assert parse_url("udpout:127.0.0.1:14540").mode == "udpout"
-    for bad in ("tcp:127.0.0.1:5760", "udpin:127.0.0.1", "udpin:127.0.0.1:99999"):
-        with pytest.raises(UrlError):
-            parse_url(bad)
 
 
 QGC_WPL = """QGC WPL 110

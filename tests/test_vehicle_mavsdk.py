@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from vehicles.drivers import UdpLink, run_realtime
+from disomp_mav.mavlink import UdpLink
+from vehicles.drivers import run_realtime
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.vehicle import MISSION, NAV, Vehicle
 

@@ -6,10 +6,11 @@ import threading
 import time
 
 from disomp_mav.scenario import Target, load_scenario
-from sim_bridge import dialect
+from disomp_mav import dialect
 from sim_bridge.drivers import Endpoint, RouterConfig, RouterServer, run_world
 from sim_bridge.world import CAMERA_COMPID, World
-from vehicles.drivers import UdpLink, run_realtime
+from disomp_mav.mavlink import UdpLink
+from vehicles.drivers import run_realtime
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.vehicle import Vehicle
 

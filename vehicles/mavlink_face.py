@@ -20,13 +20,16 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from disomp_mav.mavlink.framing import Framer
+from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, VIRTUAL_EPOCH_US
+
 from .modes import Mode
 from .vehicle import FENCE, MISSION, RALLY, MissionItem, Vehicle
 
 __all__ = ["VehicleMavlink", "DEFAULT_RATES_HZ", "FaceStats"]
 
 M = mavlink
-COMPID = M.MAV_COMP_ID_AUTOPILOT1
+COMPID = AUTOPILOT_COMPID
 FORCE_DISARM_MAGIC = 21196
 # ArduPlane 4.5.0, official release
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
@@ -65,7 +68,7 @@ DEFAULT_RATES_HZ = {
 
 UPLOAD_TIMEOUT_S = 1.0
 UPLOAD_RETRIES = 5
-_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z: virtual time starts here
+_EPOCH_US = VIRTUAL_EPOCH_US  # virtual time 0 is 2026-01-01T00:00:00Z
 
 
 @dataclass
@@ -97,7 +100,9 @@ class VehicleMavlink:
     def __init__(self, vehicle: Vehicle, boot_s: float = 0.0):
         self.vehicle = vehicle
         self.mav = M.MAVLink(None, srcSystem=vehicle.sysid, srcComponent=COMPID)
-        self.mav.robust_parsing = True
+        self._framer = Framer()
+        self._handlers = {getattr(M, f"MAVLINK_MSG_ID_{name[4:].upper()}"): getattr(self, name)
+                          for name in dir(self) if name.startswith("_on_")}
         self.stats = FaceStats()
         self._boot_s = boot_s
         self._rates = dict(DEFAULT_RATES_HZ)
@@ -114,43 +119,39 @@ class VehicleMavlink:
     def _ack(self, command: int, result: int, peer: tuple[int, int]) -> None:
         self._send(self.mav.command_ack_encode(command, result, 0, 0, peer[0], peer[1]))
 
-    def _for_me(self, msg) -> bool:
-        ts = getattr(msg, "target_system", 0)
-        tc = getattr(msg, "target_component", 0)
-        return ts in (0, self.vehicle.sysid) and tc in (0, COMPID)
+    def receive(self, data: bytes, now_s: float, datagram: bool = True) -> None:
+        """Feed bytes from the link: one datagram (``datagram``), whose leftovers are dropped
+        with it, so a corrupt length in one datagram never swallows the next; or a piece of
+        a stream (TCP, serial), whose partial frame waits for the rest. Replies are queued
+        for :meth:`poll`.
 
-    def receive(self, data: bytes, now_s: float) -> None:
-        """Feed one datagram from the link; replies are queued for :meth:`poll`.
-
-        A datagram holds whole frames, so whatever of it does not parse is dropped with
-        it: a corrupt length in one datagram can never swallow the next one.
+        Frames are split and CRC-checked by the shared :class:`Framer`; only the messages
+        this face acts on are decoded, so the telemetry of other systems on a shared link
+        costs a header read each.
         """
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some malformed frames even when robust
-            msgs = []
-            self.stats.bad += 1
-        finally:
-            if len(self.mav.buf) - self.mav.buf_index:
-                self.stats.bad += 1  # a partial frame left over: dropped
-            self.mav.buf, self.mav.buf_index = bytearray(), 0
-            self.mav.expected_length = M.HEADER_LEN_V1 + 2
-            self.mav.have_prefix_error = False
-        for msg in msgs:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.stats.bad += 1
-                continue
-            if kind.startswith("UNKNOWN"):
+        fr_ = self._framer
+        bad0, junk0 = fr_.dropped, fr_.junk_bytes
+        frames = fr_.feed(data, datagram=datagram)
+        self.stats.bad += fr_.dropped - bad0 + (1 if fr_.junk_bytes > junk0 else 0)
+        me = self.vehicle.sysid
+        for fr in frames:
+            if not fr.known:
                 self.stats.unknown += 1
                 continue
             self.stats.received += 1
-            if not self._for_me(msg):
+            ts, tc = fr.target()
+            if ts not in (0, me) or tc not in (0, COMPID):
                 self.stats.ignored += 1
                 continue
-            handler = getattr(self, "_on_" + kind.lower(), None)
-            if handler is not None:
-                handler(msg, now_s)
+            handler = self._handlers.get(fr.msgid)
+            if handler is None:
+                continue
+            try:
+                msg = self.mav.decode(bytearray(fr.raw))
+            except M.MAVError:  # framed and CRC-checked, yet its fields do not decode
+                self.stats.bad += 1
+                continue
+            handler(msg, now_s)
 
     def poll(self, now_s: float) -> list[bytes]:
         """Frames to send now: queued replies, mission re-requests, due telemetry."""

@@ -1,15 +1,23 @@
 """tlog files: each record an 8-byte big-endian timestamp in microseconds since the Unix
 epoch, then one raw MAVLink frame, as QGroundControl and MAVProxy write them and pymavlink's
-``mavlogdump.py`` reads them."""
+``mavlogdump.py`` reads them.
+
+The reader splits records with the :class:`~disomp_mav.mavlink.framing.Framer`'s own frame
+parser, so a record is a frame only when its CRC checks (for the ids the dialect knows); a
+corrupt record is skipped and the reader finds the next one.
+"""
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["TlogWriter", "read_tlog", "VIRTUAL_EPOCH_US"]
+from .framing import Frame, Framer
+from .ids import VIRTUAL_EPOCH_US
 
-VIRTUAL_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z: where virtual time 0 falls
+__all__ = ["TlogWriter", "iter_tlog", "read_tlog", "VIRTUAL_EPOCH_US"]
+
 _STAMP = struct.Struct(">Q")
 
 
@@ -42,20 +50,25 @@ class TlogWriter:
             self._fh.close()
 
 
-def read_tlog(path: str | Path) -> list[tuple[int, bytes]]:
-    """(timestamp_us, frame) records, splitting frames by their own length fields."""
-    data = Path(path).read_bytes()
-    out, i = [], 0
-    while i + 8 < len(data):
+def iter_tlog(path: str | Path) -> Iterator[tuple[int, Frame]]:
+    """(timestamp_us, frame) for every record whose frame parses; a truncated last record
+    (a killed writer) and corrupt records are skipped."""
+    data = memoryview(Path(path).read_bytes())
+    framer = Framer()
+    n, i = len(data), 0
+    while i + 8 < n:
+        got = framer.frame_at(data, i + 8, n)
+        if got is None:  # the last record was cut short
+            return
+        frame, total = got
+        if frame is None:  # not a record here: look for the next one a byte further
+            i += 1
+            continue
         (stamp,) = _STAMP.unpack_from(data, i)
-        i += 8
-        stx = data[i]
-        if stx == 0xFD:
-            n = 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
-        elif stx == 0xFE:
-            n = 8 + data[i + 1]
-        else:
-            raise ValueError(f"{path}: no MAVLink frame at byte {i}")
-        out.append((stamp, data[i:i + n]))
-        i += n
-    return out
+        yield stamp, frame
+        i += 8 + total
+
+
+def read_tlog(path: str | Path) -> list[tuple[int, bytes]]:
+    """(timestamp_us, raw frame) records."""
+    return [(stamp, frame.raw) for stamp, frame in iter_tlog(path)]

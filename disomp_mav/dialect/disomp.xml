@@ -18,7 +18,9 @@
   </enums>
   <messages>
     <message id="53100" name="DISOMP_TARGET_REPORT">
-      <description>A ground target within a sensor's range, as the sensor (camera, compid 100) sees it.</description>
+      <description>A ground target within a sensor's range, as the sensor (camera, compid 100) sees it, addressed to its own UAV's planner.</description>
+      <field type="uint8_t" name="target_system">System the report is for: the sensor's own UAV (its planner).</field>
+      <field type="uint8_t" name="target_component">Component the report is for (191, the planner).</field>
       <field type="uint32_t" name="time_boot_ms" units="ms">Sender's time since boot.</field>
       <field type="uint16_t" name="target_id">Target label.</field>
       <field type="int32_t" name="lat" units="degE7">Latitude.</field>
@@ -28,7 +30,9 @@
       <field type="float" name="value">Attack value.</field>
     </message>
     <message id="53101" name="DISOMP_TARGET_STATUS">
-      <description>A target was detected, claimed or destroyed by a UAV.</description>
+      <description>A target was detected, claimed or destroyed by a UAV. Claims, and a planner's report of a destruction, go to everyone (target_system 0); the world tells the striker first.</description>
+      <field type="uint8_t" name="target_system">System the status is for; 0: everyone.</field>
+      <field type="uint8_t" name="target_component">Component the status is for; 0: every one.</field>
       <field type="uint32_t" name="time_boot_ms" units="ms">Sender's time since boot.</field>
       <field type="uint16_t" name="target_id">Target label.</field>
       <field type="uint8_t" name="uav_sysid">The UAV concerned.</field>
@@ -36,7 +40,9 @@
       <field type="float" name="cost_m" units="m">For a claim: the claimer's distance to the target.</field>
     </message>
     <message id="53102" name="DISOMP_THREAT_REPORT">
-      <description>A circular threat zone within sensing range.</description>
+      <description>A circular threat zone within sensing range, addressed to the sensor's own UAV's planner.</description>
+      <field type="uint8_t" name="target_system">System the report is for: the sensor's own UAV (its planner).</field>
+      <field type="uint8_t" name="target_component">Component the report is for (191, the planner).</field>
       <field type="uint32_t" name="time_boot_ms" units="ms">Sender's time since boot.</field>
       <field type="uint16_t" name="threat_id">Threat label.</field>
       <field type="int32_t" name="lat" units="degE7">Latitude of the centre.</field>

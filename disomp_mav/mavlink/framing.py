@@ -1,8 +1,10 @@
 """MAVLink frames from a byte stream: v1 and v2, signed or not, known ids or not.
 
 A frame's CRC is checked when its message id is in the dialect's table (the CRC needs the
-message's CRC_EXTRA); a frame with an id the table does not know (a custom dialect) is
-passed on unchecked, as mavlink-router does. A frame that fails its check is dropped and
+message's CRC_EXTRA): the table is built from the project's dialect (``disomp_mav.dialect``,
+ardupilotmega plus the DISOMP messages), so DISOMP frames are checked too. A frame with an
+id the table does not know (someone else's custom dialect) is passed on unchecked, as
+mavlink-router does. A frame that fails its check is dropped and
 the search for the next one starts one byte after its start byte, so one corrupt frame
 never costs the next.
 
@@ -16,10 +18,11 @@ import re
 import struct
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as _dialect
 from pymavlink.generator.mavcrc import x25crc
 
-__all__ = ["Frame", "Framer", "MESSAGE_INFO", "MessageInfo", "crc_ok"]
+from .. import dialect as _dialect_loader
+
+__all__ = ["Frame", "Framer", "MESSAGE_INFO", "MessageInfo", "crc_ok", "peek_msgid"]
 
 STX_V1, STX_V2 = 0xFE, 0xFD
 _SIGNED = 0x01
@@ -36,7 +39,7 @@ class MessageInfo:
 def _build_info() -> dict[int, MessageInfo]:
     out = {}
     token = re.compile(r"(\d*)([a-zA-Z?])")
-    for msgid, cls in _dialect.mavlink_map.items():
+    for msgid, cls in _dialect_loader.load().mavlink_map.items():
         fmt = cls.unpacker.format.lstrip("<>!=@")
         offsets, ofs = {}, 0
         for name, (count, code) in zip(cls.ordered_fieldnames, token.findall(fmt)):
@@ -100,8 +103,13 @@ class Framer:
         n = len(buf)
         while i < n:
             got = self._frame_at(buf, i, n)
-            if got is None:  # not enough bytes yet for the frame that starts here
-                break
+            if got is None:  # the frame that starts here runs past the bytes we have
+                if not datagram:
+                    break  # a stream: wait for the rest
+                # a datagram holds whole frames: this start byte was noise, not a frame
+                self.junk_bytes += 1
+                i += 1
+                continue
             frame, total = got
             if frame is None:  # no frame starts here
                 i += 1
@@ -115,9 +123,6 @@ class Framer:
             out.append(frame)
             self.frames += 1
             i += total
-        if datagram and i < n:
-            self.junk_bytes += n - i
-            i = n
         del buf[:i]
         return out
 
@@ -128,6 +133,11 @@ class Framer:
                 if got is not None and got[0] is not None and got[0].known:
                     return True
         return False
+
+    def frame_at(self, buf, i: int, n: int):
+        """(frame or None, length) for a frame starting at ``buf[i]``, without counting what
+        is dropped; None when ``buf[:n]`` ends before the frame does."""
+        return self._frame_at(buf, i, n, count=False)
 
     def _frame_at(self, buf, i: int, n: int, count: bool = True):
         """(frame or None, length) for a frame starting at ``i``; None when more bytes are needed."""
@@ -171,3 +181,12 @@ class Framer:
                 self.dropped += 1  # resynchronise just after this false start
             return None, 1
         return Frame(bytes(buf[i:i + total]), version, msgid, sysid, compid, payload, signed, info is not None), total
+
+
+def peek_msgid(raw: bytes) -> int | None:
+    """The message id of a whole frame from its header alone (no CRC check)."""
+    if len(raw) >= 10 and raw[0] == STX_V2:
+        return raw[7] | (raw[8] << 8) | (raw[9] << 16)
+    if len(raw) >= 6 and raw[0] == STX_V1:
+        return raw[5]
+    return None

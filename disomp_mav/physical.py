@@ -1,0 +1,51 @@
+"""The scenario flown by real aircraft: steps in seconds, and the mission clock.
+
+A scenario is in metres and cells, and one step is one flight displacement d (the paper's
+10 cells). An aircraft that cruises at V covers d in ``d / V`` seconds, so that is how long a
+step lasts when the scenario is flown; targets keep moving one cell per step (as in the
+paper), so their speed scales with the step. :func:`flown_at` gives that scenario; the
+planner, the world and the metrics then all work in the same steps and metres.
+
+:class:`MissionClock` maps steps to mission time: step k starts at ``t0_s + k * step_s``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from .scenario import Scenario, ScenarioError
+
+__all__ = ["flown_at", "MissionClock"]
+
+
+def flown_at(sc: Scenario, airspeed_mps: float) -> Scenario:
+    """``sc`` with its UAVs at ``airspeed_mps``: a step lasts d / V and targets still move
+    V_T * step_s of the original scenario per step. d, phi_max, R_S and every distance stay."""
+    if not (math.isfinite(airspeed_mps) and airspeed_mps > 0):
+        raise ScenarioError(f"airspeed: must be a positive number of m/s, got {airspeed_mps!r}")
+    m = sc.uav_model
+    d = m.step_m
+    step_s = d / airspeed_mps
+    target_per_step_m = sc.target_model.speed_mps * m.step_s
+    return dataclasses.replace(
+        sc,
+        uav_model=dataclasses.replace(m, speed_mps=airspeed_mps, step_s=step_s),
+        target_model=dataclasses.replace(sc.target_model, speed_mps=target_per_step_m / step_s),
+    )
+
+
+@dataclass(frozen=True)
+class MissionClock:
+    """Step k starts at mission time ``t0_s + k * step_s`` (seconds)."""
+
+    step_s: float
+    t0_s: float = 0.0
+
+    def time_of(self, step: float) -> float:
+        return self.t0_s + step * self.step_s
+
+    def step_at(self, t_s: float) -> float:
+        """The (fractional) step at mission time ``t_s``; negative before step 0."""
+        return (t_s - self.t0_s) / self.step_s

@@ -1,0 +1,201 @@
+"""summary.json from what the UAVs flew: one function for kinematic and SITL runs.
+
+Inputs are the run's trajectory at each step (``StepRow``: where each flying UAV was at the
+start of each step, and at the end of the last) and, per UAV, a denser track (``Track``: time
+samples of the flown path; in the kinematic simulator the same step positions, in SITL the
+vehicles' telemetry). From them:
+
+- coverage: the share of cells within R_S of a step position (the kinematic definition, so
+  both kinds of run are measured alike), and its curve every 10 steps;
+- min_separation_m: the closest approach of two UAVs, time-aligned on a common grid and
+  taken over each interval as two points moving linearly;
+- min_threat_clearance_m: the closest any track segment comes to a threat circle (R_T, not
+  the margin); min_border_clearance_m: the closest any sample comes to the area's edge;
+- max_turn_deg: the largest change of direction between two consecutive step chords (the
+  first chord against the heading at the first row);
+- distance_m per UAV: the length of its track.
+
+Frames: local metres (x east, y north); headings in degrees counter-clockwise from east.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import segments_distance_min, wrap_deg
+from ..grid import CoverageMap, Grid
+from ..scenario import Scenario
+
+__all__ = ["StepRow", "Track", "summarize", "coverage_of"]
+
+
+@dataclass(frozen=True)
+class StepRow:
+    """Where one UAV was at the start of ``step`` (``t_s`` simulated seconds from step 0)."""
+
+    step: int
+    t_s: float
+    uav: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+
+
+@dataclass(frozen=True)
+class Track:
+    """Samples of one UAV's flown path: times (s) and positions (m), in time order."""
+
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+
+    @classmethod
+    def of(cls, rows) -> "Track":
+        """From (t_s, x_m, y_m) tuples."""
+        a = np.asarray(list(rows), dtype=float).reshape(-1, 3)
+        return cls(a[:, 0], a[:, 1], a[:, 2])
+
+
+def _grid(sc: Scenario) -> Grid:
+    return Grid(sc.area.nx, sc.area.ny, sc.area.cell_m)
+
+
+def coverage_of(sc: Scenario, rows: list[StepRow], steps: int) -> tuple[float, list[tuple[int, float]]]:
+    """Final coverage and the curve (step, fraction) every 10 steps and at the last."""
+    cov = CoverageMap(_grid(sc), sc.uav_model.detect_radius_m)
+    by_step: dict[int, list[StepRow]] = {}
+    for r in rows:
+        by_step.setdefault(r.step, []).append(r)
+    curve = []
+    for r in by_step.get(0, []):
+        cov.mark(r.x_m, r.y_m)
+    for s in range(1, steps + 1):
+        for r in by_step.get(s, []):
+            cov.mark(r.x_m, r.y_m)
+        if s % 10 == 0 or s == steps:
+            curve.append((s, round(cov.fraction, 6)))
+    return round(cov.fraction, 6), curve
+
+
+def _max_turn(rows: list[StepRow]) -> float:
+    by_uav: dict[int, list[StepRow]] = {}
+    for r in sorted(rows, key=lambda r: (r.uav, r.step)):
+        by_uav.setdefault(r.uav, []).append(r)
+    worst = 0.0
+    for pts in by_uav.values():
+        prev = pts[0].heading_deg
+        for a, b in zip(pts, pts[1:]):
+            if math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) < 1e-9:
+                continue
+            chord = math.degrees(math.atan2(b.y_m - a.y_m, b.x_m - a.x_m))
+            worst = max(worst, abs(wrap_deg(chord - prev)))
+            prev = chord
+    return worst
+
+
+def _min_separation(tracks: dict[int, Track], grid_dt_s: float) -> float:
+    ids = sorted(tracks)
+    if len(ids) < 2:
+        return math.inf
+    t0 = min(float(tracks[i].t_s[0]) for i in ids)
+    t1 = max(float(tracks[i].t_s[-1]) for i in ids)
+    n = int(math.floor((t1 - t0) / grid_dt_s + 1e-9)) + 1
+    grid = t0 + grid_dt_s * np.arange(n)
+    xs, ys = [], []
+    for i in ids:
+        tr = tracks[i]
+        inside = (grid >= tr.t_s[0] - 1e-9) & (grid <= tr.t_s[-1] + 1e-9)
+        xs.append(np.where(inside, np.interp(grid, tr.t_s, tr.x_m), np.nan))
+        ys.append(np.where(inside, np.interp(grid, tr.t_s, tr.y_m), np.nan))
+    best = math.inf
+    for a in range(len(ids)):
+        for b in range(a + 1, len(ids)):
+            p = np.stack([xs[a], ys[a]], axis=-1)
+            q = np.stack([xs[b], ys[b]], axis=-1)
+            ok = ~(np.isnan(p[:-1, 0]) | np.isnan(p[1:, 0]) | np.isnan(q[:-1, 0]) | np.isnan(q[1:, 0]))
+            if ok.any():
+                d = segments_distance_min(p[:-1][ok], p[1:][ok], q[:-1][ok], q[1:][ok])
+                best = min(best, float(d.min()))
+    return best
+
+
+def _min_threat_clearance(sc: Scenario, tracks: dict[int, Track]) -> float:
+    best = math.inf
+    for tr in tracks.values():
+        for t in sc.threat:
+            if len(tr.t_s) == 1:
+                best = min(best, math.hypot(tr.x_m[0] - t.x_m, tr.y_m[0] - t.y_m) - t.radius_m)
+            ax, ay, bx, by = tr.x_m[:-1], tr.y_m[:-1], tr.x_m[1:], tr.y_m[1:]
+            dx, dy = bx - ax, by - ay
+            den = dx * dx + dy * dy
+            with np.errstate(invalid="ignore", divide="ignore"):
+                u = np.where(den > 0, np.clip(((t.x_m - ax) * dx + (t.y_m - ay) * dy) / np.where(den > 0, den, 1.0), 0.0, 1.0), 0.0)
+            if len(u):
+                d = np.hypot(ax + u * dx - t.x_m, ay + u * dy - t.y_m) - t.radius_m
+                best = min(best, float(d.min()))
+    return best
+
+
+def _min_border(sc: Scenario, tracks: dict[int, Track]) -> float:
+    w, h = sc.area.width_m, sc.area.height_m
+    best = math.inf
+    for tr in tracks.values():
+        best = min(best, float(np.min(np.minimum(np.minimum(tr.x_m, tr.y_m), np.minimum(w - tr.x_m, h - tr.y_m)))))
+    return best
+
+
+def _length(tr: Track) -> float:
+    return float(np.sum(np.hypot(np.diff(tr.x_m), np.diff(tr.y_m))))
+
+
+def _round(v: float, nd: int = 3):
+    return None if math.isinf(v) else round(v, nd)
+
+
+def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[StepRow], tracks: dict[int, Track],
+              events: list[dict], decision_ms: list[float], phase_steps: dict[int, dict[str, int]],
+              comm: dict, sim_time_s: float, wall_s: float, grid_dt_s: float | None = None, extra: dict | None = None) -> dict:
+    """The run's summary (DESIGN.md section 7). ``events`` are dicts with step, t_s, uav,
+    target and kind ("detected" or "destroyed"), in the order they happened; ``grid_dt_s``
+    is the time grid of the separation measure (default: one step)."""
+    grid_dt_s = grid_dt_s or sc.uav_model.step_s
+    coverage, curve = coverage_of(sc, rows, steps)
+    destroyed = [e for e in events if e["kind"] == "destroyed"]
+    values = {t.id: t.value for t in sc.target}
+    dec = np.asarray(decision_ms, dtype=float)
+    uav_ids = sorted({r.uav for r in rows} | set(tracks))
+    summary = {
+        "scenario": sc.name,
+        "planner": planner,
+        "seed": seed,
+        "steps": steps,
+        "targets_destroyed": len(destroyed),
+        "attack_value": float(sum(values.get(e["target"], 0.0) for e in destroyed)),
+        "coverage": coverage,
+        "events": events,
+        "min_separation_m": _round(_min_separation(tracks, grid_dt_s)),
+        "min_threat_clearance_m": _round(_min_threat_clearance(sc, tracks)),
+        "min_border_clearance_m": _round(_min_border(sc, tracks)) if tracks else None,
+        "max_turn_deg": round(_max_turn(rows), 6),
+        "decision_ms": {
+            "median": round(float(np.median(dec)), 4) if len(dec) else None,
+            "p99": round(float(np.percentile(dec, 99)), 4) if len(dec) else None,
+        },
+        "targets_detected": len({e["target"] for e in events if e["kind"] == "detected"}),
+        "coverage_curve": curve,
+        "comm": comm,
+        "uavs": [
+            {"uav": u, "targets_destroyed": sum(e["uav"] == u for e in destroyed),
+             "distance_m": round(_length(tracks[u]), 3) if u in tracks else 0.0,
+             "phase_steps": dict(sorted(phase_steps.get(u, {}).items()))}
+            for u in uav_ids
+        ],
+        "sim_time_s": round(sim_time_s, 3),
+        "wall_s": round(wall_s, 3),
+    }
+    if extra:
+        summary.update(extra)
+    return summary
