@@ -1,12 +1,13 @@
 """Real JSBSim flights with our autopilot: the airframe checker over every airframe, the
-bank limit through a corner, and a planner-style polyline flown within the turn limit."""
+bank limit through a corner and through every manoeuvre of the checker, and a
+planner-style polyline flown within the turn limit."""
 
 import math
 
 import pytest
 
 from vehicles.autopilot import Autopilot, NavCommand, bank_limit_for_turn, waypoint_reached
-from vehicles.check import ALT_AGL_M, HOME, check_airframe
+from vehicles.check import ALT_AGL_M, BANK_MARGIN_DEG, HOME, MANOEUVRES, check_airframe, fly_manoeuvre, planner_roll_limit_deg
 from vehicles.fdm import AIRFRAMES, Fdm
 
 
@@ -14,7 +15,7 @@ from vehicles.fdm import AIRFRAMES, Fdm
 def test_every_airframe_passes_the_checker(name):
     report = check_airframe(name)
     assert report.ok, str(report)
-    assert [r.name for r in report.results] == ["trim", "hold", "turn", "polyline"]
+    assert [r.name for r in report.results] == ["trim", "hold", "turn", "polyline", "bank"]
 
 
 def test_unknown_airframe_is_a_clear_error():
@@ -41,7 +42,7 @@ def _fly_waypoints(fdm, ap, wps, radius_m, alt_m, v, on_step=None, timeout_s=600
 
 
 @pytest.mark.parametrize("name", sorted(AIRFRAMES))
-def test_a_90_degree_corner_never_banks_past_the_limit_plus_3(name):
+def test_a_90_degree_corner_never_banks_past_the_limit_plus_2(name):
     fdm = Fdm(name, *HOME, heading_deg=0.0, alt_agl_m=ALT_AGL_M)
     ap = Autopilot(fdm.airframe)
     v = fdm.airframe.cruise_airspeed_mps
@@ -50,8 +51,29 @@ def test_a_90_degree_corner_never_banks_past_the_limit_plus_3(name):
     passed = _fly_waypoints(fdm, ap, [(leg, 0.0), (leg, leg)], 2.0 * v, HOME[2] + ALT_AGL_M, v,
                             on_step=lambda s: worst.__setitem__(0, max(worst[0], abs(s.roll_deg))))
     assert len(passed) == 2
-    assert worst[0] <= ap.roll_limit_deg + 3.0
+    assert worst[0] <= ap.roll_limit_deg + BANK_MARGIN_DEG
     assert worst[0] >= ap.roll_limit_deg - 5.0  # the corner did need the limit
+
+
+_LIMITS = {"default": lambda name: AIRFRAMES[name].roll_limit_deg, "sitl": planner_roll_limit_deg}
+
+
+@pytest.mark.parametrize("manoeuvre", MANOEUVRES)
+@pytest.mark.parametrize("limit", sorted(_LIMITS))
+@pytest.mark.parametrize("name", sorted(AIRFRAMES))
+def test_no_manoeuvre_rolls_past_the_limit_plus_2(name, limit, manoeuvre):
+    """At the airframe's own bank limit and at the SITL runs' one, every manoeuvre banks to
+    the limit and no further than BANK_MARGIN_DEG past it, holding the altitude."""
+    lim = _LIMITS[limit](name)
+    r = fly_manoeuvre(name, manoeuvre, lim)
+    assert r.max_roll_deg <= lim + BANK_MARGIN_DEG, r
+    assert r.max_roll_deg >= lim - 5.0, r  # the manoeuvre did need the limit
+    assert r.max_alt_error_m <= 10.0, r
+
+
+def test_unknown_manoeuvre_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown manoeuvre 'barrel_roll'"):
+        fly_manoeuvre("c172x", "barrel_roll", 30.0)
 
 
 def test_bank_limit_formula():
@@ -64,7 +86,7 @@ def test_planner_polyline_is_flown_within_the_turn_limit():
     """Steps of d = 250 m turning by phi_max = 45 deg, left and right, flown at the bank
     limit the formula gives: sampled every d metres of flown path, the heading change
     between consecutive steps stays within phi_max plus 5 deg (the closed loop's
-    tolerance: the roll response lags and overshoots the limit briefly)."""
+    tolerance: the roll response lags the bank demand)."""
     name, d, phi = "disomp_uav", 250.0, 45.0
     fdm = Fdm(name, *HOME, heading_deg=0.0, alt_agl_m=ALT_AGL_M)
     v = fdm.airframe.cruise_airspeed_mps

@@ -13,9 +13,17 @@ R = V^2 / (g tan b), so the bank limit is
     b_max = atan(V^2 / (g R)) = atan(2 V^2 sin(phi_max / 2) / (g d))
 
 (:func:`bank_limit_for_turn`). The closed loop needs a margin below it: the roll response
-lags, and L1 guidance overshoots a corner slightly, so ``margin_deg`` (default 5) is taken
-off and the tests check the heading change per step stays within phi_max plus a stated
-tolerance.
+lags, and L1 guidance overshoots a corner slightly, so ``margin_ratio`` (default 0.1) of it
+is taken off, and the tests check the heading change per step stays within phi_max plus a
+stated tolerance.
+
+The bank demand is flown by two loops, as ArduPilot's roll controller does: the bank error
+asks for a roll rate (error / ``roll_tau_s``, at most ``roll_rate_max_deg_s``), and a rate
+loop (feed-forward, proportional and integral on the Euler roll rate) turns it into
+aileron. The roll then closes on the clamped demand exponentially, at a rate the airframe
+can stop, so a turn banks to the limit without passing it (the airframe checker's bank
+check measures by how much, in every manoeuvre). The pitch loop adds the elevator a level
+turn needs at load factor n = 1 / cos(bank) and damps pitch rate about the turn's own.
 """
 
 from __future__ import annotations
@@ -146,6 +154,44 @@ class Autopilot:
 
     # ------------------------------------------------------------------ all loops
 
+    def _aileron(self, s: AircraftState, phi: float, theta: float, dt_s: float) -> float:
+        """Aileron that flies ``bank_cmd_deg``: bank error -> limited roll-rate demand -> rate loop."""
+        af = self.af
+        rate_max = math.radians(af.roll_rate_max_deg_s)
+        rate_cmd = max(-rate_max, min(rate_max, (math.radians(self.bank_cmd_deg) - phi) / af.roll_tau_s))
+        # Euler roll rate, not body p: in a steady turn p = -psi_dot sin(theta), not zero, and
+        # the integrator would hold a bank error to cancel it.
+        phi_dot = s.p_rad_s + (s.q_rad_s * math.sin(phi) + s.r_rad_s * math.cos(phi)) * math.tan(theta)
+        rate_err = rate_cmd - phi_dot
+        # The integrator holds the aileron trim (torque, the overbanking of a steep turn); it
+        # sees a rate error the moment the roll creeps past the demand, where a bank-error
+        # integrator would still be winding the other way from the roll-in. It pauses while
+        # the demand is at the rate limit: that error is the roll-in's lag, not a trim.
+        if abs(rate_cmd) < rate_max:
+            self._roll_i = max(-0.3, min(0.3, self._roll_i + af.roll_rate_ki * rate_err * dt_s))
+        return af.roll_rate_ff * rate_cmd + af.roll_rate_kp * rate_err + self._roll_i
+
+    def _elevator(self, s: AircraftState, cmd: NavCommand, phi: float, theta: float, dt_s: float) -> tuple[float, float]:
+        """Elevator and climb-rate demand (m/s) that hold ``cmd.alt_m``: climb rate flown by pitch."""
+        af = self.af
+        v = max(s.airspeed_mps, 1.0)
+        climb_cmd = max(-3.0, min(3.0, 0.25 * (cmd.alt_m - s.alt_m)))
+        climb = -s.vd_mps
+        gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
+        self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
+        self.pitch_cmd_deg = max(-15.0, min(20.0, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb)))
+        # A level turn at bank phi needs load factor n = 1 / cos(phi): the extra lift is extra
+        # angle of attack, held by elevator (per g, scaling as 1 / V^2), not by pitch attitude,
+        # which hardly changes. The nose also pitches at g tan(phi) sin(phi) cos(theta) / V in
+        # the turn; the damper must not fight that.
+        cos_phi = max(math.cos(phi), 0.5)
+        v_ratio = af.cruise_airspeed_mps / max(v, af.min_airspeed_mps)
+        load_ff = af.elevator_per_g * (1.0 / cos_phi - 1.0) * v_ratio**2
+        q_turn = G_MPS2 * math.tan(phi) * math.sin(phi) * math.cos(theta) / v
+        # JSBSim's convention: positive elevator pitches the nose down.
+        elevator = -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * (s.q_rad_s - q_turn) + load_ff)
+        return elevator, climb_cmd
+
     def update(self, s: AircraftState, cmd: NavCommand, dt_s: float) -> Controls:
         """Surface and throttle commands for one control step of ``dt_s``."""
         af = self.af
@@ -153,22 +199,11 @@ class Autopilot:
         lim = self.roll_limit_deg
         self.bank_cmd_deg = max(-lim, min(lim, math.degrees(math.atan(acc / G_MPS2))))
         phi = math.radians(s.roll_deg)
-        roll_err = math.radians(self.bank_cmd_deg) - phi
-        if abs(roll_err) < math.radians(5.0):  # integrate only near the target: no wind-up on roll-in
-            self._roll_i = max(-0.3, min(0.3, self._roll_i + af.roll_ki * roll_err * dt_s))
-        aileron = af.roll_kp * roll_err + self._roll_i - af.roll_kd * s.p_rad_s
-
-        # Altitude: climb-rate demand, flown by pitch; airspeed by throttle.
-        v = max(s.airspeed_mps, 1.0)
-        climb_cmd = max(-3.0, min(3.0, 0.25 * (cmd.alt_m - s.alt_m)))
-        climb = -s.vd_mps
-        gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
-        self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
-        bank_comp = 30.0 * (1.0 / max(math.cos(phi), 0.5) - 1.0)  # deg: a banked turn needs more lift
-        self.pitch_cmd_deg = max(-15.0, min(20.0, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb) + bank_comp))
         theta = math.radians(s.pitch_deg)
-        elevator = -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * s.q_rad_s)
+        aileron = self._aileron(s, phi, theta, dt_s)
+        elevator, climb_cmd = self._elevator(s, cmd, phi, theta, dt_s)
 
+        # Airspeed by throttle.
         v_cmd = max(af.min_airspeed_mps, min(af.max_airspeed_mps, cmd.airspeed_mps))
         err = v_cmd - s.airspeed_mps
         self._thr_i = max(-0.5, min(0.5, self._thr_i + af.throttle_ki * err * dt_s))
@@ -176,6 +211,7 @@ class Autopilot:
 
         # Yaw damper, washed out against the turn rate a coordinated turn needs, and
         # sideslip feedback. JSBSim's convention: positive rudder yaws the nose left.
+        v = max(s.airspeed_mps, 1.0)
         r_coord = G_MPS2 * math.tan(phi) / v * math.cos(phi)
         rudder = af.yaw_damper * (s.r_rad_s - r_coord) - af.sideslip_k * s.beta_rad
         return Controls(aileron, elevator, rudder, max(0.0, min(1.0, throttle)))

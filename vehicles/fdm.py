@@ -36,12 +36,18 @@ class Airframe:
     max_airspeed_mps: float
     trim_throttle: float
     roll_limit_deg: float
-    # attitude-loop gains (per radian of error, normalised surface command)
-    roll_kp: float
-    roll_ki: float
-    roll_kd: float
+    # Bank loop: the bank error asks for a roll rate, error / roll_tau_s and at most
+    # roll_rate_max_deg_s, which a rate loop flies on the Euler roll rate (surface commands
+    # are normalised; rates in rad/s).
+    roll_tau_s: float
+    roll_rate_max_deg_s: float
+    roll_rate_ff: float     # aileron per rad/s of demanded roll rate: 1 / (roll rate per unit aileron)
+    roll_rate_kp: float     # aileron per rad/s of roll-rate error
+    roll_rate_ki: float     # aileron per rad of integrated roll-rate error
+    # pitch-attitude loop (per radian of error, per rad/s of pitch rate)
     pitch_kp: float
     pitch_kd: float
+    elevator_per_g: float   # nose-up elevator for each g of load factor above 1, at cruise
     yaw_damper: float
     sideslip_k: float
     throttle_kp: float
@@ -53,14 +59,16 @@ class Airframe:
 AIRFRAMES: dict[str, Airframe] = {
     "disomp_uav": Airframe(
         name="disomp_uav", model="disomp_uav", path=_AIRFRAME_DIR,
-        cruise_airspeed_mps=25.0, min_airspeed_mps=16.0, max_airspeed_mps=32.0, trim_throttle=0.2,
-        roll_limit_deg=45.0, roll_kp=1.2, roll_ki=0.3, roll_kd=0.12, pitch_kp=2.0, pitch_kd=0.25, yaw_damper=0.3, sideslip_k=1.0,
+        cruise_airspeed_mps=25.0, min_airspeed_mps=16.0, max_airspeed_mps=32.0, trim_throttle=0.2, roll_limit_deg=45.0,
+        roll_tau_s=0.35, roll_rate_max_deg_s=45.0, roll_rate_ff=0.5, roll_rate_kp=0.15, roll_rate_ki=1.0,
+        pitch_kp=2.0, pitch_kd=0.25, elevator_per_g=0.22, yaw_damper=0.3, sideslip_k=1.0,
         throttle_kp=0.08, throttle_ki=0.03,
     ),
     "c172x": Airframe(
         name="c172x", model="c172x", path=None,
-        cruise_airspeed_mps=50.0, min_airspeed_mps=32.0, max_airspeed_mps=60.0, trim_throttle=0.7,
-        roll_limit_deg=35.0, roll_kp=2.5, roll_ki=0.8, roll_kd=0.6, pitch_kp=8.0, pitch_kd=3.0, yaw_damper=0.6, sideslip_k=6.0,
+        cruise_airspeed_mps=50.0, min_airspeed_mps=32.0, max_airspeed_mps=60.0, trim_throttle=0.7, roll_limit_deg=35.0,
+        roll_tau_s=0.35, roll_rate_max_deg_s=30.0, roll_rate_ff=0.5, roll_rate_kp=1.5, roll_rate_ki=3.0,
+        pitch_kp=8.0, pitch_kd=3.0, elevator_per_g=0.33, yaw_damper=0.6, sideslip_k=6.0,
         throttle_kp=0.06, throttle_ki=0.02, climb_kp=1.0, climb_ki=0.3,
     ),
 }
