@@ -17,7 +17,7 @@ import time
 
 def main() -> None:
     exe = shutil.which("disomp")
-    cmd = [exe] if exe else [sys.executable, "-m", "disomp_mav.cli"]
+    cmd = [exe] if exe else [sys.executable, "-m", "sim_bridge.cli"]
     times = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(5):

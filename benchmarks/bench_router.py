@@ -123,7 +123,7 @@ def main() -> None:
     ports = _free_ports(1 + N_OUT)
     src, outs = ports[0], ports[1:]
     disomp = shutil.which("disomp")
-    cmd = ([disomp] if disomp else [sys.executable, "-m", "disomp_mav.cli"]) + ["router", "--no-gcs", "--udpin", f"src=127.0.0.1:{src}"]
+    cmd = ([disomp] if disomp else [sys.executable, "-m", "sim_bridge.cli"]) + ["router", "--no-gcs", "--udpin", f"src=127.0.0.1:{src}"]
     cmd += [a for k, p in enumerate(outs) for a in ("--udpout", f"out{k}=127.0.0.1:{p}")]
     proc = _run(cmd)
     time.sleep(2.0)

@@ -119,6 +119,7 @@ class _Safety:
     """Per candidate heading: how safe a step it is (see Agent._evaluate)."""
 
     ok: np.ndarray       # inside the area, out of keep-outs, viable
+    room: np.ndarray     # signed clearance of the step's end from the area's edge and the keep-outs (m)
     m1: np.ndarray       # separation margin over this step (m)
     two: np.ndarray      # best margin of a safe second step (m)
     m4: np.ndarray       # margin over four straight steps (m)
@@ -228,20 +229,22 @@ class Agent(ABC):
         also the centres of the clear max-turn circles (NaN where not clear)."""
         d, rho, phi = self._d, self._rho, math.radians(self._phi)
         w, h = self.sc.area.width_m, self.sc.area.height_m
-        ok = (nx >= 0.0) & (nx <= w) & (ny >= 0.0) & (ny <= h)
+        mg = self.sc.uav_model.track_margin_m
+        ok = (nx >= mg) & (nx <= w - mg) & (ny >= mg) & (ny <= h - mg)
         # Centres of the max-turn circles through the new pose (left, right).
         al, ar = hr + phi / 2 + math.pi / 2, hr - phi / 2 - math.pi / 2
         lx, ly = nx + rho * np.cos(al), ny + rho * np.sin(al)
         rx, ry = nx + rho * np.cos(ar), ny + rho * np.sin(ar)
-        left = (lx >= rho) & (lx <= w - rho) & (ly >= rho) & (ly <= h - rho)
-        right = (rx >= rho) & (rx <= w - rho) & (ry >= rho) & (ry <= h - rho)
+        rm = rho + mg
+        left = (lx >= rm) & (lx <= w - rm) & (ly >= rm) & (ly <= h - rm)
+        right = (rx >= rm) & (rx <= w - rm) & (ry >= rm) & (ry <= h - rm)
         for t in self.know.keepouts.values():
             # Segment from the UAV to each candidate, against the keep-out circle.
             dx, dy = nx - x, ny - y
             tt = np.clip(((t.x_m - x) * dx + (t.y_m - y) * dy) / (d * d), 0.0, 1.0)
-            ok = ok & (np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m) >= t.radius_m)
-            left = left & (np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rho)
-            right = right & (np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rho)
+            ok = ok & (np.hypot(x + tt * dx - t.x_m, y + tt * dy - t.y_m) >= t.radius_m + mg)
+            left = left & (np.hypot(lx - t.x_m, ly - t.y_m) >= t.radius_m + rm)
+            right = right & (np.hypot(rx - t.x_m, ry - t.y_m) >= t.radius_m + rm)
         if circles:
             return ok & (left | right), [(np.where(left, lx, np.nan), ly), (np.where(right, rx, np.nan), ry)]
         return ok & (left | right)
@@ -264,6 +267,7 @@ class Agent(ABC):
         hr = np.radians(headings_deg)
         nx, ny = x + d * np.cos(hr), y + d * np.sin(hr)
         ok, circles = self._hard(x, y, nx, ny, hr, circles=True)
+        room = self._room(nx, ny)
         n = len(headings_deg)
         m1 = np.full(n, np.inf)
         m4 = np.full(n, np.inf)
@@ -272,7 +276,7 @@ class Agent(ABC):
         near = [nb for nb in neighbours
                 if math.hypot(nb.x_m - x, nb.y_m - y) <= 8.0 * d + dmin + (nb.age_steps + 1) * spread]
         if not near:
-            return _Safety(ok, m1, np.full(n, np.inf), m4, np.ones(n, bool), np.ones(n, bool))
+            return _Safety(ok, room, m1, np.full(n, np.inf), m4, np.ones(n, bool), np.ones(n, bool))
         h2 = hr[:, None] + np.radians(self._offsets)[None, :]
         n2x, n2y = nx[:, None] + d * np.cos(h2), ny[:, None] + d * np.sin(h2)
         second = self._hard(nx[:, None], ny[:, None], n2x, n2y, h2)
@@ -311,15 +315,25 @@ class Agent(ABC):
                 np.minimum(slack2, np.hypot(px - qx, py - qy) - unc - dmin, out=slack2)
         # The best second step's margin: >= 0 when some safe second step keeps d_min.
         two = np.max(np.where(second, slack2, -np.inf), axis=1)
-        return _Safety(ok, m1, two, np.minimum(m1, m4), escape, opening)
+        return _Safety(ok, room, m1, two, np.minimum(m1, m4), escape, opening)
+
+    def _room(self, nx, ny) -> np.ndarray:
+        """Signed clearance (m) of the points from the area's edge and every known keep-out."""
+        w, h = self.sc.area.width_m, self.sc.area.height_m
+        room = np.minimum(np.minimum(nx, w - nx), np.minimum(ny, h - ny))
+        for t in self.know.keepouts.values():
+            room = np.minimum(room, np.hypot(nx - t.x_m, ny - t.y_m) - t.radius_m)
+        return room
 
     def _choose(self, ev, pick) -> int:
         """Apply ``pick(mask)`` to the strictest tier of candidates that has any.
 
         Tiers: safe this step with a separated safe second step, an escape circle, not
         closing on a near neighbour and room over four straight steps; the same without
-        the four steps; without the closing test; with a separated second step only. Past those the planner's own preference no longer counts: the
-        candidate with the most room over two steps, then over one, is taken.
+        the four steps; without the closing test; with a separated second step only. Past
+        those the planner's own preference no longer counts: the candidate with the most
+        room over two steps, then over one, is taken; with no safe candidate, the one that
+        ends furthest inside the area and outside the keep-outs.
         """
         safe = ev.ok & (ev.m1 >= 0.0)
         two = safe & (ev.two >= 0.0)
@@ -330,7 +344,10 @@ class Agent(ABC):
             if mask.any():
                 idx = np.flatnonzero(mask)
                 return int(idx[np.argmax(room[idx])])
-        return int(np.argmax(ev.m1))  # cannot happen while the viability invariant holds
+        # No safe step at all: the invariant cannot break where UAVs fly their steps exactly
+        # (the kinematic simulator), but an aircraft's tracking error can carry it over the
+        # area's edge or into a keep-out's margin. Head back in, the fastest way there is.
+        return int(np.argmax(ev.room))
 
     def _pick(self, ev, preference: np.ndarray) -> int:
         """Best candidate by ``preference`` (higher first) in the safest tier that has one."""

@@ -50,6 +50,7 @@ class RunResult:
     target_end: dict[int, tuple[float, float]]
     target_destroyed_at: dict[int, tuple[float, float]] = field(default_factory=dict)
     target_paths: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
+    tracks: dict | None = None  # uav -> metrics.Track of the flown path, when denser than the steps (SITL)
 
 
 @dataclass

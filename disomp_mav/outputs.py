@@ -59,8 +59,12 @@ def plot_run(result: RunResult, path: str | Path) -> None:
         ax.add_patch(Circle((t.x_m / km, t.y_m / km), t.radius_m / km, fill=False, color="tab:red", lw=1.2))
         ax.text(t.x_m / km, t.y_m / km, f"threat {t.id}", color="tab:red", ha="center", va="center", fontsize=8)
     paths: dict[int, list[tuple[float, float]]] = {}
-    for r in result.trajectory:
-        paths.setdefault(r.uav, []).append((r.x_m / km, r.y_m / km))
+    if result.tracks:
+        for uav, tr in result.tracks.items():
+            paths[uav] = list(zip(tr.x_m / km, tr.y_m / km))
+    else:
+        for r in result.trajectory:
+            paths.setdefault(r.uav, []).append((r.x_m / km, r.y_m / km))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for n, (uav, pts) in enumerate(sorted(paths.items())):
         xs, ys = zip(*pts)

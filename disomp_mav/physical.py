@@ -17,23 +17,37 @@ from dataclasses import dataclass
 
 from .scenario import Scenario, ScenarioError
 
-__all__ = ["flown_at", "MissionClock"]
+__all__ = ["flown_at", "turn_per_step_deg", "MissionClock"]
 
 
-def flown_at(sc: Scenario, airspeed_mps: float) -> Scenario:
+def flown_at(sc: Scenario, airspeed_mps: float, max_turn_deg: float | None = None,
+             track_margin_m: float | None = None) -> Scenario:
     """``sc`` with its UAVs at ``airspeed_mps``: a step lasts d / V and targets still move
-    V_T * step_s of the original scenario per step. d, phi_max, R_S and every distance stay."""
+    V_T * step_s of the original scenario per step. d, R_S and every distance stay.
+
+    ``max_turn_deg``: the turn per step the aircraft can really fly (at most the scenario's
+    phi_max), which the planner then plans with; ``track_margin_m``: the room the planner
+    leaves for the aircraft's tracking error (see :class:`~disomp_mav.scenario.UavModel`)."""
     if not (math.isfinite(airspeed_mps) and airspeed_mps > 0):
         raise ScenarioError(f"airspeed: must be a positive number of m/s, got {airspeed_mps!r}")
     m = sc.uav_model
     d = m.step_m
     step_s = d / airspeed_mps
     target_per_step_m = sc.target_model.speed_mps * m.step_s
+    turn = m.max_turn_deg if max_turn_deg is None else min(m.max_turn_deg, max_turn_deg)
+    margin = m.track_margin_m if track_margin_m is None else track_margin_m
     return dataclasses.replace(
         sc,
-        uav_model=dataclasses.replace(m, speed_mps=airspeed_mps, step_s=step_s),
+        uav_model=dataclasses.replace(m, speed_mps=airspeed_mps, step_s=step_s, max_turn_deg=turn, track_margin_m=margin),
         target_model=dataclasses.replace(sc.target_model, speed_mps=target_per_step_m / step_s),
     )
+
+
+def turn_per_step_deg(step_m: float, airspeed_mps: float, bank_deg: float, g_mps2: float = 9.80665) -> float:
+    """The heading change over a step of ``step_m`` (measured between chords, as the planner
+    counts it) of an aircraft turning at ``bank_deg`` in a coordinated level turn."""
+    radius = airspeed_mps**2 / (g_mps2 * math.tan(math.radians(bank_deg)))
+    return math.degrees(2.0 * math.asin(min(1.0, step_m / (2.0 * radius))))
 
 
 @dataclass(frozen=True)

@@ -89,6 +89,7 @@ class UavModel:
     min_separation_m: float = _f(100.0, "safe distance d_min between two UAVs, half a step", lo=0.0)
     threat_sense_m: float = _f(1000.0, "a threat is sensed within this distance of its margin circle (more than two turning diameters plus a step)", lo=0.0)
     threat_margin_ratio: float = _f(1.1, "lambda: a UAV keeps out of lambda * R_T from a threat centre", lo=1.0)
+    track_margin_m: float = _f(0.0, "room the planner leaves for the aircraft's tracking error: its steps and turn circles stay this far inside the area and outside keep-outs (SITL sets it; 0 in the kinematic simulator, whose UAVs fly their steps exactly)", lo=0.0)
     cruise_alt_m: float = _f(100.0, "flight altitude above the origin, for waypoint export and SITL", lo=0.0, lo_open=True)
 
     @property

@@ -45,6 +45,7 @@ class Endpoint:
     kind: str = "ground"          # "ground" or "onboard"
     owner: int | None = None      # the UAV's sysid, for onboard links
     settings: LinkSettings | None = None
+    send_only: bool = False       # a sensor's link: its frames are routed, nothing is routed to it
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,11 @@ def config_from_dict(data: dict) -> RouterConfig:
         where = f"endpoint[{i}]"
         if not isinstance(e, dict) or "url" not in e or "name" not in e:
             raise ConfigError(f"{where}: needs name and url")
+        unknown = sorted(set(e) - {"name", "url", "kind", "owner", "settings", "send_only"})
+        if unknown:
+            raise ConfigError(f"{where}.{unknown[0]}: unknown field (known: name, url, kind, owner, settings, send_only)")
+        if not isinstance(e["name"], str) or not e["name"] or "/" in e["name"] or e["name"].startswith("."):
+            raise ConfigError(f"{where}.name: expected a plain name, got {e['name']!r}")
         _check_url(e["url"], f"{where}.url")
         kind = e.get("kind", "ground")
         if kind not in ("ground", "onboard"):
@@ -114,7 +120,10 @@ def config_from_dict(data: dict) -> RouterConfig:
         if kind == "onboard" and not (isinstance(owner, int) and 1 <= owner <= 255):
             raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..255) of its UAV")
         settings = _settings(e["settings"], f"{where}.settings") if "settings" in e else None
-        eps.append(Endpoint(e["name"], e["url"], kind, owner, settings))
+        send_only = e.get("send_only", False)
+        if not isinstance(send_only, bool):
+            raise ConfigError(f"{where}.send_only: expected true or false, got {send_only!r}")
+        eps.append(Endpoint(e["name"], e["url"], kind, owner, settings, send_only))
     names = [e.name for e in eps]
     if len(set(names)) != len(names):
         raise ConfigError("endpoint: two endpoints share a name")
@@ -188,7 +197,7 @@ class RouterServer:
 
     def _add_link(self, name: str, ep: Endpoint) -> int:
         tlog = TlogWriter(self._tdir / f"{name}.tlog", self._epoch_us) if self._tdir else None
-        return self.router.add_link(name, ep.kind, ep.owner, ep.settings, tlog=tlog)
+        return self.router.add_link(name, ep.kind, ep.owner, ep.settings, tlog=tlog, deliver=not ep.send_only)
 
     def now_s(self) -> float:
         return self._clock.now() if self._clock is not None else time.monotonic() - self._t0

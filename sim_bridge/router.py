@@ -10,7 +10,7 @@ Rules, as mavlink-router has them:
   component, unless the target component is 0); with none, it is dropped (unroutable).
 - Any other frame (broadcast, or an id without target fields, or an id the dialect does
   not know) goes to every other link.
-- Never back to the link it came from. Frames are forwarded byte for byte: MAVLink 1 and 2,
+- Never back to the link it came from, and never to a send-only link (a sensor's). Frames are forwarded byte for byte: MAVLink 1 and 2,
   signed frames untouched, unknown ids unchecked.
 - Between links, the :class:`sim_bridge.linkmodel.LinkModel` decides what arrives and when;
   it learns each UAV's position from its GLOBAL_POSITION_INT.
@@ -55,6 +55,7 @@ class LinkStats:
 @dataclass
 class _Link:
     name: str
+    deliver: bool = True  # False: a send-only link (a sensor): nothing is routed to it
     framer: Framer = field(default_factory=Framer)
     seen: set[tuple[int, int]] = field(default_factory=set)
     stats: LinkStats = field(default_factory=LinkStats)
@@ -62,20 +63,24 @@ class _Link:
 
 
 class Router:
-    def __init__(self, model: LinkModel | None = None, merged_tlog: TlogWriter | None = None):
+    def __init__(self, model: LinkModel | None = None, merged_tlog: TlogWriter | None = None, tap=None):
+        """``tap(now_s, frame)``, if given, sees every frame the router takes in, once."""
         self.model = model or LinkModel()
+        self.tap = tap
         self._links: dict[int, _Link] = {}
         self._queue: list[tuple[float, int, int, bytes]] = []  # (due, order, dst, raw)
         self._order = 0
         self._now: list[tuple[int, bytes]] = []  # frames on perfect hops: out at the next poll
+        self._routes: dict[int, dict[int, set[int]]] = {}  # sysid -> compid -> links that saw it
         self.merged_tlog = merged_tlog
 
     # ------------------------------------------------------------------ links
 
     def add_link(self, name: str, kind: str = "ground", owner: int | None = None,
-                 settings: LinkSettings | None = None, tlog: TlogWriter | None = None) -> int:
+                 settings: LinkSettings | None = None, tlog: TlogWriter | None = None, deliver: bool = True) -> int:
+        """A new link; with ``deliver`` False it only sends (nothing is routed to it)."""
         link = len(self._links)
-        self._links[link] = _Link(name, tlog=tlog)
+        self._links[link] = _Link(name, deliver, tlog=tlog)
         self.model.add(link, kind, owner, settings)
         return link
 
@@ -94,8 +99,13 @@ class Router:
         return {lk.name: lk.stats for lk in self._links.values()}
 
     def links_seeing(self, sysid: int, compid: int = 0) -> list[int]:
-        return [i for i, lk in self._links.items()
-                if any(s == sysid and (compid == 0 or c == compid) for s, c in lk.seen)]
+        """Links that have seen ``sysid`` (and ``compid``, unless 0), in link order."""
+        by_comp = self._routes.get(sysid)
+        if not by_comp:
+            return []
+        if compid == 0:
+            return sorted(set().union(*by_comp.values()))
+        return sorted(by_comp.get(compid, ()))
 
     # ------------------------------------------------------------------ traffic
 
@@ -112,19 +122,24 @@ class Router:
     def _route(self, link: int, lk: _Link, fr: Frame, now_s: float) -> None:
         lk.stats.rx_msgs += 1
         lk.stats.rx_bytes += len(fr.raw)
-        lk.seen.add((fr.sysid, fr.compid))
+        key = (fr.sysid, fr.compid)
+        if key not in lk.seen:
+            lk.seen.add(key)
+            self._routes.setdefault(fr.sysid, {}).setdefault(fr.compid, set()).add(link)
         if lk.tlog is not None:
             lk.tlog.write(now_s, fr.raw)
         if self.merged_tlog is not None:
             self.merged_tlog.write(now_s, fr.raw)
+        if self.tap is not None:
+            self.tap(now_s, fr)
         if fr.msgid == _GLOBAL_POSITION_INT and fr.compid == 1 and len(fr.payload) >= 12:
             lat, lon = _LATLON.unpack_from(fr.payload.ljust(12, b"\0"), 4)
             self.model.positions[fr.sysid] = (lat / 1e7, lon / 1e7)
         ts, tc = fr.target()
         if ts == 0:
-            dests = [i for i in self._links if i != link]
+            dests = [i for i, lk in self._links.items() if i != link and lk.deliver]
         else:
-            dests = [i for i in self.links_seeing(ts, tc) if i != link]
+            dests = [i for i in self.links_seeing(ts, tc) if i != link and self._links[i].deliver]
             if not dests:
                 lk.stats.unroutable += 1
                 return

@@ -144,7 +144,7 @@ class World:
                 self.events.append(WorldEvent(now_s, uav, tid, "destroyed"))
                 m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
                 self._out.append(Outgoing(WORLD_LINK, m.disomp_target_status_encode(
-                    uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0).pack(m)))
+                    uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 0).pack(m)))
                 self._out.append(Outgoing(WORLD_LINK, m.statustext_encode(
                     self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()).pack(m)))
 
@@ -187,13 +187,16 @@ class World:
                 self.D.ADSB_EMITTER_TYPE_SERVICE_SURFACE, 1, flags, 0).pack(m)))
 
     def poll(self, now_s: float) -> list[Outgoing]:
-        state = self._state(now_s)
-        self._resolve_strikes(now_s, state)
-        if now_s >= self._next_sensor:
-            self._next_sensor = now_s + 1.0 / self.sensor_rate_hz
-            self._sense(now_s, state)
-        if now_s >= self._next_adsb:
-            self._next_adsb = now_s + 1.0 / self.adsb_rate_hz
-            self._adsb(state)
+        sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb
+        if self._claims or sense or adsb:  # the truth is only worked out when something needs it
+            state = self._state(now_s)
+            if self._claims:
+                self._resolve_strikes(now_s, state)
+            if sense:
+                self._next_sensor = now_s + 1.0 / self.sensor_rate_hz
+                self._sense(now_s, state)
+            if adsb:
+                self._next_adsb = now_s + 1.0 / self.adsb_rate_hz
+                self._adsb(state)
         out, self._out = self._out, []
         return out

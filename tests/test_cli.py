@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from disomp_mav.cli import main
+from sim_bridge.cli import main
 
 
 def test_run_writes_summary_trajectory_and_plot(tmp_path, capsys):
@@ -45,7 +45,7 @@ def test_campaign_writes_statistics_for_each_planner(tmp_path):
 def test_bad_scenario_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[uav_model]\nmax_turn_deg = 'lots'\n")
-    proc = subprocess.run([sys.executable, "-m", "disomp_mav.cli", "run", "--scenario", str(bad), "--out", str(tmp_path / "o")],
+    proc = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--scenario", str(bad), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

@@ -11,7 +11,7 @@ def test_messages_round_trip_through_pymavlink():
     mav = D.MAVLink(None, srcSystem=3, srcComponent=100)
     frames = [
         mav.disomp_target_report_encode(3, 191, 1000, 7, -353632610, 1491652300, 45.0, 20.0, 30.0).pack(mav),
-        mav.disomp_target_status_encode(0, 0, 1001, 7, 3, D.DISOMP_TARGET_STATE_CLAIMED, 420.5).pack(mav),
+        mav.disomp_target_status_encode(0, 0, 1001, 7, 3, D.DISOMP_TARGET_STATE_CLAIMED, 420.5, 12).pack(mav),
         mav.disomp_threat_report_encode(3, 191, 1002, 2, -353600000, 1491600000, 3600.0).pack(mav),
         mav.disomp_step_intent_encode(1003, -353632000, 1491652000, 90.0, 12).pack(mav),
     ]
@@ -20,7 +20,7 @@ def test_messages_round_trip_through_pymavlink():
     assert [m.get_type() for m in got] == ["DISOMP_TARGET_REPORT", "DISOMP_TARGET_STATUS", "DISOMP_THREAT_REPORT", "DISOMP_STEP_INTENT"]
     assert got[0].target_id == 7 and got[0].value == 30.0 and got[0].lat == -353632610
     assert (got[0].target_system, got[0].target_component) == (3, 191)
-    assert got[1].state == D.DISOMP_TARGET_STATE_CLAIMED and got[1].uav_sysid == 3
+    assert got[1].state == D.DISOMP_TARGET_STATE_CLAIMED and got[1].uav_sysid == 3 and got[1].step == 12
     assert got[2].radius_m == 3600.0
     for m in got:
         assert m.get_msgId() in dialect.MESSAGE_IDS
@@ -60,6 +60,6 @@ def test_router_sends_a_camera_report_only_to_its_planner():
     f = cam.disomp_target_report_encode(3, 191, 1, 9, 1, 2, 0.0, 0.0, 10.0).pack(cam)
     r.receive(a, f, 0.0)
     assert r.poll(0.0) == [(b, f)]
-    s = planner.disomp_target_status_encode(0, 0, 1, 9, 3, D.DISOMP_TARGET_STATE_DESTROYED, 0.0).pack(planner)
+    s = planner.disomp_target_status_encode(0, 0, 1, 9, 3, D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 5).pack(planner)
     r.receive(b, s, 0.0)
     assert sorted(r.poll(0.0)) == [(a, s), (c, s)]

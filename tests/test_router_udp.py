@@ -165,7 +165,7 @@ def test_a_killed_router_keeps_its_tlog_but_the_last_second(tmp_path):
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
-    proc = subprocess.Popen([sys.executable, "-m", "disomp_mav.cli", "router", "--no-gcs", "--udpin", f"in=127.0.0.1:{port}",
+    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "router", "--no-gcs", "--udpin", f"in=127.0.0.1:{port}",
                              "--tlog-dir", str(tmp_path), "--duration-s", "30"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         time.sleep(1.5)

@@ -67,7 +67,7 @@ def test_threat_reported_within_sensing_range():
 def _claim(world, uav, target, cost=0.0, sender=None):
     D = world.D
     m = D.MAVLink(None, srcSystem=sender or uav, srcComponent=191)
-    return m.disomp_target_status_encode(0, 0, 0, target, uav, D.DISOMP_TARGET_STATE_CLAIMED, cost).pack(m)
+    return m.disomp_target_status_encode(0, 0, 0, target, uav, D.DISOMP_TARGET_STATE_CLAIMED, cost, 0).pack(m)
 
 
 def test_a_strike_resolves_at_ra_and_only_once():

@@ -107,6 +107,7 @@ class VehicleMavlink:
         self._boot_s = boot_s
         self._rates = dict(DEFAULT_RATES_HZ)
         self._next_due = {msgid: boot_s for msgid in self._rates}
+        self._next_stream = boot_s  # the soonest of _next_due
         self._queue: list[bytes] = []
         self._upload: _Upload | None = None
         self._last_seq_reported = -1
@@ -169,11 +170,17 @@ class VehicleMavlink:
         if v.current_seq != self._last_seq_reported:
             self._last_seq_reported = v.current_seq
             self._next_due[M.MAVLINK_MSG_ID_MISSION_CURRENT] = now_s
-        for msgid, rate in self._rates.items():
-            if rate <= 0.0 or now_s < self._next_due[msgid]:
-                continue
-            self._next_due[msgid] = max(self._next_due[msgid] + 1.0 / rate, now_s)
-            self._send(self._telemetry(msgid, now_s))
+            self._next_stream = now_s
+        if now_s >= self._next_stream:  # most flight-model steps send no telemetry at all
+            soonest = float("inf")
+            for msgid, rate in self._rates.items():
+                if rate <= 0.0:
+                    continue
+                if now_s >= self._next_due[msgid]:
+                    self._next_due[msgid] = max(self._next_due[msgid] + 1.0 / rate, now_s)
+                    self._send(self._telemetry(msgid, now_s))
+                soonest = min(soonest, self._next_due[msgid])
+            self._next_stream = soonest
         out, self._queue = self._queue, []
         self.stats.sent += len(out)
         return out
@@ -274,6 +281,7 @@ class VehicleMavlink:
                 rate = 1e6 / interval_us
             self._rates[msgid] = rate
             self._next_due[msgid] = now_s
+            self._next_stream = now_s
             return self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
         if command == M.MAV_CMD_DO_SET_MODE:
             ok = int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and v.set_mode(int(p[1]))

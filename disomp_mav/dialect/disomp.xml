@@ -38,6 +38,7 @@
       <field type="uint8_t" name="uav_sysid">The UAV concerned.</field>
       <field type="uint8_t" name="state" enum="DISOMP_TARGET_STATE">What happened.</field>
       <field type="float" name="cost_m" units="m">For a claim: the claimer's distance to the target.</field>
+      <field type="uint32_t" name="step">Planner step the status was decided at (0 from the world).</field>
     </message>
     <message id="53102" name="DISOMP_THREAT_REPORT">
       <description>A circular threat zone within sensing range, addressed to the sensor's own UAV's planner.</description>

@@ -78,10 +78,16 @@ class Frame:
         return ts, tc
 
 
-def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
-    c = x25crc(header_and_payload)
-    c.accumulate(bytes([crc_extra]))
-    return c.crc == crc
+try:  # pymavlink's own fast CRC, when installed (it is one of its dependencies)
+    from fastcrc import crc16 as _fastcrc16
+
+    def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
+        return _fastcrc16.mcrf4xx(bytes([crc_extra]), _fastcrc16.mcrf4xx(header_and_payload, 0xFFFF)) == crc
+except ImportError:  # pragma: no cover - pymavlink's pure-Python CRC
+    def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
+        c = x25crc(header_and_payload)
+        c.accumulate(bytes([crc_extra]))
+        return c.crc == crc
 
 
 class Framer:

@@ -1,8 +1,8 @@
 """MAVLink identities and epochs used across the project (DESIGN.md section 4).
 
 UAV i has sysid i (1..250): its autopilot is compid 1, its planner compid 191 (onboard
-computer), its camera compid 100. The world is sysid 251. Ground stations use 255; nothing
-of ours does.
+computer), its camera compid 100. The world is sysid 251, the SITL launcher's monitor 252.
+Ground stations use 255; nothing of ours does.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ __all__ = [
     "CAMERA_COMPID",
     "PLANNER_COMPID",
     "WORLD_SYSID",
+    "MONITOR_SYSID",
     "GCS_SYSID",
     "MAX_UAV_SYSID",
     "VIRTUAL_EPOCH_US",
@@ -21,6 +22,7 @@ AUTOPILOT_COMPID = 1      # MAV_COMP_ID_AUTOPILOT1
 CAMERA_COMPID = 100       # MAV_COMP_ID_CAMERA
 PLANNER_COMPID = 191      # MAV_COMP_ID_ONBOARD_COMPUTER
 WORLD_SYSID = 251
+MONITOR_SYSID = 252       # the SITL launcher's own ground link (progress), never a vehicle
 GCS_SYSID = 255
 MAX_UAV_SYSID = 250
 

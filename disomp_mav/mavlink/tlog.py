@@ -22,13 +22,14 @@ _STAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
-    """Appends records; flushes to the OS at least every ``flush_every_s`` of the times it
-    is given, so a killed process loses at most that much."""
+    """Appends records (to a new file with ``truncate``); flushes to the OS at least every
+    ``flush_every_s`` of the times it is given, so a killed process loses at most that much."""
 
-    def __init__(self, path: str | Path, epoch_us: int = VIRTUAL_EPOCH_US, flush_every_s: float = 0.5):
+    def __init__(self, path: str | Path, epoch_us: int = VIRTUAL_EPOCH_US, flush_every_s: float = 0.5,
+                 truncate: bool = False):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = self.path.open("ab")
+        self._fh = self.path.open("wb" if truncate else "ab")
         self._epoch_us = epoch_us
         self._flush_every_s = flush_every_s
         self._last_flush_s: float | None = None

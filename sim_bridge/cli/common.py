@@ -1,0 +1,85 @@
+"""What every ``disomp`` command shares: one-line errors and argument checks."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from disomp_mav.mavlink.url import URL_HELP, UrlError, parse_url
+from disomp_mav.scenario import ScenarioError
+
+__all__ = ["UserError", "positive_int", "seed_int", "speedup", "url", "sysid", "add_clock_args"]
+
+
+class UserError(ScenarioError):
+    """Bad input from the command line: printed as one line, exit status 2."""
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def seed_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def speedup(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def sysid(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a system id, got {text!r}") from None
+    if not 1 <= v <= 250:
+        raise argparse.ArgumentTypeError(f"must be 1..250, got {v}")
+    return v
+
+
+def url(text: str) -> str:
+    try:
+        parse_url(text)
+    except UrlError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def add_clock_args(p: argparse.ArgumentParser) -> None:
+    """--speedup and the shared clock origin a launcher hands to each of its processes."""
+    p.add_argument("--speedup", type=speedup, default=1.0, help="virtual seconds per wall second")
+    p.add_argument("--wall-origin", type=float, default=None, help=argparse.SUPPRESS)
+
+
+__all__ += ["URL_HELP"]
+
+
+def stop_on_sigterm() -> None:
+    """Let SIGTERM end a long-running command as Ctrl-C does: cleanly, through its finally blocks."""
+    import signal
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _term)
+
+
+__all__ += ["stop_on_sigterm"]

@@ -1,0 +1,62 @@
+"""``disomp fly``: the agents and the world against autopilots that are already flying."""
+
+from __future__ import annotations
+
+import sys
+
+from disomp_mav.agent import PLANNERS
+from disomp_mav.scenario import load_scenario
+
+from .common import URL_HELP, UserError, positive_int, seed_int, speedup, stop_on_sigterm, url
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("fly", help="run the agents and the world against autopilots that are already flying")
+    p.add_argument("--scenario", default="paper")
+    p.add_argument("--connect", action="append", default=[], metavar="SYSID=URL", required=True,
+                   help=f"UAV SYSID's autopilot: {URL_HELP} (ArduPilot SITL: tcp:127.0.0.1:5760 + 10 x instance)")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--steps", type=positive_int, default=None)
+    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--airframe", default="disomp_uav", help="whose cruise airspeed sets the step, unless --airspeed-mps")
+    p.add_argument("--airspeed-mps", type=speedup, default=None, help="the airspeed the aircraft fly (DO_CHANGE_SPEED)")
+    p.add_argument("--speedup", type=speedup, default=1.0, help="the autopilots' simulation speed-up (1 for real aircraft)")
+    p.add_argument("--gcs", type=url, default=None, help="also route everything to a ground station here")
+    p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition")
+    p.add_argument("--at-end", choices=("loiter", "rtl", "none"), default="loiter",
+                   help="after the last step: circle its end in GUIDED, RTL, or leave the vehicle as it is")
+    p.add_argument("--out", default="runs/fly")
+    p.add_argument("--no-plot", action="store_true")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from ..fly import run_fly
+    from ..sitl import plan_sitl, write_sitl
+
+    sc = load_scenario(args.scenario)
+    connects = {}
+    for spec in args.connect:
+        sid, _, addr = spec.partition("=")
+        if not sid.isdigit() or not 1 <= int(sid) <= 250 or not addr:
+            raise UserError(f"--connect: expected SYSID=URL, got {spec!r}")
+        if int(sid) in connects:
+            raise UserError(f"--connect: UAV {sid} given twice")
+        connects[int(sid)] = url(addr)
+    plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
+                     airspeed_mps=args.airspeed_mps)
+    print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s "
+          f"(turn limit {plan.scenario.uav_model.max_turn_deg:g} deg per step: ROLL_LIMIT_DEG {plan.roll_limit_deg:.1f} needed), "
+          f"x{args.speedup:g}", flush=True)
+    stop_on_sigterm()
+    try:
+        result = run_fly(plan, connects, args.out, speedup=args.speedup, gcs=args.gcs,
+                         log=lambda text: print(text, flush=True),
+                         agent_options={"guided": args.guided, "at_end": args.at_end})
+    except KeyboardInterrupt:
+        print("fly: interrupted", file=sys.stderr)
+        return 130
+    write_sitl(result, args.out, plot=not args.no_plot)
+    s = result.run.summary
+    print(f"fly: {s['steps']} steps, {s['targets_destroyed']} targets destroyed, coverage {100 * s['coverage']:.1f}% -> {args.out}")
+    return 0

@@ -1,0 +1,42 @@
+"""``disomp run``: one mission in the kinematic simulator."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from disomp_mav.agent import PLANNERS
+from disomp_mav.scenario import BUILTIN_NAMES, load_scenario
+
+from .common import positive_int, seed_int
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="fly one mission in the kinematic simulator")
+    p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}) or a TOML file")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--steps", type=positive_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--out", default="runs/latest", help="output folder")
+    p.add_argument("--no-plot", action="store_true", help="skip mission.png")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from disomp_mav.kinematic import simulate
+    from disomp_mav.outputs import write_run
+
+    sc = load_scenario(args.scenario)
+    t0 = time.perf_counter()
+    result = simulate(sc, args.planner, args.steps, args.seed, progress=sys.stderr.isatty() and not args.quiet)
+    out = write_run(result, args.out, plot=not args.no_plot)
+    s = result.summary
+    if not args.quiet:
+        print(
+            f"{s['scenario']} / {s['planner']} seed {s['seed']}: {s['steps']} steps, "
+            f"{s['targets_destroyed']} targets destroyed (value {s['attack_value']:g}), "
+            f"coverage {100 * s['coverage']:.1f}%, decision median {s['decision_ms']['median']} ms, "
+            f"{time.perf_counter() - t0:.2f} s -> {out}"
+        )
+    return 0

@@ -1,0 +1,57 @@
+"""``disomp sitl``: the scenario flown by planner agents over MAVLink on JSBSim vehicles."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from disomp_mav.agent import PLANNERS
+from disomp_mav.scenario import BUILTIN_NAMES, load_scenario
+
+from .common import URL_HELP, add_clock_args, positive_int, seed_int, url
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("sitl", help="fly the scenario with planner agents over MAVLink on JSBSim vehicles")
+    p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}) or a TOML file")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--steps", type=positive_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
+    p.add_argument("--out", default="runs/sitl", help="output folder")
+    p.add_argument("--realtime", action="store_true",
+                   help="router, world, each vehicle and each agent as processes on UDP, paced to the wall clock")
+    p.add_argument("--gcs", type=url, default="udpout:127.0.0.1:14550",
+                   help=f"realtime: the ground-station endpoint of the router ({URL_HELP}); QGroundControl and MAVProxy listen on 14550")
+    add_clock_args(p)
+    p.add_argument("--no-plot", action="store_true", help="skip mission.png")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from ..sitl import plan_sitl, run_lockstep, write_sitl
+
+    sc = load_scenario(args.scenario)
+    plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe)
+    progress = sys.stderr.isatty() and not args.quiet
+    t0 = time.perf_counter()
+    if args.realtime:
+        from ..realtime import run_realtime
+
+        result = run_realtime(plan, args.out, speedup=args.speedup, gcs=args.gcs, progress=progress,
+                              log=None if args.quiet else print)
+    else:
+        result = run_lockstep(plan, args.out, progress=progress)
+    out = write_sitl(result, args.out, plot=not args.no_plot)
+    s = result.run.summary
+    if not args.quiet:
+        wall = time.perf_counter() - t0
+        flight = plan.steps * plan.clock.step_s
+        sep = s["min_separation_m"]
+        print(f"{s['scenario']} / {s['planner']} SITL ({plan.airframe}, {s['mode']}) seed {s['seed']}: {s['steps']} steps "
+              f"({flight:.0f} s of flight, x{flight / wall:.0f} real time), {s['targets_destroyed']} targets destroyed "
+              f"(value {s['attack_value']:g}), coverage {100 * s['coverage']:.1f}%, "
+              f"min separation {'-' if sep is None else f'{sep:.0f} m'}, max bank {max((v['max_bank_deg'] for v in s['sitl']['vehicles'].values()), default=0):.1f} deg "
+              f"(limit {plan.roll_limit_deg:.1f}), {wall:.1f} s -> {out}")
+    return 0

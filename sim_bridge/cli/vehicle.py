@@ -1,0 +1,99 @@
+"""``disomp vehicle``: one simulated ArduPlane-like vehicle (JSBSim) over MAVLink."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from .common import URL_HELP, UserError, add_clock_args, speedup, sysid, url
+
+__all__ = ["add_parser", "main", "parse_params"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("vehicle", help="fly one simulated ArduPlane-like vehicle (JSBSim) over MAVLink")
+    p.add_argument("--sysid", type=sysid, default=1)
+    p.add_argument("--airframe", default="disomp_uav")
+    p.add_argument("--home", default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
+    p.add_argument("--heading-deg", type=float, default=0.0, help="start heading, compass degrees")
+    p.add_argument("--alt-agl-m", type=float, default=100.0, help="start altitude above home")
+    p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set an ArduPlane parameter at start (e.g. ROLL_LIMIT_DEG=12.3), as a SITL defaults file does")
+    add_clock_args(p)
+    p.add_argument("--start-s", type=float, default=0.0, help=argparse.SUPPRESS)  # its mission start time
+    p.add_argument("--duration-s", type=speedup, default=None, help="stop after this much flight time")
+    p.set_defaults(func=main)
+
+
+def parse_params(specs: list[str]) -> dict[str, float]:
+    """NAME=VALUE pairs; a bad one is a one-line error."""
+    out = {}
+    for spec in specs:
+        name, sep, value = spec.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = math.nan
+        if not sep or not name or not math.isfinite(v):
+            raise UserError(f"--param: expected NAME=VALUE with a number, got {spec!r}")
+        out[name.strip().upper()] = v
+    return out
+
+
+def main(args) -> int:
+    from disomp_mav.mavlink.clock import Pacer
+    from disomp_mav.mavlink.links import open_link
+    from disomp_mav.mavlink.url import parse_url
+    from vehicles.drivers import run_realtime
+    from vehicles.fdm import AIRFRAMES
+    from vehicles.mavlink_face import VehicleMavlink
+    from vehicles.vehicle import PARAM_DEFAULTS, Vehicle
+
+    if args.airframe not in AIRFRAMES:
+        raise UserError(f"--airframe: unknown airframe {args.airframe!r} (known: {', '.join(AIRFRAMES)})")
+    try:
+        lat, lon, alt = (float(v) for v in args.home.split(","))
+    except ValueError:
+        raise UserError(f"--home: expected LAT,LON,ALT_M, got {args.home!r}") from None
+    if not all(math.isfinite(v) for v in (lat, lon, alt)) or not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise UserError(f"--home: {args.home} is not a WGS84 position")
+    if not math.isfinite(args.heading_deg):
+        raise UserError(f"--heading-deg: expected a number, got {args.heading_deg}")
+    if not (math.isfinite(args.alt_agl_m) and args.alt_agl_m > 0):
+        raise UserError(f"--alt-agl-m: must be a positive number of metres, got {args.alt_agl_m}")
+    params = parse_params(args.param)
+    for name in params:
+        if name not in PARAM_DEFAULTS:
+            raise UserError(f"--param: unknown parameter {name!r} (known: {', '.join(PARAM_DEFAULTS)})")
+    vehicle = Vehicle.air_start(args.sysid, args.airframe, lat, lon, alt, args.heading_deg, args.alt_agl_m)
+    for name, value in params.items():
+        if not vehicle.params.set(name, value):
+            lo, hi = PARAM_DEFAULTS[name][1:]
+            raise UserError(f"--param: {name}={value:g} refused (range {lo:g}..{hi:g}, airspeeds in order)")
+    face = VehicleMavlink(vehicle, boot_s=args.start_s)
+    pacer = Pacer(args.speedup, args.wall_origin, name=f"vehicle {args.sysid}")
+    link = open_link(args.connect)
+    where = args.connect
+    u = parse_url(args.connect)
+    if u.listens and u.port == 0:  # say which port it took, for whoever connects to it
+        where = f"{u.kind}:{u.host}:{link.local_port}"
+
+    def report(v):
+        s = v.state
+        print(f"t {s.t_s:7.1f} s  sysid {v.sysid}  {v.mode.name:<6} {s.lat_deg:.7f},{s.lon_deg:.7f}  alt {s.alt_m - v.home[2]:6.1f} m  "
+              f"heading {s.yaw_deg:5.1f}  airspeed {s.airspeed_mps:4.1f} m/s", flush=True)
+
+    print(f"vehicle {args.sysid} ({args.airframe}) air-started at {lat:.7f},{lon:.7f}, {args.alt_agl_m:g} m above "
+          f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {where}, x{args.speedup:g} real time"
+          + (f"; {', '.join(f'{k}={v:g}' for k, v in params.items())}" if params else ""), flush=True)
+    try:
+        run_realtime(vehicle, face, link, seconds=args.duration_s, report=report, pacer=pacer, t_offset_s=args.start_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.close()
+        st = face.stats
+        print(f"vehicle {args.sysid}: received {st.received}, sent {st.sent}, dropped {st.bad} corrupt and {st.unknown} unknown frames",
+              flush=True)
+    return 0

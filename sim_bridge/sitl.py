@@ -1,0 +1,410 @@
+"""SITL: the scenario flown by planner agents over MAVLink on JSBSim vehicles.
+
+:func:`plan_sitl` works out everything both modes share (DESIGN.md section 1, the physical
+mapping of :mod:`disomp_mav.physical`):
+
+- the airframe's cruise airspeed V sets the step: ``step_s = d / V``; targets still move one
+  cell per step; the vehicles' ROLL_LIMIT_DEG is ``bank_limit_for_turn(d, phi_max, V)``;
+- the mission clock: the vehicles air-start at mission time 0, each planner takes control
+  and decides step 0 half a step before it starts (at ``SETUP_S``), so step 0 starts at
+  ``SETUP_S + lead``;
+- each UAV's life: its vehicle and planner start ``SETUP_S + lead`` before its join step (a
+  little behind its start point, so that it is there when the step starts) and stop when it
+  is lost (the planner before deciding that step, the vehicle at its start).
+
+:func:`run_lockstep` then runs the router core, the link model, the world, the vehicles and
+the agents in one process on one virtual clock, linked in memory through the router core:
+per flight-model tick (100 Hz) it delivers what the router let through, steps every
+vehicle, polls every core and hands their frames to the router. Deterministic for a seed.
+The realtime mode (:mod:`sim_bridge.realtime`) runs the same pieces as processes on UDP.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from disomp_mav.agent import make_agent
+from disomp_mav.agent_link import AgentConfig, AgentLink
+from disomp_mav.geodesy import LocalFrame
+from disomp_mav.kinematic import RunResult, grid_of, initial_headings
+from disomp_mav.mavlink.ids import PLANNER_COMPID, VIRTUAL_EPOCH_US
+from disomp_mav.mavlink.tlog import TlogWriter
+from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg
+from disomp_mav.scenario import Scenario, ScenarioError
+from disomp_mav.world.metrics import summarize
+from disomp_mav.world.telemetry import TelemetryRecorder
+from disomp_mav.world.truth import TargetTruth
+from vehicles.autopilot import bank_limit_for_turn
+from vehicles.fdm import AIRFRAMES
+from vehicles.mavlink_face import VehicleMavlink
+from vehicles.vehicle import Vehicle
+
+from .linkmodel import LinkModel, LinkSettings
+from .hub import Hub, VehicleCore
+from .router import Router
+from .world import WORLD_LINK, World, camera_link
+
+__all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings"]
+
+SETUP_S = 3.0           # from a vehicle's air start to its planner's first decision
+TRACK_MARGIN_M = 100.0  # room the planner leaves for the aircraft's tracking error (measured: up to ~50 m)
+L1_STEP_RATIO = 0.6     # the vehicles' L1 distance as a share of a step (sets their NAVL1_PERIOD)
+TICK_S = 0.01          # the flight model's step (100 Hz)
+BACKOFF = True         # start each vehicle behind its start point, so it is there at its first step
+
+
+@dataclass(frozen=True)
+class UavLife:
+    """When one UAV's vehicle and planner run, in mission seconds, and where it starts."""
+
+    uav: int
+    first_step: int
+    last_step: int                # the step at whose start it is last seen (lost, or the end)
+    start_t_s: float              # vehicle and planner start
+    agent_stop_t_s: float | None  # planner stops (lost): before deciding last_step
+    vehicle_stop_t_s: float | None
+    lat_deg: float
+    lon_deg: float
+    heading_deg: float            # compass, as the vehicle takes it
+    slot: int
+
+
+@dataclass(frozen=True)
+class SitlPlan:
+    scenario: Scenario            # as given
+    flown: Scenario               # as flown at the airframe's cruise airspeed
+    planner: str
+    steps: int
+    seed: int
+    airframe: str
+    airspeed_mps: float
+    roll_limit_deg: float
+    clock: MissionClock
+    lead_steps: float
+    slot_s: float
+    uavs: tuple[UavLife, ...]
+    vehicle_params: dict = field(default_factory=dict)  # more ArduPlane parameters for every vehicle
+
+    @property
+    def end_t_s(self) -> float:
+        return self.clock.time_of(self.steps)
+
+    def life(self, uav: int) -> UavLife:
+        return next(u for u in self.uavs if u.uav == uav)
+
+    def spans(self) -> dict[int, tuple[int, int]]:
+        return {u.uav: (u.first_step, u.last_step) for u in self.uavs}
+
+    def agent_config(self, uav: int) -> AgentConfig:
+        return AgentConfig(lead_steps=self.lead_steps, slot_s=self.slot_s, slot=self.life(uav).slot,
+                           airspeed_mps=self.airspeed_mps, at_end="loiter")
+
+    def describe(self) -> dict:
+        m = self.flown.uav_model
+        return {"airframe": self.airframe, "airspeed_mps": self.airspeed_mps, "step_s": round(self.clock.step_s, 6),
+                "step_m": m.step_m, "scenario_max_turn_deg": self.scenario.uav_model.max_turn_deg,
+                "planner_max_turn_deg": round(m.max_turn_deg, 3), "roll_limit_deg": round(self.roll_limit_deg, 3),
+                "track_margin_m": m.track_margin_m,
+                "target_speed_mps": round(self.flown.target_model.speed_mps, 6), "t0_s": self.clock.t0_s,
+                "lead_steps": self.lead_steps, "slot_s": self.slot_s}
+
+
+def plan_sitl(scenario: Scenario, *, planner: str = "disomp", steps: int | None = None, seed: int = 0,
+              airframe: str = "disomp_uav", airspeed_mps: float | None = None, lead_steps: float = 0.5,
+              turn_fraction: float = 1.0, track_margin_m: float = TRACK_MARGIN_M,
+              vehicle_params: dict | None = None) -> SitlPlan:
+    """Everything a SITL run of ``scenario`` needs to know before it starts; ``airspeed_mps``
+    (default: the airframe's cruise airspeed) is what the aircraft fly at."""
+    if airframe not in AIRFRAMES:
+        raise ScenarioError(f"--airframe: unknown airframe {airframe!r} (known: {', '.join(AIRFRAMES)})")
+    steps = scenario.steps if steps is None else steps
+    af = AIRFRAMES[airframe]
+    v = af.cruise_airspeed_mps if airspeed_mps is None else airspeed_mps
+    if not (math.isfinite(v) and v > 0):
+        raise ScenarioError(f"--airspeed-mps: must be a positive number, got {v}")
+    m0 = scenario.uav_model
+    roll = bank_limit_for_turn(m0.step_m, m0.max_turn_deg, v)
+    # The vehicle banks at most ``roll``, a little less than phi_max needs (the closed loop's
+    # margin), so the planner plans with the turn the aircraft can really fly.
+    flown = flown_at(scenario, v, turn_fraction * turn_per_step_deg(m0.step_m, v, roll), track_margin_m)
+    # ArduPilot's L1 distance is damping * period * V / pi; a step-sized one keeps the
+    # aircraft on each step's line without cutting it short (NAVL1_DAMPING 0.75).
+    l1_period = round(min(60.0, max(1.0, math.pi * L1_STEP_RATIO * m0.step_m / (0.75 * v))), 1)
+    vehicle_params = {"NAVL1_PERIOD": l1_period, **(vehicle_params or {})}
+    m = flown.uav_model
+    step_s = m.step_s
+    lead_s = lead_steps * step_s
+    clock = MissionClock(step_s, t0_s=SETUP_S + lead_s)
+    n = len(scenario.uav)
+    slot_s = min(0.25, 0.4 * lead_s / max(n, 1))
+    frame = LocalFrame(scenario.area.origin_lat_deg, scenario.area.origin_lon_deg)
+    heads = initial_headings(scenario, seed)
+    ids = sorted(u.id for u in scenario.uav)
+    lives = []
+    for u in scenario.uav:
+        if u.join_step >= steps:
+            continue
+        lost = scenario.lost_step(u.id)
+        last = steps if lost is None or lost > steps else lost
+        start_t = clock.time_of(u.join_step) - clock.t0_s  # SETUP_S + lead before its first step
+        h = math.radians(heads[u.id])
+        back = v * clock.t0_s if BACKOFF else 0.0
+        x, y = u.x_m - back * math.cos(h), u.y_m - back * math.sin(h)
+        if not (0.0 <= x <= scenario.area.width_m and 0.0 <= y <= scenario.area.height_m):
+            x, y = u.x_m, u.y_m  # no room behind it: start on the point
+        lat, lon = frame.to_global(x, y)
+        lost_here = lost is not None and lost <= steps
+        lives.append(UavLife(
+            u.id, u.join_step, last, start_t,
+            clock.time_of(lost) - lead_s if lost_here else None,
+            clock.time_of(lost) if lost_here else None,
+            lat, lon, (90.0 - heads[u.id]) % 360.0, ids.index(u.id)))
+    return SitlPlan(scenario, flown, planner, steps, seed, airframe, v, roll, clock, lead_steps, slot_s, tuple(lives),
+                    dict(vehicle_params or {}))
+
+
+def link_settings(sc: Scenario, step_s: float) -> LinkSettings:
+    """The link model between two UAVs, from the scenario's [comm]."""
+    c = sc.comm
+    return LinkSettings(range_m=c.range_m, loss_prob=c.loss_prob, latency_s=c.delay_steps * step_s + c.latency_s,
+                        jitter_s=c.jitter_s)
+
+
+# ---------------------------------------------------------------------------- results
+
+
+@dataclass
+class SitlResult:
+    run: RunResult
+    plan: SitlPlan
+    recorder: TelemetryRecorder
+    decisions: list[dict]
+    notes: list[tuple[float, str]]
+    truth_max_bank_deg: dict[int, float] = field(default_factory=dict)
+    agents: dict[int, AgentLink] = field(default_factory=dict)
+
+
+def target_history(plan: SitlPlan, destroyed: dict[int, int]):
+    """The targets' start, end and per-step path, replayed from the truth for the run's seed,
+    each stopping at the step it was destroyed (``destroyed``: target -> step)."""
+    sc = plan.flown
+    truth = TargetTruth(sc, np.random.default_rng(np.random.SeedSequence(plan.seed).spawn(1)[0]))
+    start = {tid: (float(truth.x[i]), float(truth.y[i])) for i, tid in enumerate(truth.ids)}
+    paths = {tid: [start[tid]] for tid in truth.ids}
+    at = {}
+    for k in range(1, plan.steps + 1):
+        truth.move()
+        for i, tid in enumerate(truth.ids):
+            if not truth.alive[i]:
+                continue
+            paths[tid].append((float(truth.x[i]), float(truth.y[i])))
+            if destroyed.get(tid) == k:
+                truth.alive[i] = False
+                at[tid] = (float(truth.x[i]), float(truth.y[i]))
+    end = {tid: (float(truth.x[i]), float(truth.y[i])) for i, tid in enumerate(truth.ids)}
+    return start, end, paths, at
+
+
+def build_result(plan: SitlPlan, recorder: TelemetryRecorder, decisions: list[dict], comm: dict, wall_s: float,
+                 extra: dict | None = None) -> RunResult:
+    """summary.json and the trajectory from the telemetry, the same way for both modes."""
+    clock = plan.clock
+    spans = plan.spans()
+    rows = recorder.rows(clock, spans)
+    tracks = recorder.tracks(clock, spans)
+    events = recorder.events(clock)
+    phase_steps: dict[int, dict[str, int]] = {}
+    for d in decisions:
+        ps = phase_steps.setdefault(d["uav"], {})
+        ps[d["phase"]] = ps.get(d["phase"], 0) + 1
+    dec_ms = [d["decision_ms"] for d in decisions if d.get("decision_ms") is not None]
+    vehicles = {str(u): {"max_bank_deg": round(t.max_bank_deg, 3), "modes": [m for _, m in t.modes]}
+                for u, t in sorted(recorder.uavs.items())}
+    pred = [d["prediction_error_m"] for d in decisions if d.get("prediction_error_m") is not None]
+    summary = summarize(
+        plan.scenario, planner=plan.planner, seed=plan.seed, steps=plan.steps, rows=rows, tracks=tracks, events=events,
+        decision_ms=dec_ms, phase_steps=phase_steps, comm=comm, sim_time_s=plan.steps * clock.step_s, wall_s=wall_s,
+        grid_dt_s=0.25,
+        extra={"kind": "sitl", "sitl": {**plan.describe(), "vehicles": vehicles,
+                                        "decisions": len(decisions),
+                                        "pose_prediction_error_m": {
+                                            "median": round(float(np.median(pred)), 3) if pred else None,
+                                            "max": round(float(np.max(pred)), 3) if pred else None}},
+               **(extra or {})},
+    )
+    destroyed = {e["target"]: e["step"] for e in events if e["kind"] == "destroyed"}
+    start, end, paths, at = target_history(plan, destroyed)
+    return RunResult(plan.scenario, summary, rows, start, end, at, paths, tracks)
+
+
+def prediction_errors(decisions: list[dict], rows) -> None:
+    """Add to each decision how far its predicted pose was from where telemetry put the UAV."""
+    at = {(r.uav, r.step): (r.x_m, r.y_m) for r in rows}
+    for d in decisions:
+        p = at.get((d["uav"], d["step"]))
+        d["prediction_error_m"] = None if p is None else round(math.hypot(p[0] - d["x_m"], p[1] - d["y_m"]), 3)
+
+
+# ---------------------------------------------------------------------------- lockstep
+
+
+class _UavNode:
+    """One UAV in the lockstep loop: its vehicle (as a core) and its agent."""
+
+    def __init__(self, plan: SitlPlan, life: UavLife, timer):
+        self.life = life
+        self.vehicle = make_vehicle(plan, life)
+        self.vcore = VehicleCore(self.vehicle, VehicleMavlink(self.vehicle, boot_s=life.start_t_s))
+        self.agent = make_agent_link(plan, life.uav, timer=timer)
+        self.agent_on = True
+        self.vehicle_on = True
+        self.max_bank_deg = 0.0
+
+
+def make_vehicle(plan: SitlPlan, life: UavLife) -> Vehicle:
+    """UAV ``life.uav``'s simulated aircraft, air-started where and as the plan says."""
+    sc = plan.flown
+    return Vehicle.air_start(life.uav, plan.airframe, life.lat_deg, life.lon_deg, sc.area.origin_alt_m,
+                             life.heading_deg, sc.uav_model.cruise_alt_m,
+                             params={"ROLL_LIMIT_DEG": plan.roll_limit_deg, **plan.vehicle_params})
+
+
+def make_agent_link(plan: SitlPlan, uav: int, timer=None) -> AgentLink:
+    """UAV ``uav``'s planner agent behind its MAVLink core, for the steps of its life."""
+    sc, life = plan.flown, plan.life(uav)
+    return AgentLink(make_agent(plan.planner, uav, sc, grid_of(sc)), sc, plan.clock,
+                     rng=np.random.default_rng([plan.seed, 7919, uav]), first_step=life.first_step,
+                     end_step=life.last_step, config=plan.agent_config(uav), timer=timer)
+
+
+def new_router(plan: SitlPlan, tlog_dir: Path | None, tap=None) -> Router:
+    """The router core with the scenario's link model, recording a merged tlog in ``tlog_dir``."""
+    merged = TlogWriter(tlog_dir / "merged.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
+    model = LinkModel(link_settings(plan.flown, plan.clock.step_s), LinkSettings(), plan.seed)
+    return Router(model, merged_tlog=merged, tap=tap)
+
+
+def comm_stats(router: Router) -> dict:
+    """What the link model did to the traffic into the planners."""
+    stats = router.stats()
+    into = [st for name, st in stats.items() if name.startswith("planner")]
+    return {"delivered_to_planners": sum(st.tx_msgs for st in into),
+            "lost": sum(st.dropped_loss for st in into), "out_of_range": sum(st.dropped_range for st in into),
+            "dropped_bandwidth": sum(st.dropped_bandwidth for st in into),
+            "unroutable": sum(st.unroutable for st in stats.values())}
+
+
+def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bool = False, timer=time.perf_counter,
+                 on_tick=None) -> SitlResult:
+    """Fly ``plan`` in one process on a virtual clock (see the module docstring).
+
+    ``out_dir`` gets the router's tlogs (``tlogs/``); ``on_tick(now_s, nodes)`` runs after
+    every tick (tests use it to watch the vehicles)."""
+    wall0 = time.perf_counter()
+    frame = LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg)
+    recorder = TelemetryRecorder(frame)
+    tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
+    hub = Hub(new_router(plan, tlog_dir, tap=recorder.feed))
+
+    def tlog(name):
+        return TlogWriter(tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
+
+    world = World(plan.flown, seed=plan.seed, clock=plan.clock)
+    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK))
+    pending = sorted(plan.uavs, key=lambda u: (u.start_t_s, u.uav))
+    nodes: dict[int, _UavNode] = {}
+    notes: list[tuple[float, str]] = []
+
+    def add(life: UavLife) -> None:
+        i = life.uav
+        node = nodes[i] = _UavNode(plan, life, timer)
+        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=tlog(f"vehicle{i}"))
+        hub.add_core(f"planner{i}", node.agent, "onboard", i, tlog=tlog(f"planner{i}"))
+        hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), deliver=False, tlog=tlog(f"camera{i}"))
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=plan.steps, unit="step", desc=f"{plan.scenario.name}/{plan.planner} SITL", leave=False,
+                   file=sys.stderr)
+    shown_step = 0
+    end_t = plan.end_t_s + TICK_S
+    for tick in range(int(math.ceil(end_t / TICK_S)) + 1):
+        now = tick * TICK_S
+        while pending and pending[0].start_t_s <= now + 1e-9:
+            add(pending.pop(0))
+        for node in nodes.values():
+            life = node.life
+            if node.agent_on and life.agent_stop_t_s is not None and now >= life.agent_stop_t_s - 1e-9:
+                node.agent_on = False
+                hub.remove_core(node.agent)
+                notes.append((now, f"UAV {life.uav}: lost at step {life.last_step} (planner stopped)"))
+            if node.vehicle_on and life.vehicle_stop_t_s is not None and now >= life.vehicle_stop_t_s - 1e-9:
+                node.vehicle_on = False
+                hub.remove_core(node.vcore)
+                notes.append((now, f"UAV {life.uav}: lost at step {life.last_step} (vehicle stopped)"))
+        hub.deliver(now)
+        for node in nodes.values():
+            if node.vehicle_on:
+                node.vehicle.step()
+                node.max_bank_deg = max(node.max_bank_deg, abs(node.vehicle.state.roll_deg))
+        hub.poll(now)
+        if on_tick is not None:
+            on_tick(now, nodes)
+        if bar is not None:
+            step = int(max(0.0, min(plan.steps, plan.clock.step_at(now))))
+            if step > shown_step:
+                bar.update(step - shown_step)
+                shown_step = step
+                bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, destroyed {len(recorder.destructions)}", refresh=False)
+    if bar is not None:
+        bar.close()
+    hub.router.flush_tlogs(end_t)
+    comm = comm_stats(hub.router)
+    hub.close()
+
+    decisions = []
+    for i, node in sorted(nodes.items()):
+        decisions += [{"uav": i, **d} for d in node.agent.decisions]
+        notes += node.agent.log
+    notes.sort(key=lambda n: n[0])
+    prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
+    run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra={"mode": "lockstep"})
+    return SitlResult(run, plan, recorder, decisions, notes, {i: n.max_bank_deg for i, n in nodes.items()},
+                      {i: n.agent for i, n in nodes.items()})
+
+
+def write_sitl(result: SitlResult, out_dir: str | Path, plot: bool = True) -> Path:
+    """summary.json, trajectory.csv, decisions.csv, mission.png and sitl.log in ``out_dir``."""
+    import csv
+
+    from disomp_mav.outputs import plot_run, write_json, write_trajectory
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "summary.json", result.run.summary)
+    write_trajectory(out / "trajectory.csv", result.run.trajectory)
+    cols = ["uav", "step", "t_s", "pose_t_s", "x_m", "y_m", "heading_deg", "to_x_m", "to_y_m", "to_heading_deg",
+            "phase", "target", "decision_ms", "neighbours", "prediction_error_m"]
+    tmp = out / "decisions.csv.tmp"
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, cols, extrasaction="ignore")
+        w.writeheader()
+        for d in result.decisions:
+            w.writerow(d)
+    tmp.replace(out / "decisions.csv")
+    with (out / "sitl.log").open("w", encoding="utf-8") as fh:
+        fh.write(json.dumps(result.plan.describe()) + "\n")
+        for t, text in result.notes:
+            fh.write(f"t {t:9.2f} s  {text}\n")
+    if plot:
+        plot_run(result.run, out / "mission.png")
+    return out

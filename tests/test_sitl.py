@@ -1,0 +1,172 @@
+"""Lockstep SITL: the planner agents fly JSBSim vehicles over MAVLink through the router core,
+and every invariant of the planner holds in the vehicles' telemetry."""
+
+import dataclasses
+import json
+import math
+
+import pytest
+
+from disomp_mav.scenario import Event, load_scenario
+from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
+
+TURN_TOLERANCE_DEG = 5.0  # the heading change per step may pass phi_max by this (closed-loop tracking)
+BANK_TOLERANCE_DEG = 2.0
+
+
+def _check(plan, result):
+    """Every planner invariant, in what the vehicles flew."""
+    s = result.run.summary
+    sc = plan.scenario
+    m = sc.uav_model
+    if sc.threat:
+        assert s["min_threat_clearance_m"] >= 0.0, "a UAV flew into a threat"
+    if len(plan.uavs) > 1:
+        assert s["min_separation_m"] >= m.min_separation_m
+    assert s["min_border_clearance_m"] >= 0.0, "a UAV left the area"
+    assert s["max_turn_deg"] <= m.max_turn_deg + TURN_TOLERANCE_DEG
+    for uav, bank in result.truth_max_bank_deg.items():
+        assert bank <= plan.roll_limit_deg + BANK_TOLERANCE_DEG, f"UAV {uav} banked {bank:.1f} deg"
+    for uav, v in s["sitl"]["vehicles"].items():
+        assert v["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG  # and in its telemetry
+        assert v["modes"][-1] == 15, f"UAV {uav} ended in mode {v['modes'][-1]}, not GUIDED"
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    plan = plan_sitl(load_scenario("paper"), steps=500, seed=0)
+    result = run_lockstep(plan, out)
+    write_sitl(result, out)
+    return plan, result, out
+
+
+def test_paper_500_steps_keeps_every_invariant_in_the_telemetry(paper):
+    plan, result, out = paper
+    _check(plan, result)
+    s = result.run.summary
+    assert (s["scenario"], s["planner"], s["seed"], s["steps"], s["kind"], s["mode"]) == ("paper", "disomp", 0, 500, "sitl", "lockstep")
+    # every step of both UAVs was decided, on their own vehicle, in GUIDED
+    assert sorted((d["uav"], d["step"]) for d in result.decisions) == [(u, k) for u in (1, 2) for k in range(500)]
+    assert s["targets_destroyed"] >= 1 and s["coverage"] > 0.3
+    assert s["sitl"]["step_s"] == 8.0 and s["sim_time_s"] == 4000.0
+
+
+def test_the_outputs_of_a_run(paper):
+    plan, result, out = paper
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "planner", "seed", "steps", "targets_destroyed", "attack_value", "coverage", "events",
+                "min_separation_m", "min_threat_clearance_m", "max_turn_deg", "decision_ms", "sim_time_s", "wall_s"):
+        assert key in s
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert rows[0] == "step,t_s,uav,x_m,y_m,heading_deg" and len(rows) == 1 + 2 * 501
+    first = dict(zip(rows[0].split(","), rows[1].split(",")))
+    assert (first["step"], first["t_s"]) == ("0", "0.000")
+    assert rows[-1].startswith("500,4000.000,2,")
+    png = (out / "mission.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
+    tlogs = {p.name for p in (out / "tlogs").glob("*.tlog")}
+    assert {"merged.tlog", "vehicle1.tlog", "planner1.tlog", "camera1.tlog", "world.tlog"} <= tlogs
+    assert "UAV 1: taking -> flying" in (out / "sitl.log").read_text()
+    # the events of the summary are the world's, dated by step
+    destroyed = [e for e in s["events"] if e["kind"] == "destroyed"]
+    assert len(destroyed) == s["targets_destroyed"] == len(result.recorder.destructions)
+    for e in destroyed:
+        assert e["step"] == math.ceil(e["t_s"] / 8.0 - 1e-9)
+
+
+def test_a_tlog_reads_back_with_pymavlink(paper):
+    from pymavlink import mavutil
+
+    _, result, out = paper
+    m = mavutil.mavlink_connection(str(out / "tlogs" / "vehicle1.tlog"))
+    kinds = {}
+    while (msg := m.recv_match()) is not None:
+        kinds[msg.get_type()] = kinds.get(msg.get_type(), 0) + 1
+    assert kinds.get("GLOBAL_POSITION_INT", 0) > 4000 * 3 and kinds.get("HEARTBEAT", 0) >= 4000
+    assert "BAD_DATA" not in kinds
+
+
+def test_threats_are_never_entered():
+    plan = plan_sitl(load_scenario("paper-case4"), steps=250, seed=1)
+    result = run_lockstep(plan)
+    _check(plan, result)
+    assert result.run.summary["min_threat_clearance_m"] is not None
+
+
+def _strip(s):
+    s = json.loads(json.dumps(s))
+    s.pop("decision_ms")
+    s.pop("wall_s")
+    return s
+
+
+def test_the_same_seed_gives_the_same_summary():
+    sc = load_scenario("paper-case3")  # random target motion: the seed matters
+    a = run_lockstep(plan_sitl(sc, steps=50, seed=4)).run.summary
+    b = run_lockstep(plan_sitl(sc, steps=50, seed=4)).run.summary
+    c = run_lockstep(plan_sitl(sc, steps=50, seed=5)).run.summary
+    assert _strip(a) == _strip(b)
+    assert _strip(a) != _strip(c)
+
+
+def test_a_third_uav_joins_at_step_172():
+    plan = plan_sitl(load_scenario("paper-case2"), steps=200, seed=0)
+    result = run_lockstep(plan)
+    _check(plan, result)
+    steps = {}
+    for r in result.run.trajectory:
+        steps.setdefault(r.uav, []).append(r.step)
+    assert steps[1] == list(range(201)) and steps[3] == list(range(172, 201))
+    assert min(d["step"] for d in result.decisions if d["uav"] == 3) == 172
+    first = next(r for r in result.run.trajectory if r.uav == 3)
+    assert math.hypot(first.x_m - 14000.0, first.y_m - 12000.0) < 60.0  # at its start point when its first step starts
+
+
+def test_a_lost_uav_stops_and_the_others_carry_on():
+    sc = load_scenario("paper-case1")
+    sc = dataclasses.replace(sc, event=(Event(step=100, uav=2, kind="lost"),))
+    plan = plan_sitl(sc, steps=150, seed=0)
+    result = run_lockstep(plan)
+    _check(plan, result)
+    last = {}
+    for r in result.run.trajectory:
+        last[r.uav] = max(last.get(r.uav, 0), r.step)
+    assert last == {1: 150, 2: 100, 3: 150}
+    assert max(d["step"] for d in result.decisions if d["uav"] == 2) == 99
+    assert "UAV 2: lost at step 100 (vehicle stopped)" in [text for _, text in result.notes]
+    # its telemetry stops with it
+    assert result.recorder.uavs[2].t_s[-1] <= plan.clock.time_of(100) + 0.01
+
+
+def test_late_reports_are_predicted_by_eq14():
+    """With 2 steps of latency between UAVs, each agent's view of the other is at least 2
+    steps old, and the neighbour it plans with is that report moved on by Eq. 14."""
+    sc = load_scenario("paper")
+    sc = dataclasses.replace(sc, comm=dataclasses.replace(sc.comm, delay_steps=2))
+    plan = plan_sitl(sc, steps=30, seed=0)
+    seen = []
+
+    def watch(now, nodes):
+        link = nodes[1].agent
+        if link.decisions and link.decisions[-1]["step"] == 29 and not seen:
+            seen.append((link.last_neighbours, dict(link.agent.neighbours._latest)))
+
+    result = run_lockstep(plan, on_tick=watch)
+    (nbs, latest), = seen
+    (nb,) = nbs
+    r = latest[2]
+    age = 29 - r.step
+    assert age >= 2.0
+    h = math.radians(r.heading_deg)
+    d = plan.flown.uav_model.step_m
+    assert nb.age_steps == pytest.approx(age)
+    assert (nb.x_m, nb.y_m) == pytest.approx((r.x_m + age * d * math.cos(h), r.y_m + age * d * math.sin(h)))
+    _check(plan, result)
+
+
+def test_the_c172x_flies_the_mission_within_its_bank_limit():
+    plan = plan_sitl(load_scenario("paper"), steps=80, seed=2, airframe="c172x")
+    assert plan.clock.step_s == 4.0 and plan.roll_limit_deg == pytest.approx(39.9, abs=0.1)
+    result = run_lockstep(plan)
+    _check(plan, result)
