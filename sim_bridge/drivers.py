@@ -28,7 +28,7 @@ from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.mavlink.url import UrlError, parse_url
 
 from .linkmodel import LinkModel, LinkSettings
-from .router import Router
+from .router import SEND_ONLY, OutFilter, Router
 from .world import WORLD_LINK, camera_link
 
 __all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer", "run_world"]
@@ -45,7 +45,7 @@ class Endpoint:
     kind: str = "ground"          # "ground" or "onboard"
     owner: int | None = None      # the UAV's sysid, for onboard links
     settings: LinkSettings | None = None
-    send_only: bool = False       # a sensor's link: its frames are routed, nothing is routed to it
+    out: OutFilter | None = None  # what is routed to it (None: everything)
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,25 @@ def _settings(data, where: str) -> LinkSettings:
         raise ConfigError(f"{where}.{exc}") from None
 
 
+_ENDPOINT_KEYS = {"name", "url", "kind", "owner", "settings", "send_only", "allow_msgids_out", "addressed_only"}
+
+
+def _out_filter(e: dict, where: str) -> OutFilter | None:
+    """An endpoint's outbound filter: ``send_only``, ``allow_msgids_out``, ``addressed_only``."""
+    for key in ("send_only", "addressed_only"):
+        if not isinstance(e.get(key, False), bool):
+            raise ConfigError(f"{where}.{key}: expected true or false, got {e[key]!r}")
+    ids = e.get("allow_msgids_out")
+    if ids is not None and not (isinstance(ids, list) and all(isinstance(i, int) and not isinstance(i, bool)
+                                                               and 0 <= i < 1 << 24 for i in ids)):
+        raise ConfigError(f"{where}.allow_msgids_out: expected a list of message ids, got {ids!r}")
+    if e.get("send_only"):
+        return SEND_ONLY
+    if ids is None and not e.get("addressed_only"):
+        return None
+    return OutFilter(None if ids is None else frozenset(ids), bool(e.get("addressed_only")))
+
+
 def load_config(path: str | Path) -> RouterConfig:
     """A router configuration from TOML: [uav], [ground], seed, tlog_dir, [[endpoint]]."""
     p = Path(path)
@@ -107,9 +126,9 @@ def config_from_dict(data: dict) -> RouterConfig:
         where = f"endpoint[{i}]"
         if not isinstance(e, dict) or "url" not in e or "name" not in e:
             raise ConfigError(f"{where}: needs name and url")
-        unknown = sorted(set(e) - {"name", "url", "kind", "owner", "settings", "send_only"})
+        unknown = sorted(set(e) - _ENDPOINT_KEYS)
         if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown field (known: name, url, kind, owner, settings, send_only)")
+            raise ConfigError(f"{where}.{unknown[0]}: unknown field (known: {', '.join(sorted(_ENDPOINT_KEYS))})")
         if not isinstance(e["name"], str) or not e["name"] or "/" in e["name"] or e["name"].startswith("."):
             raise ConfigError(f"{where}.name: expected a plain name, got {e['name']!r}")
         _check_url(e["url"], f"{where}.url")
@@ -120,10 +139,7 @@ def config_from_dict(data: dict) -> RouterConfig:
         if kind == "onboard" and not (isinstance(owner, int) and 1 <= owner <= 255):
             raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..255) of its UAV")
         settings = _settings(e["settings"], f"{where}.settings") if "settings" in e else None
-        send_only = e.get("send_only", False)
-        if not isinstance(send_only, bool):
-            raise ConfigError(f"{where}.send_only: expected true or false, got {send_only!r}")
-        eps.append(Endpoint(e["name"], e["url"], kind, owner, settings, send_only))
+        eps.append(Endpoint(e["name"], e["url"], kind, owner, settings, _out_filter(e, where)))
     names = [e.name for e in eps]
     if len(set(names)) != len(names):
         raise ConfigError("endpoint: two endpoints share a name")
@@ -197,7 +213,7 @@ class RouterServer:
 
     def _add_link(self, name: str, ep: Endpoint) -> int:
         tlog = TlogWriter(self._tdir / f"{name}.tlog", self._epoch_us) if self._tdir else None
-        return self.router.add_link(name, ep.kind, ep.owner, ep.settings, tlog=tlog, deliver=not ep.send_only)
+        return self.router.add_link(name, ep.kind, ep.owner, ep.settings, tlog=tlog, out=ep.out)
 
     def now_s(self) -> float:
         return self._clock.now() if self._clock is not None else time.monotonic() - self._t0

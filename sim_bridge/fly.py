@@ -24,7 +24,9 @@ from disomp_mav.scenario import ScenarioError
 from disomp_mav.world.telemetry import TelemetryRecorder
 
 from .hub import Hub
-from .sitl import SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, new_router, prediction_errors
+from .router import SEND_ONLY
+from .sitl import (PLANNER_IN, WORLD_IN, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, new_router,
+                   prediction_errors)
 from .world import WORLD_LINK, World, camera_link
 
 __all__ = ["run_fly"]
@@ -49,7 +51,7 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
         return TlogWriter(tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
 
     world = World(plan.flown, seed=plan.seed, clock=plan.clock)
-    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK))
+    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK), out=WORLD_IN)
     agents = {}
     opened = []
     try:
@@ -74,8 +76,8 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
                 if agent_options:
                     a.cfg = dataclasses.replace(a.cfg, **agent_options)
                     a.guided_mode = a.cfg.guided
-                hub.add_core(f"planner{i}", a, "onboard", i, tlog=tlog(f"planner{i}"))
-                hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), deliver=False, tlog=tlog(f"camera{i}"))
+                hub.add_core(f"planner{i}", a, "onboard", i, tlog=tlog(f"planner{i}"), out=PLANNER_IN)
+                hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), out=SEND_ONLY, tlog=tlog(f"camera{i}"))
             for i, a in list(running.items()):
                 stop = plan.life(i).agent_stop_t_s
                 if stop is not None and now >= stop:

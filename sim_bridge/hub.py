@@ -52,10 +52,10 @@ class Hub:
         self._external: dict[int, object] = {}         # router link -> a Link of disomp_mav.mavlink.links
 
     def add_core(self, name: str, core, kind: str = "ground", owner: int | None = None, core_link: str = "mavlink",
-                 deliver: bool = True, tlog=None) -> int:
-        """Attach ``core``'s link ``core_link`` as router link ``name``; a core may have
-        several links (add it once per link). Returns the router link."""
-        link = self.router.add_link(name, kind, owner, tlog=tlog, deliver=deliver)
+                 out=None, tlog=None) -> int:
+        """Attach ``core``'s link ``core_link`` as router link ``name`` (``out``: its outbound
+        filter); a core may have several links (add it once per link). Returns the router link."""
+        link = self.router.add_link(name, kind, owner, tlog=tlog, out=out)
         self._cores[link] = _Attached(core, core_link)
         links = self._core_links.setdefault(id(core), {})
         if not links:
@@ -63,9 +63,9 @@ class Hub:
         links[core_link] = link
         return link
 
-    def add_link(self, name: str, link, kind: str = "ground", owner: int | None = None, tlog=None) -> int:
+    def add_link(self, name: str, link, kind: str = "ground", owner: int | None = None, tlog=None, out=None) -> int:
         """Attach an outside link (socket, serial port) as router link ``name``."""
-        rl = self.router.add_link(name, kind, owner, tlog=tlog)
+        rl = self.router.add_link(name, kind, owner, tlog=tlog, out=out)
         self._external[rl] = link
         return rl
 

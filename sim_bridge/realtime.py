@@ -38,7 +38,8 @@ from disomp_mav.scenario import ScenarioError, scenario_to_toml
 from disomp_mav.world.metrics import coverage_of
 from disomp_mav.world.telemetry import TelemetryRecorder
 
-from .sitl import SitlPlan, SitlResult, build_result, link_settings, prediction_errors
+from .router import SEND_ONLY
+from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
 
 __all__ = ["run_realtime", "SitlProcessError"]
 
@@ -88,17 +89,23 @@ def _router_toml(plan: SitlPlan, out: Path, gcs: str) -> str:
     for k in ("range_m", "loss_prob", "latency_s", "jitter_s"):
         v = getattr(st, k)
         lines.append(f"{k} = {'inf' if math.isinf(v) else repr(float(v))}")
-    eps = [("world", "udpin:127.0.0.1:0", None, False), ("monitor", "udpin:127.0.0.1:0", None, False),
-           ("gcs", gcs, None, False)]
+    eps = [("world", "udpin:127.0.0.1:0", None, WORLD_IN), ("monitor", "udpin:127.0.0.1:0", None, None),
+           ("gcs", gcs, None, None)]
     for u in plan.uavs:
-        eps += [(f"vehicle{u.uav}", "udpin:127.0.0.1:0", u.uav, False), (f"planner{u.uav}", "udpin:127.0.0.1:0", u.uav, False),
-                (f"camera{u.uav}", "udpin:127.0.0.1:0", u.uav, True)]
-    for name, url, owner, send_only in eps:
+        eps += [(f"vehicle{u.uav}", "udpin:127.0.0.1:0", u.uav, VEHICLE_IN),
+                (f"planner{u.uav}", "udpin:127.0.0.1:0", u.uav, PLANNER_IN),
+                (f"camera{u.uav}", "udpin:127.0.0.1:0", u.uav, SEND_ONLY)]
+    for name, url, owner, out in eps:
         lines += ["[[endpoint]]", f'name = "{name}"', f'url = "{url}"']
         if owner is not None:
             lines += ['kind = "onboard"', f"owner = {owner}"]
-        if send_only:
+        if out is SEND_ONLY:
             lines.append("send_only = true")
+        elif out is not None:
+            if out.msgids is not None:
+                lines.append(f"allow_msgids_out = [{', '.join(str(i) for i in sorted(out.msgids))}]")
+            if out.addressed_only:
+                lines.append("addressed_only = true")
     return "\n".join(lines) + "\n"
 
 

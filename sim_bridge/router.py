@@ -10,7 +10,9 @@ Rules, as mavlink-router has them:
   component, unless the target component is 0); with none, it is dropped (unroutable).
 - Any other frame (broadcast, or an id without target fields, or an id the dialect does
   not know) goes to every other link.
-- Never back to the link it came from, and never to a send-only link (a sensor's). Frames are forwarded byte for byte: MAVLink 1 and 2,
+- Never back to the link it came from, and never what a link's outbound filter
+  (:class:`OutFilter`, mavlink-router's AllowMsgIdOut) does not take: a sensor's link takes
+  nothing, a planner's only the messages it reads, a vehicle's only what is addressed to it. Frames are forwarded byte for byte: MAVLink 1 and 2,
   signed frames untouched, unknown ids unchecked.
 - Between links, the :class:`sim_bridge.linkmodel.LinkModel` decides what arrives and when;
   it learns each UAV's position from its GLOBAL_POSITION_INT.
@@ -23,12 +25,12 @@ import heapq
 import struct
 from dataclasses import dataclass, field
 
-from disomp_mav.mavlink.framing import Frame, Framer
+from disomp_mav.mavlink.framing import MESSAGE_INFO, Frame, Framer
 from disomp_mav.mavlink.tlog import TlogWriter
 
 from .linkmodel import LinkModel, LinkSettings
 
-__all__ = ["Router", "LinkStats"]
+__all__ = ["Router", "LinkStats", "OutFilter", "SEND_ONLY"]
 
 _GLOBAL_POSITION_INT = 33
 _LATLON = struct.Struct("<ii")
@@ -52,10 +54,32 @@ class LinkStats:
         return self.corrupt + self.dropped_loss + self.dropped_range + self.dropped_bandwidth + self.unroutable
 
 
+# Messages that are addressed to a system (they carry target_system): commands, missions,
+# parameters... as opposed to broadcast telemetry.
+ADDRESSED_IDS = frozenset(i for i, info in MESSAGE_INFO.items() if info.target_system_ofs is not None)
+
+
+@dataclass(frozen=True)
+class OutFilter:
+    """What a link takes: only these message ids (None: any), and with ``addressed_only``
+    only addressed messages (commands, missions, parameters), not broadcast telemetry."""
+
+    msgids: frozenset[int] | None = None
+    addressed_only: bool = False
+
+    def accepts(self, msgid: int) -> bool:
+        if self.msgids is not None and msgid not in self.msgids:
+            return False
+        return not self.addressed_only or msgid in ADDRESSED_IDS
+
+
+SEND_ONLY = OutFilter(frozenset())  # a sensor's link: nothing is routed to it
+
+
 @dataclass
 class _Link:
     name: str
-    deliver: bool = True  # False: a send-only link (a sensor): nothing is routed to it
+    out: OutFilter | None = None
     framer: Framer = field(default_factory=Framer)
     seen: set[tuple[int, int]] = field(default_factory=set)
     stats: LinkStats = field(default_factory=LinkStats)
@@ -77,10 +101,11 @@ class Router:
     # ------------------------------------------------------------------ links
 
     def add_link(self, name: str, kind: str = "ground", owner: int | None = None,
-                 settings: LinkSettings | None = None, tlog: TlogWriter | None = None, deliver: bool = True) -> int:
-        """A new link; with ``deliver`` False it only sends (nothing is routed to it)."""
+                 settings: LinkSettings | None = None, tlog: TlogWriter | None = None,
+                 out: OutFilter | None = None) -> int:
+        """A new link; ``out`` filters what is routed to it (default: everything)."""
         link = len(self._links)
-        self._links[link] = _Link(name, deliver, tlog=tlog)
+        self._links[link] = _Link(name, out, tlog=tlog)
         self.model.add(link, kind, owner, settings)
         return link
 
@@ -136,10 +161,12 @@ class Router:
             lat, lon = _LATLON.unpack_from(fr.payload.ljust(12, b"\0"), 4)
             self.model.positions[fr.sysid] = (lat / 1e7, lon / 1e7)
         ts, tc = fr.target()
+        links = self._links
+        mid = fr.msgid
         if ts == 0:
-            dests = [i for i, lk in self._links.items() if i != link and lk.deliver]
+            dests = [i for i, lk in links.items() if i != link and (lk.out is None or lk.out.accepts(mid))]
         else:
-            dests = [i for i in self.links_seeing(ts, tc) if i != link and self._links[i].deliver]
+            dests = [i for i in self.links_seeing(ts, tc) if i != link and (links[i].out is None or links[i].out.accepts(mid))]
             if not dests:
                 lk.stats.unroutable += 1
                 return

@@ -48,7 +48,7 @@ from vehicles.vehicle import Vehicle
 
 from .linkmodel import LinkModel, LinkSettings
 from .hub import Hub, VehicleCore
-from .router import Router
+from .router import SEND_ONLY, OutFilter, Router
 from .world import WORLD_LINK, World, camera_link
 
 __all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings"]
@@ -57,6 +57,13 @@ SETUP_S = 3.0           # from a vehicle's air start to its planner's first deci
 TRACK_MARGIN_M = 100.0  # room the planner leaves for the aircraft's tracking error (measured: up to ~50 m)
 L1_STEP_RATIO = 0.6     # the vehicles' L1 distance as a share of a step (sets their NAVL1_PERIOD)
 TICK_S = 0.01          # the flight model's step (100 Hz)
+
+# What each kind of link takes from the router (mavlink-router's AllowMsgIdOut): a planner
+# reads heartbeats, SYSTEM_TIME, positions, acknowledgements and the dialect; the world,
+# positions and claims; a vehicle, what is addressed to it; a camera link sends only.
+PLANNER_IN = OutFilter(frozenset({0, 2, 33, 47, 77, 53100, 53101, 53102, 53103}))
+WORLD_IN = OutFilter(frozenset({33, 53101}))
+VEHICLE_IN = OutFilter(addressed_only=True)
 BACKOFF = True         # start each vehicle behind its start point, so it is there at its first step
 
 
@@ -317,7 +324,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
         return TlogWriter(tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
 
     world = World(plan.flown, seed=plan.seed, clock=plan.clock)
-    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK))
+    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK), out=WORLD_IN)
     pending = sorted(plan.uavs, key=lambda u: (u.start_t_s, u.uav))
     nodes: dict[int, _UavNode] = {}
     notes: list[tuple[float, str]] = []
@@ -325,9 +332,9 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     def add(life: UavLife) -> None:
         i = life.uav
         node = nodes[i] = _UavNode(plan, life, timer)
-        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=tlog(f"vehicle{i}"))
-        hub.add_core(f"planner{i}", node.agent, "onboard", i, tlog=tlog(f"planner{i}"))
-        hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), deliver=False, tlog=tlog(f"camera{i}"))
+        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=tlog(f"vehicle{i}"), out=VEHICLE_IN)
+        hub.add_core(f"planner{i}", node.agent, "onboard", i, tlog=tlog(f"planner{i}"), out=PLANNER_IN)
+        hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), out=SEND_ONLY, tlog=tlog(f"camera{i}"))
 
     bar = None
     if progress:

@@ -64,3 +64,44 @@ def test_scenario_listing_and_printing(capsys):
     assert main(["scenario", "paper-case4"]) == 0
     text = capsys.readouterr().out
     assert "radius_m = 3600.0" in text and "max_turn_deg = 45.0" in text
+
+
+def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
+    out = tmp_path / "sitl"
+    assert main(["sitl", "--scenario", "paper", "--steps", "15", "--seed", "2", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["scenario"], s["seed"], s["steps"], s["kind"], s["mode"]) == ("paper", 2, 15, "sitl", "lockstep")
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    assert len(rows) == 2 * 16 and [float(r["t_s"]) for r in rows if r["uav"] == "1"][:2] == [0.0, 8.0]
+    said = capsys.readouterr().out
+    assert "paper / disomp SITL (disomp_uav, lockstep) seed 2: 15 steps (120 s of flight" in said
+    assert "max bank 12.3 deg (limit 12.3)" in said
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["sitl", "--airframe", "zeppelin"], "--airframe: unknown airframe 'zeppelin'"),
+    (["agent", "--sysid", "9", "--connect", "udpout:127.0.0.1:14551"], "scenario paper has no UAV 9"),
+    (["fly", "--connect", "3=udpout:127.0.0.1:14551"], "scenario paper has no UAV 3"),
+    (["fly", "--connect", "1=udpout:127.0.0.1:14551", "--connect", "1=udpout:127.0.0.1:14552"], "UAV 1 given twice"),
+    (["vehicle", "--home=-35.36,149.16,nan"], "--home: -35.36,149.16,nan is not a WGS84 position"),
+    (["vehicle", "--param", "ROLL_LIMIT_DEG=500"], "ROLL_LIMIT_DEG=500 refused"),
+    (["vehicle", "--param", "WARP_DRIVE=1"], "unknown parameter 'WARP_DRIVE'"),
+    (["vehicle", "--alt-agl-m", "-5"], "--alt-agl-m: must be a positive number"),
+    (["router", "--onboard", "ghost=3"], "--onboard: no endpoint named 'ghost'"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0]
+
+
+@pytest.mark.parametrize("argv", [
+    ["sitl", "--speedup", "0"], ["sitl", "--speedup", "nan"], ["sitl", "--seed", "-1"], ["sitl", "--gcs", "bogus"],
+    ["sitl", "--steps", "0"], ["vehicle", "--connect", "udpin:127.0.0.1"], ["world", "--duration-s", "nan"],
+])
+def test_bad_arguments_are_refused_by_the_parser(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "error:" in err and "Traceback" not in err

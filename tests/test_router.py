@@ -287,3 +287,26 @@ def test_same_seed_same_deliveries():
 
     assert run(5) == run(5)
     assert run(5) != run(6)
+
+
+def test_outbound_filters_route_to_each_link_only_what_it_takes():
+    from sim_bridge.router import SEND_ONLY, OutFilter
+
+    planner_in = OutFilter(frozenset({M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT}))
+    r = Router()
+    src = r.add_link("vehicle1")
+    planner = r.add_link("planner2", out=planner_in)
+    vehicle = r.add_link("vehicle2", out=OutFilter(addressed_only=True))
+    camera = r.add_link("camera2", out=SEND_ONLY)
+    gcs = r.add_link("gcs")
+    m = M.MAVLink(None, srcSystem=1, srcComponent=1)
+    gpi = m.global_position_int_encode(0, 1, 2, 3, 4, 0, 0, 0, 0).pack(m)
+    att = m.attitude_encode(0, 0, 0, 0, 0, 0, 0).pack(m)
+    cmd = m.command_long_encode(0, 0, M.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0).pack(m)  # to every system
+    for f in (gpi, att, cmd):
+        r.receive(src, f, 0.0)
+    got = {}
+    for link, raw in r.poll(0.0):
+        got.setdefault(link, []).append(raw)
+    assert got == {planner: [gpi], vehicle: [cmd], gcs: [gpi, att, cmd]}
+    assert camera not in got
