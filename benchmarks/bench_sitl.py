@@ -39,12 +39,16 @@ def _machine() -> str:
     return f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
+def _sd(values) -> float:
+    return statistics.stdev(values) if len(values) > 1 else 0.0
+
+
 def _sitl(job):
     from sim_bridge.sitl import plan_sitl, run_lockstep
 
-    name, seed, steps, airframe = job
+    name, planner, seed, steps, airframe = job
     t0 = time.perf_counter()
-    r = run_lockstep(plan_sitl(load_scenario(name), steps=steps, seed=seed, airframe=airframe))
+    r = run_lockstep(plan_sitl(load_scenario(name), planner=planner, steps=steps, seed=seed, airframe=airframe))
     s = r.run.summary
     return {"seed": seed, "targets": s["targets_destroyed"], "coverage": s["coverage"], "sep": s["min_separation_m"],
             "border": s["min_border_clearance_m"], "threat": s["min_threat_clearance_m"], "turn": s["max_turn_deg"],
@@ -54,11 +58,11 @@ def _sitl(job):
 def compare(args) -> None:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     sc = load_scenario(args.scenario)
-    kin = {s: simulate(sc, "disomp", args.steps, s).summary for s in seeds}
+    kin = {s: simulate(sc, args.planner, args.steps, s).summary for s in seeds}
     with ProcessPoolExecutor(args.workers) as ex:
-        sitl = {r["seed"]: r for r in ex.map(_sitl, [(args.scenario, s, args.steps, args.airframe) for s in seeds])}
+        sitl = {r["seed"]: r for r in ex.map(_sitl, [(args.scenario, args.planner, s, args.steps, args.airframe) for s in seeds])}
     print(f"machine: {_machine()}")
-    print(f"{args.scenario}, {args.steps} steps, seeds {seeds[0]}-{seeds[-1]}, SITL on {args.airframe} (lockstep)")
+    print(f"{args.scenario}, {args.planner}, {args.steps} steps, seeds {seeds[0]}-{seeds[-1]}, SITL on {args.airframe} (lockstep)")
     print("seed  kinematic targets / coverage   SITL targets / coverage   SITL min sep / border / threat / max turn / max bank")
     for s in seeds:
         k, r = kin[s], sitl[s]
@@ -68,8 +72,8 @@ def compare(args) -> None:
     st = [sitl[s]["targets"] for s in seeds]
     diff = [a - b for a, b in zip(st, kt)]
     sd = statistics.stdev(diff) if len(diff) > 1 else 0.0
-    print(f"mean targets destroyed: kinematic {statistics.mean(kt):.2f} +- {statistics.stdev(kt):.2f}, "
-          f"SITL {statistics.mean(st):.2f} +- {statistics.stdev(st):.2f}; SITL - kinematic {statistics.mean(diff):+.2f} "
+    print(f"mean targets destroyed: kinematic {statistics.mean(kt):.2f} +- {_sd(kt):.2f}, "
+          f"SITL {statistics.mean(st):.2f} +- {_sd(st):.2f}; SITL - kinematic {statistics.mean(diff):+.2f} "
           f"(paired sd {sd:.2f}, standard error {sd / math.sqrt(len(diff)):.2f})")
     kc = [kin[s]["coverage"] for s in seeds]
     scv = [sitl[s]["coverage"] for s in seeds]
@@ -120,9 +124,12 @@ def realtime(args) -> None:
             t = (stamp - VIRTUAL_EPOCH_US) / 1e6
             if fr.msgid == 33 and fr.compid == 1:
                 gpi.setdefault(fr.sysid, []).append(t)
-            elif fr.msgid == 75 and fr.compid == 191 and len(fr.payload) >= 30:
+            elif fr.msgid == 75 and fr.compid == 191:
+                # COMMAND_INT: param2 at byte 4, command at 28; a decision's DO_REPOSITION has no
+                # change-mode flag (the one taking control has)
+                flags = struct.unpack_from("<f", fr.payload.ljust(35, b"\0"), 4)[0]
                 command = struct.unpack_from("<H", fr.payload.ljust(35, b"\0"), 28)[0]
-                if command == 192:
+                if command == 192 and flags == 0.0:
                     cmds.setdefault(fr.sysid, []).append(t)
         import bisect
 
@@ -151,6 +158,7 @@ def main() -> None:
     sub = ap.add_subparsers(dest="what", required=True)
     c = sub.add_parser("compare")
     c.add_argument("--scenario", default="paper")
+    c.add_argument("--planner", default="disomp")
     c.add_argument("--seeds", type=int, default=10)
     c.add_argument("--first-seed", type=int, default=0)
     c.add_argument("--steps", type=int, default=500)

@@ -1,7 +1,9 @@
 """DISOMP: distributed intelligent self-organised mission planning for fixed-wing UAVs.
 
-The planner core (scenario model, the four DISOMP modules, baselines) and the fast
-kinematic simulator. It imports no sockets, no flight model and no clock.
+The planner core (scenario model, the four DISOMP modules, baselines), the agent's MAVLink
+core (``agent_link``), the world's truth and the run metrics (``world``), the fast kinematic
+simulator, and the MAVLink plumbing every package shares (``mavlink``, ``dialect``). The
+planner core imports no sockets, no flight model and no clock.
 """
 
 from .agent import PLANNERS, Decision, Observation, make_agent

@@ -17,7 +17,7 @@ import selectors
 import socket
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from disomp_mav.mavlink.clock import Pacer

@@ -15,19 +15,11 @@ import math
 import time
 from pathlib import Path
 
-from disomp_mav.geodesy import LocalFrame
 from disomp_mav.mavlink.clock import Pacer
-from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.links import open_link
-from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.scenario import ScenarioError
-from disomp_mav.world.telemetry import TelemetryRecorder
 
-from .hub import Hub
-from .router import SEND_ONLY
-from .sitl import (PLANNER_IN, WORLD_IN, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, new_router,
-                   prediction_errors)
-from .world import WORLD_LINK, World, camera_link
+from .sitl import MissionHub, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, prediction_errors
 
 __all__ = ["run_fly"]
 
@@ -43,24 +35,15 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     say = log or (lambda *_: None)
     wall0 = time.perf_counter()
     pacer = Pacer(speedup, name="fly")
-    recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
-    tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
-    hub = Hub(new_router(plan, tlog_dir, tap=recorder.feed))
-
-    def tlog(name):
-        return TlogWriter(tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
-
-    world = World(plan.flown, seed=plan.seed, clock=plan.clock)
-    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK), out=WORLD_IN)
+    mh = MissionHub(plan, out_dir)
+    hub, recorder = mh.hub, mh.recorder
     agents = {}
-    opened = []
     try:
         for i, url in sorted(connects.items()):
             link = open_link(url)
-            opened.append(link)
-            hub.add_link(f"vehicle{i}", link, "onboard", i, tlog=tlog(f"vehicle{i}"))
+            hub.add_link(f"vehicle{i}", link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"))
         if gcs:
-            hub.add_link("gcs", open_link(gcs), "ground", tlog=tlog("gcs"))
+            hub.add_link("gcs", open_link(gcs), "ground", tlog=mh.tlog("gcs"))
         for u in plan.uavs:
             if u.uav not in connects:
                 say(f"fly: UAV {u.uav} of the scenario has no --connect: not flown")
@@ -76,8 +59,7 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
                 if agent_options:
                     a.cfg = dataclasses.replace(a.cfg, **agent_options)
                     a.guided_mode = a.cfg.guided
-                hub.add_core(f"planner{i}", a, "onboard", i, tlog=tlog(f"planner{i}"), out=PLANNER_IN)
-                hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), out=SEND_ONLY, tlog=tlog(f"camera{i}"))
+                mh.add_planner(i, a)
             for i, a in list(running.items()):
                 stop = plan.life(i).agent_stop_t_s
                 if stop is not None and now >= stop:

@@ -15,9 +15,10 @@ import math
 import random
 from dataclasses import dataclass, field
 
+from disomp_mav.geodesy import EARTH_RADIUS_M
+
 __all__ = ["LinkSettings", "LinkModel", "Verdict", "PERFECT"]
 
-EARTH_RADIUS_M = 6378137.0
 
 
 @dataclass(frozen=True)

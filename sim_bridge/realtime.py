@@ -20,7 +20,6 @@ from __future__ import annotations
 import ctypes
 import json
 import math
-import os
 import signal
 import subprocess
 import sys

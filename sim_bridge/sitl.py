@@ -34,11 +34,11 @@ from disomp_mav.agent import make_agent
 from disomp_mav.agent_link import AgentConfig, AgentLink
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.kinematic import RunResult, grid_of, initial_headings
-from disomp_mav.mavlink.ids import PLANNER_COMPID, VIRTUAL_EPOCH_US
+from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg
 from disomp_mav.scenario import Scenario, ScenarioError
-from disomp_mav.world.metrics import summarize
+from disomp_mav.world.metrics import coverage_of, summarize
 from disomp_mav.world.telemetry import TelemetryRecorder
 from disomp_mav.world.truth import TargetTruth
 from vehicles.autopilot import bank_limit_for_turn
@@ -118,7 +118,7 @@ class SitlPlan:
         return {"airframe": self.airframe, "airspeed_mps": self.airspeed_mps, "step_s": round(self.clock.step_s, 6),
                 "step_m": m.step_m, "scenario_max_turn_deg": self.scenario.uav_model.max_turn_deg,
                 "planner_max_turn_deg": round(m.max_turn_deg, 3), "roll_limit_deg": round(self.roll_limit_deg, 3),
-                "track_margin_m": m.track_margin_m,
+                "vehicle_params": dict(self.vehicle_params), "track_margin_m": m.track_margin_m,
                 "target_speed_mps": round(self.flown.target_model.speed_mps, 6), "t0_s": self.clock.t0_s,
                 "lead_steps": self.lead_steps, "slot_s": self.slot_s}
 
@@ -308,6 +308,29 @@ def comm_stats(router: Router) -> dict:
             "unroutable": sum(st.unroutable for st in stats.values())}
 
 
+class MissionHub:
+    """What a lockstep run and ``disomp fly`` share: the router core with the scenario's link
+    model, the world on it, a telemetry recorder tapping everything it takes in, and a tlog
+    per link (in ``out_dir/tlogs``, when given)."""
+
+    def __init__(self, plan: SitlPlan, out_dir: str | Path | None = None):
+        self.plan = plan
+        self.tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
+        self.recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
+        self.hub = Hub(new_router(plan, self.tlog_dir, tap=self.recorder.feed))
+        self.world = World(plan.flown, seed=plan.seed, clock=plan.clock)
+        self.hub.add_core(WORLD_LINK, self.world, "ground", core_link=WORLD_LINK, tlog=self.tlog(WORLD_LINK), out=WORLD_IN)
+
+    def tlog(self, name: str) -> TlogWriter | None:
+        return TlogWriter(self.tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if self.tlog_dir else None
+
+    def add_planner(self, uav: int, agent: AgentLink) -> None:
+        """UAV ``uav``'s planner link, and its camera's link from the world."""
+        self.hub.add_core(f"planner{uav}", agent, "onboard", uav, tlog=self.tlog(f"planner{uav}"), out=PLANNER_IN)
+        self.hub.add_core(f"camera{uav}", self.world, "onboard", uav, core_link=camera_link(uav), out=SEND_ONLY,
+                          tlog=self.tlog(f"camera{uav}"))
+
+
 def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bool = False, timer=time.perf_counter,
                  on_tick=None) -> SitlResult:
     """Fly ``plan`` in one process on a virtual clock (see the module docstring).
@@ -315,16 +338,8 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     ``out_dir`` gets the router's tlogs (``tlogs/``); ``on_tick(now_s, nodes)`` runs after
     every tick (tests use it to watch the vehicles)."""
     wall0 = time.perf_counter()
-    frame = LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg)
-    recorder = TelemetryRecorder(frame)
-    tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
-    hub = Hub(new_router(plan, tlog_dir, tap=recorder.feed))
-
-    def tlog(name):
-        return TlogWriter(tlog_dir / f"{name}.tlog", VIRTUAL_EPOCH_US, truncate=True) if tlog_dir else None
-
-    world = World(plan.flown, seed=plan.seed, clock=plan.clock)
-    hub.add_core(WORLD_LINK, world, "ground", core_link=WORLD_LINK, tlog=tlog(WORLD_LINK), out=WORLD_IN)
+    mh = MissionHub(plan, out_dir)
+    hub, recorder = mh.hub, mh.recorder
     pending = sorted(plan.uavs, key=lambda u: (u.start_t_s, u.uav))
     nodes: dict[int, _UavNode] = {}
     notes: list[tuple[float, str]] = []
@@ -332,9 +347,8 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     def add(life: UavLife) -> None:
         i = life.uav
         node = nodes[i] = _UavNode(plan, life, timer)
-        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=tlog(f"vehicle{i}"), out=VEHICLE_IN)
-        hub.add_core(f"planner{i}", node.agent, "onboard", i, tlog=tlog(f"planner{i}"), out=PLANNER_IN)
-        hub.add_core(f"camera{i}", world, "onboard", i, core_link=camera_link(i), out=SEND_ONLY, tlog=tlog(f"camera{i}"))
+        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
+        mh.add_planner(i, node.agent)
 
     bar = None
     if progress:
@@ -371,7 +385,10 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
             if step > shown_step:
                 bar.update(step - shown_step)
                 shown_step = step
-                bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, destroyed {len(recorder.destructions)}", refresh=False)
+                if step % 10 == 0 or step == plan.steps:
+                    cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), step)
+                    bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, coverage {100 * cov:.1f}%, "
+                                        f"destroyed {len(recorder.destructions)}")
     if bar is not None:
         bar.close()
     hub.router.flush_tlogs(end_t)

@@ -114,3 +114,17 @@ def test_planner_polyline_is_flown_within_the_turn_limit():
     changes = [abs((b - a + 180.0) % 360.0 - 180.0) for a, b in zip(chords, chords[1:])]
     assert max(changes) <= phi + 5.0, changes
     assert max(changes) >= phi - 15.0  # the course did make the aircraft turn hard
+
+
+def test_the_vehicles_frame_is_the_scenarios_with_its_axes_swapped():
+    """One projection: metres north/east of a vehicle's home (vehicles.fdm) and metres
+    east/north of a scenario's origin (disomp_mav.geodesy) agree to the millimetre."""
+    from disomp_mav.geodesy import LocalFrame
+
+    fdm = Fdm("disomp_uav", *HOME, heading_deg=0.0, alt_agl_m=ALT_AGL_M)
+    frame = LocalFrame(HOME[0], HOME[1])
+    for east, north in ((0.0, 0.0), (20000.0, 0.0), (0.0, 20000.0), (-7300.5, 12345.6)):
+        lat, lon = frame.to_global(east, north)
+        n, e = fdm.local_of(lat, lon)
+        assert (n, e) == pytest.approx((north, east), abs=1e-3)
+        assert fdm.global_of(north, east) == pytest.approx((lat, lon), abs=1e-12)

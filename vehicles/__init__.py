@@ -1,14 +1,17 @@
-"""JSBSim fixed-wing vehicles flown by our own autopilot (issue 3).
+"""JSBSim fixed-wing vehicles flown by our own autopilot, with an ArduPlane-like MAVLink face.
 
-So far: the airframes (``airframes/``: ``disomp_uav``, written by this project, and JSBSim's
-stock ``c172x``), the flight-model wrapper, the autopilot (L1 guidance, altitude and
-airspeed hold, attitude loops, ArduPlane's waypoint acceptance) and the airframe checker.
-The MAVLink face, modes and clocks are still to come.
+The airframes (``airframes/``: ``disomp_uav``, written by this project, and JSBSim's stock
+``c172x``), the flight-model wrapper, the autopilot (L1 guidance, altitude and airspeed hold,
+a rate-limited roll loop that keeps the bank within the roll limit, ArduPlane's waypoint
+acceptance), the airframe checker, the vehicle (modes, missions, parameters), its MAVLink
+core and its lockstep and realtime drivers.
 """
 
 from .autopilot import Autopilot, NavCommand, bank_limit_for_turn, waypoint_reached
-from .check import CheckReport, check_airframe
+from .check import MANOEUVRES, CheckReport, check_airframe, fly_manoeuvre
 from .fdm import AIRFRAMES, AircraftState, Airframe, Controls, Fdm
+from .mavlink_face import VehicleMavlink
+from .vehicle import Vehicle
 
 __all__ = [
     "AIRFRAMES",
@@ -18,8 +21,12 @@ __all__ = [
     "CheckReport",
     "Controls",
     "Fdm",
+    "MANOEUVRES",
     "NavCommand",
+    "Vehicle",
+    "VehicleMavlink",
     "bank_limit_for_turn",
     "check_airframe",
+    "fly_manoeuvre",
     "waypoint_reached",
 ]

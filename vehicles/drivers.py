@@ -49,6 +49,7 @@ def run_realtime(vehicle: Vehicle, face: VehicleMavlink, link, speedup: float = 
     pacer = pacer or Pacer(speedup, name=f"vehicle {vehicle.sysid}")
     dt = vehicle.fdm.dt_s
     t0 = vehicle.state.t_s
+    pacer.sleep_until(t_offset_s + t0)  # a vehicle started ahead of its time waits for it
     next_report = t0
     while (seconds is None or vehicle.state.t_s - t0 < seconds) and not (stop and stop()):
         flown = vehicle.state.t_s

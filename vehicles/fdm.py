@@ -2,7 +2,8 @@
 
 Frames: positions are reported as WGS84 lat/lon and altitude AMSL, and as local metres
 north/east of the home point (a flat-earth projection about home, good to centimetres over
-the tens of kilometres a mission covers); velocities are NED; attitude is roll/pitch/yaw
+the tens of kilometres a mission covers, the same projection as
+:class:`disomp_mav.geodesy.LocalFrame` with the axes swapped); velocities are NED; attitude is roll/pitch/yaw
 in degrees, yaw a compass heading (0 = north, 90 = east), as MAVLink has them.
 """
 
@@ -17,9 +18,10 @@ from pathlib import Path
 
 import jsbsim
 
+from disomp_mav.geodesy import EARTH_RADIUS_M
+
 __all__ = ["Airframe", "AIRFRAMES", "AircraftState", "Controls", "Fdm", "EARTH_RADIUS_M"]
 
-EARTH_RADIUS_M = 6378137.0
 _FT = 0.3048
 _AIRFRAME_DIR = Path(__file__).resolve().parent / "airframes"
 

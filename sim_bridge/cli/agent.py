@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 
 from disomp_mav.agent import PLANNERS
 

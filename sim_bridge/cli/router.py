@@ -33,7 +33,7 @@ def main(args) -> int:
 
     from disomp_mav.mavlink.clock import Pacer
 
-    from ..drivers import ConfigError, Endpoint, RouterConfig, RouterServer, config_from_dict, load_config
+    from ..drivers import ConfigError, Endpoint, RouterServer, config_from_dict, load_config
 
     cfg = load_config(args.config) if args.config else config_from_dict({})
     eps = list(cfg.endpoints)
