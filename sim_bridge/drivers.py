@@ -166,12 +166,15 @@ class RouterServer:
     virtual time, which then also stamps the tlogs (from the virtual epoch).
     """
 
-    def __init__(self, config: RouterConfig, clock=None):
+    def __init__(self, config: RouterConfig, clock=None, virtual_time: bool | None = None):
+        """``virtual_time`` (default: whether a ``clock`` is given) stamps the tlogs from the
+        virtual epoch; the clock itself may come later (:meth:`use_clock`), before :meth:`run`."""
         self.config = config
         self._clock = clock
         self._t0 = time.monotonic()
         tdir = Path(config.tlog_dir) if config.tlog_dir else None
-        epoch_us = VIRTUAL_EPOCH_US if clock is not None else int(time.time() * 1e6)
+        virtual = clock is not None if virtual_time is None else virtual_time
+        epoch_us = VIRTUAL_EPOCH_US if virtual else int(time.time() * 1e6)
         self._epoch_us = epoch_us
         self._tdir = tdir
         merged = TlogWriter(tdir / "merged.tlog", epoch_us) if tdir else None
@@ -187,6 +190,10 @@ class RouterServer:
         except (LinkError, OSError) as exc:
             self.close()
             raise ConfigError(f"endpoint {ep.name}: {exc}") from None
+
+    def use_clock(self, clock) -> None:
+        """Run on ``clock`` (a :class:`disomp_mav.mavlink.clock.Pacer`) from now on."""
+        self._clock = clock
 
     def _open(self, ep: Endpoint) -> None:
         u = parse_url(ep.url)

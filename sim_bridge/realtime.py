@@ -5,8 +5,10 @@ The launcher writes the router's configuration (``router.toml``) and the resolve
 (``scenario.toml``) into the output folder, starts ``disomp router`` (every endpoint on a
 port of its own choosing, written to ``ports.json``), then the world, the vehicles and the
 agents, each as a ``disomp`` command with its log in ``logs/``. All share one clock origin,
-so their virtual times agree whenever each started. A UAV that joins later is started in
-time for its first step; a UAV lost at a step has its processes killed then.
+so their virtual times agree whenever each started: the launcher writes the origin (mission
+time 0, half a second ahead) to ``clock`` only once every process has said it is ready, so
+no process misses the start however long it took to load. A UAV that joins later is started
+in time for its first step; a UAV lost at a step has its processes killed then.
 
 It stops everything on completion, on Ctrl-C, and when any process ends that should not
 have (saying which, with its log); children also die with the launcher (the kernel's
@@ -42,7 +44,8 @@ from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_
 
 __all__ = ["run_realtime", "SitlProcessError"]
 
-STARTUP_WALL_S = 3.0   # wall seconds from launch to mission time 0: long enough for every process to start
+READY_TIMEOUT_S = 60.0  # wall seconds every process gets to start and say it is ready
+JOIN_LEAD_WALL_S = 5.0  # a UAV that joins later is started this long (wall) before it is due
 STOP_WAIT_S = 5.0      # wall seconds a process gets to end after SIGTERM, before SIGKILL
 
 
@@ -119,6 +122,22 @@ def _wait_for(path: Path, proc: _Proc, timeout_s: float) -> dict:
     raise SitlProcessError(f"the router did not report its ports within {timeout_s:g} s: see {proc.log}")
 
 
+def _wait_ready(procs: list[_Proc], logs: Path) -> None:
+    """Until every process in ``procs`` has created its ready file; one that ends first, or
+    a wait past READY_TIMEOUT_S, is an error naming it."""
+    t_end = time.monotonic() + READY_TIMEOUT_S
+    waiting = list(procs)
+    while waiting:
+        for p in list(waiting):
+            if (logs / f"{p.name}.ready").exists():
+                waiting.remove(p)
+            elif not p.running:
+                raise SitlProcessError(f"the {p.name} process ended at start (exit {p.popen.returncode}): see {p.log}")
+        if time.monotonic() > t_end:
+            raise SitlProcessError(f"the {waiting[0].name} process was not ready within {READY_TIMEOUT_S:g} s: see {waiting[0].log}")
+        time.sleep(0.05)
+
+
 def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs: str = "udpout:127.0.0.1:14550",
                  progress: bool = False, log=None) -> SitlResult:
     """Fly ``plan`` as processes on loopback UDP (see the module docstring)."""
@@ -134,14 +153,15 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     scen = out / "scenario.toml"
     scen.write_text(scenario_to_toml(plan.scenario), encoding="utf-8")
     (out / "router.toml").write_text(_router_toml(plan, out, gcs), encoding="utf-8")
-    origin = time.monotonic() + STARTUP_WALL_S
-    pacer = Pacer(speedup, origin, name="sitl")
-    clock = ["--speedup", repr(speedup), "--wall-origin", repr(origin)]
+    origin_file = logs / "clock"
     common = ["--scenario", str(scen), "--seed", str(plan.seed), "--steps", str(plan.steps), "--airframe", plan.airframe]
     say = log or (lambda *_: None)
 
+    def clock(name: str) -> list[str]:
+        return ["--speedup", repr(speedup), "--wall-origin-file", str(origin_file), "--ready-file", str(logs / f"{name}.ready")]
+
     router = _Proc("router", _disomp("router", "--config", str(out / "router.toml"), "--no-gcs", "--ports-file",
-                                     str(out / "ports.json"), "--stats-file", str(out / "router-stats.json"), *clock),
+                                     str(out / "ports.json"), "--stats-file", str(out / "router-stats.json"), *clock("router")),
                    logs / "router.log")
     procs: list[_Proc] = [router]
     pending: list[tuple[float, _Proc]] = []
@@ -152,12 +172,11 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     try:
         router.start()
         ports = _wait_for(out / "ports.json", router, 30.0)
-        world = _Proc("world", _disomp("world", "--connect", f"udpout:127.0.0.1:{ports['world']}", *common, *clock,
+        world = _Proc("world", _disomp("world", "--connect", f"udpout:127.0.0.1:{ports['world']}", *common, *clock("world"),
                                        *[a for u in plan.uavs for a in ("--uav-link", f"{u.uav}=udpout:127.0.0.1:{ports[f'camera{u.uav}']}")]),
                       logs / "world.log")
         procs.append(world)
         world.start()
-        lead_wall = STARTUP_WALL_S * speedup  # mission seconds a process needs to be up
         for u in plan.uavs:
             i = u.uav
             veh = _Proc(f"vehicle{i}", _disomp(
@@ -166,17 +185,26 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
                 "--alt-agl-m", repr(plan.flown.uav_model.cruise_alt_m), "--connect", f"udpout:127.0.0.1:{ports[f'vehicle{i}']}",
                 "--param", f"ROLL_LIMIT_DEG={plan.roll_limit_deg!r}",
                 *[a for k, v in plan.vehicle_params.items() for a in ("--param", f"{k}={v!r}")],
-                "--start-s", repr(u.start_t_s), *clock), logs / f"vehicle{i}.log")
+                "--start-s", repr(u.start_t_s), *clock(f"vehicle{i}")), logs / f"vehicle{i}.log")
             agt = _Proc(f"agent{i}", _disomp(
                 "agent", "--sysid", str(i), "--planner", plan.planner, "--connect", f"udpout:127.0.0.1:{ports[f'planner{i}']}",
-                "--record", str(logs / f"agent{i}.jsonl"), *common, *clock), logs / f"agent{i}.log")
+                "--record", str(logs / f"agent{i}.jsonl"), *common, *clock(f"agent{i}")), logs / f"agent{i}.log")
             agt.expected_end = True  # an agent ends by itself when its steps are over
             for p in (veh, agt):
                 procs.append(p)
-                pending.append((u.start_t_s - lead_wall, p))
+                if u.start_t_s <= 0.0:
+                    p.start()
+                else:
+                    pending.append((u.start_t_s - JOIN_LEAD_WALL_S * speedup, p))
             if u.agent_stop_t_s is not None:
                 kills.append((u.agent_stop_t_s, agt))
                 kills.append((u.vehicle_stop_t_s, veh))
+        _wait_ready([p for p in procs if p.popen is not None], logs)
+        origin = time.monotonic() + 0.5
+        tmp = origin_file.with_suffix(".tmp")
+        tmp.write_text(repr(origin))
+        tmp.replace(origin_file)
+        pacer = Pacer(speedup, origin, name="sitl")
         gcs_note = f"udpin port {ports['gcs']}" if parse_url(gcs).listens else gcs
         say(f"sitl: router, world, {len(plan.uavs)} vehicles and agents on 127.0.0.1, x{speedup:g} real time; "
             f"ground station on {gcs_note}; logs in {logs}")

@@ -148,3 +148,35 @@ def test_fly_flies_two_vehicles_started_by_hand(tmp_path, paper_home):
     # them over, and flew the mission on from there
     assert math.hypot(start[1][0] - 8000.0, start[1][1] - 12000.0) < 1000.0
     assert math.hypot(start[2][0] - 8000.0, start[2][1] - 8000.0) < 1000.0
+
+
+def test_a_uav_lost_in_realtime_has_its_processes_killed_and_the_run_completes(tmp_path):
+    scen = tmp_path / "lost.toml"
+    scen.write_text('base = "paper"\n[[event]]\nstep = 10\nuav = 2\nkind = "lost"\n')
+    out = tmp_path / "rt"
+    proc = subprocess.Popen([*DISOMP, "sitl", "--realtime", "--speedup", "20", "--steps", "20", "--scenario", str(scen),
+                             "--out", str(out), "--gcs", "udpin:127.0.0.1:0", "--quiet", "--no-plot"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        kids = wait_for(lambda: len(children_of(proc.pid)) == 6 and children_of(proc.pid), 30.0, "every process")
+        uav2 = [pid for pid, cmd in kids.items() if "--sysid 2 " in cmd]
+        assert len(uav2) == 2
+        wait_for(lambda: alive(uav2) == [], 60.0, "UAV 2's vehicle and agent to be killed at step 10")
+        assert proc.poll() is None  # the others carry on
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    s = json.loads((out / "summary.json").read_text())
+    decided = {}
+    for line in (out / "decisions.csv").read_text().splitlines()[1:]:
+        uav, step = line.split(",")[:2]
+        decided.setdefault(int(uav), []).append(int(step))
+    assert decided[1] == list(range(20)) and decided[2] == list(range(10))
+    last = {}
+    for r in (out / "trajectory.csv").read_text().splitlines()[1:]:
+        step, _, uav = r.split(",")[:3]
+        last[int(uav)] = max(last.get(int(uav), 0), int(step))
+    assert last == {1: 20, 2: 10}
+    assert s["min_border_clearance_m"] >= 0.0 and alive(kids) == []

@@ -6,7 +6,8 @@ import json
 
 from disomp_mav.agent import PLANNERS
 
-from .common import URL_HELP, UserError, add_clock_args, positive_int, seed_int, speedup, stop_on_sigterm, sysid, url
+from .common import (URL_HELP, UserError, add_clock_args, positive_int, seed_int, shared_pacer, speedup, stop_on_sigterm,
+                     sysid, url)
 
 
 def add_parser(sub) -> None:
@@ -32,7 +33,6 @@ def main(args) -> int:
     import dataclasses
     import time
 
-    from disomp_mav.mavlink.clock import Pacer
     from disomp_mav.mavlink.drive import run_core
     from disomp_mav.mavlink.links import open_link
     from disomp_mav.scenario import load_scenario
@@ -48,7 +48,6 @@ def main(args) -> int:
     agent = make_agent_link(plan, args.sysid, timer=time.perf_counter)
     agent.cfg = dataclasses.replace(agent.cfg, guided=args.guided, at_end=args.at_end)
     agent.guided_mode = args.guided
-    pacer = Pacer(args.speedup, args.wall_origin, name=f"agent {args.sysid}")
     link = open_link(args.connect)
     record = open(args.record, "a", encoding="utf-8") if args.record else None
     shown = [0, 0]
@@ -67,13 +66,14 @@ def main(args) -> int:
           f"one every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s; MAVLink on {args.connect}", flush=True)
     stop_on_sigterm()
     try:
+        pacer = shared_pacer(args, f"agent {args.sysid}")
         # run until the mission is over, and a moment more for the last command to go out
         run_core(agent, {"mavlink": link}, pacer, default_link="mavlink", on_tick=tick,
                  stop=lambda: agent.done and pacer.now() > plan.clock.time_of(life.last_step) + 2.0)
     except KeyboardInterrupt:
         pass
     finally:
-        tick(pacer.now())
+        tick(None)
         link.close()
         if record is not None:
             record.close()

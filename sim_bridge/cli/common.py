@@ -64,9 +64,37 @@ def url(text: str) -> str:
 
 
 def add_clock_args(p: argparse.ArgumentParser) -> None:
-    """--speedup and the shared clock origin a launcher hands to each of its processes."""
+    """--speedup, and how a launcher hands its processes one clock: a fixed origin, or a file
+    that will hold it once every process has said it is ready (by creating its ready file)."""
     p.add_argument("--speedup", type=speedup, default=1.0, help="virtual seconds per wall second")
     p.add_argument("--wall-origin", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--wall-origin-file", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--ready-file", default=None, help=argparse.SUPPRESS)
+
+
+def shared_pacer(args, name: str, timeout_s: float = 120.0):
+    """The pacer of this process: say it is ready, then wait for the clock's origin if a
+    launcher is to give it (see :func:`add_clock_args`)."""
+    import time
+    from pathlib import Path
+
+    from disomp_mav.mavlink.clock import Pacer
+
+    if args.ready_file:
+        Path(args.ready_file).touch()
+    origin = args.wall_origin
+    if args.wall_origin_file:
+        f = Path(args.wall_origin_file)
+        t_end = time.monotonic() + timeout_s
+        while not f.exists():
+            if time.monotonic() > t_end:
+                raise UserError(f"--wall-origin-file: {f} did not appear within {timeout_s:g} s")
+            time.sleep(0.02)
+        origin = float(f.read_text())
+    return Pacer(args.speedup, origin, name=name)
+
+
+__all__ += ["shared_pacer"]
 
 
 __all__ += ["URL_HELP"]

@@ -7,7 +7,7 @@ import os
 import signal
 from pathlib import Path
 
-from .common import add_clock_args, speedup, stop_on_sigterm
+from .common import add_clock_args, shared_pacer, speedup, stop_on_sigterm
 
 
 def add_parser(sub) -> None:
@@ -30,8 +30,6 @@ def add_parser(sub) -> None:
 
 def main(args) -> int:
     import dataclasses
-
-    from disomp_mav.mavlink.clock import Pacer
 
     from ..drivers import ConfigError, Endpoint, RouterServer, config_from_dict, load_config
 
@@ -57,14 +55,17 @@ def main(args) -> int:
         eps.append(Endpoint("gcs", f"udpin:{args.gcs_host}:14550"))
     cfg = dataclasses.replace(cfg, endpoints=tuple(eps), seed=cfg.seed if args.seed is None else args.seed,
                               tlog_dir=args.tlog_dir or cfg.tlog_dir)
-    clock = Pacer(args.speedup, args.wall_origin, name="router") if (args.wall_origin is not None or args.speedup != 1.0) else None
+    # on a launcher's clock (or sped up), tlogs are stamped in virtual time, from the virtual epoch
+    virtual = args.wall_origin is not None or args.wall_origin_file is not None or args.speedup != 1.0
     stop_on_sigterm()
-    server = RouterServer(cfg, clock=clock)
+    server = RouterServer(cfg, virtual_time=virtual)
     if args.ports_file:
         ports = {e.name: server.port_of(e.name) for e in cfg.endpoints if _bound(server, e.name)}
         tmp = Path(args.ports_file + f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps(ports))
         os.replace(tmp, args.ports_file)
+    if virtual:
+        server.use_clock(shared_pacer(args, "router"))
     print("router: " + ", ".join(f"{e.name}={e.url}" + (f" (UAV {e.owner})" if e.owner else "") for e in cfg.endpoints)
           + (f"; tlogs in {cfg.tlog_dir}" if cfg.tlog_dir else ""), flush=True)
     signal.signal(signal.SIGUSR1, lambda *_: print(server.stats_table(), flush=True))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from .common import URL_HELP, UserError, add_clock_args, speedup, sysid, url
+from .common import URL_HELP, UserError, add_clock_args, shared_pacer, speedup, stop_on_sigterm, sysid, url
 
 __all__ = ["add_parser", "main", "parse_params"]
 
@@ -42,7 +42,6 @@ def parse_params(specs: list[str]) -> dict[str, float]:
 
 
 def main(args) -> int:
-    from disomp_mav.mavlink.clock import Pacer
     from disomp_mav.mavlink.links import open_link
     from disomp_mav.mavlink.url import parse_url
     from vehicles.drivers import run_realtime
@@ -72,7 +71,7 @@ def main(args) -> int:
             lo, hi = PARAM_DEFAULTS[name][1:]
             raise UserError(f"--param: {name}={value:g} refused (range {lo:g}..{hi:g}, airspeeds in order)")
     face = VehicleMavlink(vehicle, boot_s=args.start_s)
-    pacer = Pacer(args.speedup, args.wall_origin, name=f"vehicle {args.sysid}")
+    stop_on_sigterm()
     link = open_link(args.connect)
     where = args.connect
     u = parse_url(args.connect)
@@ -88,6 +87,7 @@ def main(args) -> int:
           f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {where}, x{args.speedup:g} real time"
           + (f"; {', '.join(f'{k}={v:g}' for k, v in params.items())}" if params else ""), flush=True)
     try:
+        pacer = shared_pacer(args, f"vehicle {args.sysid}")
         run_realtime(vehicle, face, link, seconds=args.duration_s, report=report, pacer=pacer, t_offset_s=args.start_s)
     except KeyboardInterrupt:
         pass

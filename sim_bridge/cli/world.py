@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import URL_HELP, UserError, add_clock_args, positive_int, seed_int, speedup, stop_on_sigterm, url
+from .common import URL_HELP, UserError, add_clock_args, positive_int, seed_int, shared_pacer, speedup, stop_on_sigterm, url
 
 
 def add_parser(sub) -> None:
@@ -21,7 +21,6 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
-    from disomp_mav.mavlink.clock import Pacer
     from disomp_mav.scenario import load_scenario
 
     from ..drivers import run_world
@@ -37,7 +36,6 @@ def main(args) -> int:
         uav_links[int(sysid)] = url(addr)
     plan = plan_sitl(sc, steps=args.steps, seed=args.seed, airframe=args.airframe, airspeed_mps=args.airspeed_mps)
     world = World(plan.flown, seed=args.seed, clock=plan.clock)
-    pacer = Pacer(args.speedup, args.wall_origin, name="world")
 
     def report(w, now):
         alive = int(w.targets.alive.sum())
@@ -48,6 +46,7 @@ def main(args) -> int:
           f"{plan.clock.step_s:g} s; MAVLink on {args.connect}", flush=True)
     stop_on_sigterm()
     try:
+        pacer = shared_pacer(args, "world")
         run_world(world, args.connect, uav_links, seconds=args.duration_s, report=report, pacer=pacer)
     except KeyboardInterrupt:
         pass
