@@ -86,8 +86,9 @@ def plot_run(result: RunResult, path: str | Path) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x east (km)")
     ax.set_ylabel("y north (km)")
+    kind = f" SITL ({s['sitl']['airframe']}, {s.get('mode', '')})" if s.get("kind") == "sitl" else ""
     ax.set_title(
-        f"{s['scenario']} / {s['planner']}, seed {s['seed']}, {s['steps']} steps: "
+        f"{s['scenario']} / {s['planner']}{kind}, seed {s['seed']}, {s['steps']} steps: "
         f"{s['targets_destroyed']} destroyed, coverage {100 * s['coverage']:.1f}%",
         fontsize=10,
     )

@@ -4,7 +4,10 @@
 mapping of :mod:`disomp_mav.physical`):
 
 - the airframe's cruise airspeed V sets the step: ``step_s = d / V``; targets still move one
-  cell per step; the vehicles' ROLL_LIMIT_DEG is ``bank_limit_for_turn(d, phi_max, V)``;
+  cell per step; the vehicles' ROLL_LIMIT_DEG is ``bank_limit_for_turn(d, phi_max, V)``, and
+  the planner plans with the turn per step that bank flies and ``TRACK_MARGIN_M`` of room for
+  the aircraft's tracking error; the vehicles' NAVL1_PERIOD makes their L1 distance
+  ``L1_STEP_RATIO`` of a step;
 - the mission clock: the vehicles air-start at mission time 0, each planner takes control
   and decides step 0 half a step before it starts (at ``SETUP_S``), so step 0 starts at
   ``SETUP_S + lead``;
@@ -13,10 +16,12 @@ mapping of :mod:`disomp_mav.physical`):
   is lost (the planner before deciding that step, the vehicle at its start).
 
 :func:`run_lockstep` then runs the router core, the link model, the world, the vehicles and
-the agents in one process on one virtual clock, linked in memory through the router core:
-per flight-model tick (100 Hz) it delivers what the router let through, steps every
-vehicle, polls every core and hands their frames to the router. Deterministic for a seed.
-The realtime mode (:mod:`sim_bridge.realtime`) runs the same pieces as processes on UDP.
+the agents in one process on one virtual clock, linked in memory through the router core
+(:class:`MissionHub`, which ``disomp fly`` shares): per flight-model tick (100 Hz) it delivers
+what the router let through, steps every vehicle, polls every core and hands their frames
+to the router. Deterministic for a seed. The realtime mode (:mod:`sim_bridge.realtime`) runs
+the same pieces as processes on UDP. Either way the summary comes from the telemetry the
+router saw (:func:`build_result`).
 """
 
 from __future__ import annotations

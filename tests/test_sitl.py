@@ -170,3 +170,20 @@ def test_the_c172x_flies_the_mission_within_its_bank_limit():
     assert plan.clock.step_s == 4.0 and plan.roll_limit_deg == pytest.approx(39.9, abs=0.1)
     result = run_lockstep(plan)
     _check(plan, result)
+
+
+@pytest.mark.parametrize("airframe,step_s,target_mps,roll_deg,turn_deg", [
+    ("disomp_uav", 8.0, 2.5, 12.336, 40.136),
+    ("c172x", 4.0, 5.0, 39.862, 38.24),
+])
+def test_the_physical_mapping_of_paper(airframe, step_s, target_mps, roll_deg, turn_deg):
+    """The README's table: a step is d / V, targets keep 20 m per step, the roll limit is
+    bank_limit_for_turn(d, phi_max, V), and the planner plans with the turn that bank flies."""
+    plan = plan_sitl(load_scenario("paper"), airframe=airframe)
+    m = plan.flown.uav_model
+    assert (plan.clock.step_s, m.step_m) == (step_s, 200.0)
+    assert plan.flown.target_model.speed_mps * step_s == pytest.approx(20.0)
+    assert plan.roll_limit_deg == pytest.approx(roll_deg, abs=1e-3)
+    assert m.max_turn_deg == pytest.approx(turn_deg, abs=1e-3) and m.track_margin_m == 100.0
+    # the scenario itself is untouched
+    assert plan.scenario.uav_model.max_turn_deg == 45.0 and plan.scenario.uav_model.step_s == 1.0
