@@ -131,8 +131,8 @@ def avoidance_path(
         head = np.vstack([dub.sample(spacing)[:, :2], arc[1:]])
         # The tail is a tangent of the orbit, outside this threat; other threats and the
         # area are checked on its samples too.
-        n_tail = max(2, math.ceil(math.hypot(goal_x_m - arc[-1, 0], goal_y_m - arc[-1, 1]) / spacing))
-        tail = np.linspace(arc[-1], (goal_x_m, goal_y_m), n_tail)
+        n_tail = max(1, math.ceil(math.hypot(goal_x_m - arc[-1, 0], goal_y_m - arc[-1, 1]) / spacing))
+        tail = np.linspace(arc[-1], (goal_x_m, goal_y_m), n_tail + 1)  # n_tail pieces, none longer than spacing
         if _clear(head, threats, width_m, height_m) and _clear(tail, others, width_m, height_m):
             return np.vstack([head, tail[1:]])
     return None

@@ -38,16 +38,27 @@ def test_line_of_sight_does_not_rotate(tx, ty, th, vt, vu):
 
 
 def test_intercepts_a_straight_target_on_a_straight_line():
+    """Flying PA's heading, recomputed every 0.1 s, the UAV meets a target 3.2 km away that
+    crosses at 20 m/s, on one straight line, at the time the closed form gives."""
     ux, uy, tx, ty = 0.0, 0.0, 3000.0, 1000.0
-    headings = []
-    for _ in range(200):
-        h = pa_heading(ux, uy, 200.0, tx, ty, 120.0, 20.0).heading_deg
+    vu, vt, th = 200.0, 20.0, math.radians(120.0)
+    dt = 0.1
+    headings, t = [], 0.0
+    while math.hypot(tx - ux, ty - uy) > vu * dt and t < 60.0:
+        h = pa_heading(ux, uy, vu, tx, ty, math.degrees(th), vt).heading_deg
         headings.append(h)
-        ux += 2.0 * math.cos(math.radians(h))
-        uy += 2.0 * math.sin(math.radians(h))
-        tx += 0.2 * math.cos(math.radians(120.0))
-        ty += 0.2 * math.sin(math.radians(120.0))
-    assert max(headings) - min(headings) < 1e-6  # parallel approach flies a straight line
+        ux += vu * dt * math.cos(math.radians(h))
+        uy += vu * dt * math.sin(math.radians(h))
+        tx += vt * dt * math.cos(th)
+        ty += vt * dt * math.sin(th)
+        t += dt
+    assert math.hypot(tx - ux, ty - uy) <= vu * dt  # it got there
+    assert max(headings) - min(headings) < 1e-6     # parallel approach flies a straight line
+    # closing speed along the line of sight is constant: time = range / (V_u cos(a) - V_T cos(b))
+    q = math.atan2(1000.0, 3000.0)
+    su = math.radians(headings[0])
+    closing = vu * math.cos(su - q) - vt * math.cos(th - q)
+    assert t == pytest.approx(math.hypot(3000.0, 1000.0) / closing, abs=2 * dt)
 
 
 def test_no_solution_falls_back_to_pure_pursuit():

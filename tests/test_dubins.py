@@ -78,7 +78,8 @@ def test_avoidance_path_clears_the_threat_and_reaches_the_goal(bearing, dist, of
     assert np.hypot(path[0, 0] - x - ox, path[0, 1] - y - oy) < 1e-6
     assert np.hypot(path[-1, 0] - gx - ox, path[-1, 1] - gy - oy) < 1e-6
     assert np.hypot(path[:, 0] - ox, path[:, 1] - oy).min() >= t.radius_m
-    assert np.hypot(*np.diff(path, axis=0).T).max() <= 200.0 / 4 + 1e-6 or len(path) > 2
+    # sampled densely enough that the keep-out check on its points is a check of the path
+    assert np.hypot(*np.diff(path, axis=0).T).max() <= 200.0 / 4 + 1e-6
 
 
 def test_threat_judgment_is_the_papers_test_with_the_reach():
