@@ -37,6 +37,8 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "BUILTIN_NAMES",
+    "GENERATED_PREFIX",
+    "is_builtin",
     "load_scenario",
     "scenario_from_dict",
     "scenario_to_dict",
@@ -408,25 +410,76 @@ _BUILTINS = {
     "paper-case4": _case4,
 }
 BUILTIN_NAMES = tuple(_BUILTINS)
+GENERATED_PREFIX = "random-"
+
+
+def _generated(n: int) -> dict:
+    """``random-N``: the paper's area and parameters with a cast drawn from N alone.
+
+    2-8 UAVs, 6-12 targets at random positions with random headings and values (10-50),
+    each moving randomly with probability 0.3, and 0-3 threats with random centres and radii
+    (1-3.6 km, the paper's range) that keep off the UAVs' starts. The same N is the same
+    scenario on every machine.
+    """
+    import numpy as np
+
+    rng = np.random.default_rng([0x5CE7, n])
+    d = _paper_dict()
+    d["name"] = f"{GENERATED_PREFIX}{n}"
+    w, h = d["area"]["width_m"], d["area"]["height_m"]
+    threats = []
+    for i in range(int(rng.integers(0, 4))):
+        r = float(rng.uniform(1000.0, 3600.0))
+        threats.append({"id": i + 1, "x_m": round(float(rng.uniform(r, w - r)), 1), "y_m": round(float(rng.uniform(r, h - r)), 1),
+                        "radius_m": round(r, 1)})
+    lam = d.get("uav_model", {}).get("threat_margin_ratio", 1.1)
+
+    def clear(x, y, room):
+        return all(math.hypot(x - t["x_m"], y - t["y_m"]) >= lam * t["radius_m"] + room for t in threats)
+
+    uavs = []
+    n_uavs = int(rng.integers(2, 9))
+    while len(uavs) < n_uavs:
+        x, y = float(rng.uniform(2000.0, w - 2000.0)), float(rng.uniform(2000.0, h - 2000.0))
+        if clear(x, y, 1500.0) and all(math.hypot(x - u["x_m"], y - u["y_m"]) >= 1000.0 for u in uavs):
+            uavs.append({"id": len(uavs) + 1, "x_m": round(x, 1), "y_m": round(y, 1)})
+    d["uav"] = uavs
+    d["threat"] = threats
+    d["target"] = [
+        {"id": i + 1, "x_m": round(float(rng.uniform(0.0, w)), 1), "y_m": round(float(rng.uniform(0.0, h)), 1),
+         "value": float(rng.integers(1, 6) * 10), "heading_deg": round(float(rng.uniform(-180.0, 180.0)), 1),
+         "motion": "random" if rng.random() < 0.3 else "straight"}
+        for i in range(int(rng.integers(6, 13)))
+    ]
+    return d
 
 
 def _builtin_dict(name: str) -> dict:
+    if name.startswith(GENERATED_PREFIX):
+        return _generated(int(name[len(GENERATED_PREFIX):]))
     return _BUILTINS[name](_paper_dict())
+
+
+def is_builtin(name: str) -> bool:
+    """A name of a built-in scenario: one of BUILTIN_NAMES, or random-N for a whole N >= 0."""
+    tail = name[len(GENERATED_PREFIX):] if name.startswith(GENERATED_PREFIX) else None
+    return name in _BUILTINS or (tail is not None and tail.isdigit() and len(tail) <= 9)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A built-in scenario by name, or a TOML file by path."""
     text = str(name_or_path)
-    if text in _BUILTINS:
+    if is_builtin(text):
         return scenario_from_dict(_builtin_dict(text), f"built-in {text}")
     path = Path(text)
     if not path.suffix and not path.exists():
-        raise ScenarioError(f"{text}: unknown scenario (built-in: {', '.join(BUILTIN_NAMES)}; or a path to a .toml file)")
+        raise ScenarioError(f"{text}: unknown scenario (built-in: {', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N; "
+                            "or a path to a .toml file)")
     data = _read_toml(path)
     base = data.pop("base", None)
     if base is not None:
-        if base not in _BUILTINS:
-            raise ScenarioError(f"{path}: base: unknown built-in {base!r} (built-in: {', '.join(BUILTIN_NAMES)})")
+        if not isinstance(base, str) or not is_builtin(base):
+            raise ScenarioError(f"{path}: base: unknown built-in {base!r} (built-in: {', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N)")
         data = _merge(_builtin_dict(base), data)
     return scenario_from_dict(data, str(path))
 

@@ -60,7 +60,9 @@ def test_unknown_planner_in_campaign(tmp_path, capsys):
 
 def test_scenario_listing_and_printing(capsys):
     assert main(["scenario"]) == 0
-    assert capsys.readouterr().out.split() == ["paper", "paper-case1", "paper-case2", "paper-case3", "paper-case4"]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[:5] == ["paper", "paper-case1", "paper-case2", "paper-case3", "paper-case4"]
+    assert len(lines) == 6 and lines[5].startswith("random-N ")
     assert main(["scenario", "paper-case4"]) == 0
     text = capsys.readouterr().out
     assert "radius_m = 3600.0" in text and "max_turn_deg = 45.0" in text

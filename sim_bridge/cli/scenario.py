@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from disomp_mav.scenario import BUILTIN_NAMES, fields_table, load_scenario, scenario_to_toml
+from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, fields_table, load_scenario, scenario_to_toml
 
 
 def add_parser(sub) -> None:
@@ -19,6 +19,7 @@ def main(args) -> int:
         sys.stdout.write(fields_table())
     elif args.name is None:
         print("\n".join(BUILTIN_NAMES))
+        print(f"{GENERATED_PREFIX}N  (N = 0, 1, 2, ...: a generated cast, see docs/scenario.md)")
     else:
         sys.stdout.write(scenario_to_toml(load_scenario(args.name)))
     return 0
