@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
+from .belief import BeliefMap
 from .attack import clamp_turn, pa_heading
 from .avoid import KeepOut, avoidance_path, first_blocking, must_avoid
 from .comm import Message, NeighbourTable, StateReport, StepIntent, TargetClaim, TargetDestroyed
@@ -37,7 +38,9 @@ __all__ = [
     "Agent",
     "DisompAgent",
     "ScanAgent",
+    "ScanFullAgent",
     "RandomAgent",
+    "DisompPlusAgent",
     "PLANNERS",
     "make_agent",
 ]
@@ -111,6 +114,7 @@ class _Knowledge:
     keepouts: dict[int, KeepOut] = field(default_factory=dict)
 
 
+WAIT_MAX_STEPS = 100  # a target inside a keep-out is waited for when it comes out within this many steps
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
@@ -368,23 +372,102 @@ class Agent(ABC):
 
     # ------------------------------------------------------------------ attack
 
+    def _inside(self, x: float, y: float) -> bool:
+        return any(math.hypot(x - c.x_m, y - c.y_m) < c.radius_m for c in self.know.keepouts.values())
+
+    def _passage(self, tr: _Track, from_s: float) -> tuple[float, float] | None:
+        """The first stretch of the track, ``from_s`` metres on from its sighting or later,
+        that lies inside keep-outs: (entry, exit) in metres along it; None if none."""
+        s0 = tr.sighting
+        h = math.radians(s0.heading_deg)
+        ux, uy = math.cos(h), math.sin(h)
+        spans = []
+        for c in self.know.keepouts.values():
+            fx, fy = s0.x_m - c.x_m, s0.y_m - c.y_m
+            b = fx * ux + fy * uy
+            disc = b * b - (fx * fx + fy * fy - c.radius_m * c.radius_m)
+            if disc > 0.0:
+                root = math.sqrt(disc)
+                a, z = -b - root, -b + root
+                if z > from_s:
+                    spans.append((max(a, from_s), z))
+        if not spans:
+            return None
+        spans.sort()
+        enter, leave = spans[0]
+        for a, z in spans[1:]:  # overlapping keep-outs make one stretch
+            if a <= leave:
+                leave = max(leave, z)
+        return enter, leave
+
+    def _exit(self, tr: _Track, step: int) -> tuple[int, float, float] | None:
+        """For a target predicted inside a keep-out at ``step``: the first step at which its
+        straight track has left the keep-outs, and where it is then; None when it leaves the
+        area first or does not move."""
+        s0 = tr.sighting
+        v = s0.speed_mps * self.sc.uav_model.step_s  # metres per step
+        if v <= 0.0:
+            return None
+        span = self._passage(tr, (step - tr.step) * v)
+        if span is None:
+            return None
+        k = tr.step + math.ceil(span[1] / v + 1e-9)
+        x, y = tr.at(k, self.sc.uav_model.step_s)
+        if not (0.0 <= x <= self.sc.area.width_m and 0.0 <= y <= self.sc.area.height_m) or self._inside(x, y):
+            return None
+        return k, x, y
+
+    def _aim(self, tid: int, step: int) -> tuple[float, float, bool]:
+        """Where to go for target ``tid``: its predicted position, or, while it is inside a
+        keep-out, where its track will leave it (True)."""
+        tr = self.know.tracks[tid]
+        tx, ty = tr.at(step, self.sc.uav_model.step_s)
+        if self._inside(tx, ty):
+            out = self._exit(tr, step)
+            if out is not None:
+                return out[1], out[2], True
+        return tx, ty, False
+
+    def _age(self, tr: _Track, step: int) -> float:
+        """Steps since the target was last where a sensor could see it: since its sighting,
+        less the steps its track spent inside keep-outs (no sensor looks there)."""
+        v = tr.sighting.speed_mps * self.sc.uav_model.step_s
+        age = step - tr.step
+        if v <= 0.0 or not self.know.keepouts:
+            return age
+        span = self._passage(tr, 0.0)
+        if span is None:
+            return age
+        hidden = (min(span[1], age * v) - min(span[0], age * v)) / v
+        return age - max(0.0, hidden)
+
     def _choose_target(self, obs: Observation) -> int | None:
-        """Keep the current target while it is valid; else the best unclaimed one."""
+        """Keep the current target while it is valid; else the best unclaimed one. A target
+        inside a keep-out stays a target while its track is predicted to leave the keep-out
+        within ``WAIT_MAX_STEPS``: the UAV waits for it where it comes out, and the time it
+        would wait counts as distance."""
         k, step = self.know, obs.step
         step_s = self.sc.uav_model.step_s
         valid = {}
         for tid, tr in k.tracks.items():
-            if tid in k.destroyed or step - tr.step > self._track_timeout:
+            if tid in k.destroyed:
                 continue
             tx, ty = tr.at(step, step_s)
-            if any(math.hypot(tx - c.x_m, ty - c.y_m) < c.radius_m for c in k.keepouts.values()):
-                continue  # unreachable without entering a threat
+            wait_m = 0.0
+            if self._inside(tx, ty):
+                out = self._exit(tr, step)
+                if out is None or out[0] - step > WAIT_MAX_STEPS:
+                    continue  # it cannot be reached, or not soon
+                tx, ty = out[1], out[2]
+                wait_m = (out[0] - step) * self._d
+            elif self._age(tr, step) > self._track_timeout:
+                continue
             dist = math.hypot(tx - obs.x_m, ty - obs.y_m)
             claim = k.claims.get(tid)
             if claim is not None and claim.uav != self.id and step - claim.step <= self._track_timeout:
                 if (claim.cost_m, claim.uav) < (dist, self.id):
                     continue
-            valid[tid] = tr.sighting.value / (dist + self._d)
+            valid[tid] = tr.sighting.value / (max(dist, wait_m) + self._d)
         if self._target in valid:
             return self._target
         if not valid:
@@ -393,9 +476,11 @@ class Agent(ABC):
 
     def _attack_heading(self, obs: Observation, tid: int) -> tuple[float, tuple[float, float]]:
         tr = self.know.tracks[tid]
-        tx, ty = tr.at(obs.step, self.sc.uav_model.step_s)
-        cmd = pa_heading(obs.x_m, obs.y_m, self.sc.uav_model.speed_mps, tx, ty, tr.sighting.heading_deg, tr.sighting.speed_mps)
-        return cmd.heading_deg, (tx, ty)
+        ax, ay, waiting = self._aim(tid, obs.step)
+        if waiting:  # it is inside a keep-out: go where it will come out
+            return heading_to(obs.x_m, obs.y_m, ax, ay), (ax, ay)
+        cmd = pa_heading(obs.x_m, obs.y_m, self.sc.uav_model.speed_mps, ax, ay, tr.sighting.heading_deg, tr.sighting.speed_mps)
+        return cmd.heading_deg, (ax, ay)
 
     # ------------------------------------------------------------------ avoidance
 
@@ -570,36 +655,61 @@ class DisompAgent(Agent):
 
 
 class ScanAgent(Agent):
-    """Scan-Search (paper Sec. 4.3): lawnmower lanes spaced by the sensor footprint.
+    """Scan-Search (paper Sec. 4.3): lawnmower lanes spaced by the sensor footprint, made as
+    strong as a lawnmower can be.
 
-    The area is cut into one vertical strip per UAV of the scenario (ordered by id);
-    lanes run north-south, 2 R_S apart, R_S in from the strip's edges, and are flown
-    boustrophedon, starting from the strip corner nearest the UAV's start.
+    The area is cut into one vertical strip of equal area per UAV of the team, in id order:
+    itself, every neighbour heard within the neighbour timeout, and every UAV of the scenario
+    that is due (joined) but not heard yet, for up to that timeout. So when a UAV joins or is
+    lost, the strips are split again and the pattern restarts from where each UAV is. Lanes run north-south,
+    2 R_S apart, R_S in from the strip's edges, and are flown boustrophedon from the lane
+    nearest the UAV: the first lane from where the UAV meets it to its nearer end (not up
+    one half and back down the whole), the lanes beyond it in turn, and the first lane's
+    other half last.
     """
 
     planner = "scan"
+    split_first_lane = True
 
     def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
         super().__init__(uav_id, scenario, grid)
-        ids = sorted(u.id for u in scenario.uav)
-        n, k = len(ids), ids.index(uav_id)
-        w, h, rs = scenario.area.width_m, scenario.area.height_m, scenario.uav_model.detect_radius_m
-        x0, x1 = w * k / n, w * (k + 1) / n
-        lanes = list(np.arange(x0 + rs, x1, 2.0 * rs)) or [(x0 + x1) / 2.0]
-        lanes[-1] = min(lanes[-1], x1 - rs) if x1 - rs > x0 else lanes[-1]
-        start = next(u for u in scenario.uav if u.id == uav_id)
-        if abs(start.x_m - lanes[-1]) < abs(start.x_m - lanes[0]):
-            lanes.reverse()
-        ylo, yhi = min(rs, h / 2), max(h - rs, h / 2)
-        first_low = abs(start.y_m - ylo) <= abs(start.y_m - yhi)
-        pts = []
-        for i, lx in enumerate(lanes):
-            ends = (ylo, yhi) if (i % 2 == 0) == first_low else (yhi, ylo)
-            pts += [(float(lx), ends[0]), (float(lx), ends[1])]
-        self._waypoints = pts
+        self._team: tuple[int, ...] | None = None
+        self._ever_heard: set[int] = set()
+        self._waypoints: list[tuple[float, float]] = []
         self._wp = 0
 
+    def _plan(self, team: tuple[int, ...], x_m: float, y_m: float) -> None:
+        n, k = len(team), team.index(self.id)
+        w, h, rs = self.sc.area.width_m, self.sc.area.height_m, self.sc.uav_model.detect_radius_m
+        x0, x1 = w * k / n, w * (k + 1) / n
+        lanes = [float(v) for v in np.arange(x0 + rs, x1, 2.0 * rs)] or [(x0 + x1) / 2.0]
+        lanes[-1] = min(lanes[-1], x1 - rs) if x1 - rs > x0 else lanes[-1]
+        if abs(x_m - lanes[-1]) < abs(x_m - lanes[0]):
+            lanes.reverse()  # start from the strip's edge nearest the UAV
+        ylo, yhi = min(rs, h / 2), max(h - rs, h / 2)
+        y_meet = min(max(y_m, ylo), yhi)
+        near, far = (ylo, yhi) if y_meet - ylo <= yhi - y_meet else (yhi, ylo)
+        if self.split_first_lane:
+            pts, end = [(lanes[0], y_meet), (lanes[0], near)], near
+        else:  # the whole first lane from its nearer end
+            pts, end = [(lanes[0], near), (lanes[0], far)], far
+        for lx in lanes[1:]:
+            other = yhi if end == ylo else ylo
+            pts += [(lx, end), (lx, other)]
+            end = other
+        if self.split_first_lane:
+            pts += [(lanes[0], y_meet), (lanes[0], far)]  # the first lane's other half
+        self._waypoints, self._wp, self._team = pts, 0, team
+
     def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        heard = {nb.uav for nb in neighbours}
+        self._ever_heard |= heard
+        timeout = self.sc.comm.neighbour_timeout_steps
+        due = {u.id for u in self.sc.uav  # expected, not heard yet, and not overdue
+               if u.join_step <= obs.step and u.id not in self._ever_heard and obs.step - u.join_step <= timeout}
+        team = tuple(sorted({self.id} | heard | due))
+        if team != self._team:
+            self._plan(team, obs.x_m, obs.y_m)
         n = len(self._waypoints)
         for _ in range(n):
             gx, gy = self._waypoints[self._wp]
@@ -616,6 +726,77 @@ class ScanAgent(Agent):
         return self._toward(obs, heading_to(obs.x_m, obs.y_m, *goal), neighbours)
 
 
+class ScanFullAgent(ScanAgent):
+    """Scan-Search whose first lane is flown whole from its nearer end, as the paper's was
+    read at first: it flies up one half of that lane and back down all of it. Kept beside
+    :class:`ScanAgent` so that a planner is compared with both lawnmowers."""
+
+    planner = "scan-full"
+    split_first_lane = False
+
+
+class DisompPlusAgent(Agent):
+    """disomp+: DISOMP's search made aware of moving targets and of its neighbours.
+
+    A belief map (:class:`disomp_mav.belief.BeliefMap`) holds where targets not yet seen may
+    be: every footprint heard of, this UAV's or a neighbour's (its reports), empties its
+    cells, and the mass spreads as the targets move. Each step it looks two steps ahead over
+    the turn-limited headings and scores each pair by the mass the two footprints newly
+    sweep, plus a long-range pull toward mass that no neighbour is nearer to (the map,
+    weighted by that split, convolved with exp(-r / 4 km)). The heading with the best pair
+    goes through the same safety filter as every planner's; attack, avoidance and claims are
+    the shared ones.
+    """
+
+    planner = "disomp+"
+    pull_length_m = 4000.0
+    pull_weight = 0.02
+    pull_every_steps = 5
+    pull_others_weight = 0.25
+    spread = 1.0       # the belief's mass moves at this share of the targets' speed
+    turn_share = 0.02
+
+    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
+        super().__init__(uav_id, scenario, grid)
+        m = scenario.uav_model
+        self.belief = BeliefMap(scenario.area.width_m, scenario.area.height_m, m.step_m, m.detect_radius_m,
+                                self.spread * scenario.target_model.speed_mps * m.step_s, self.turn_share)
+        self._last_step: int | None = None
+
+    def _heard(self, report: StateReport) -> None:
+        self.belief.clear(report.x_m, report.y_m)
+
+    def _update_maps(self, obs: Observation, neighbours) -> None:
+        steps = 1 if self._last_step is None else max(0, obs.step - self._last_step)
+        for _ in range(steps):
+            self.belief.step()
+        refresh = self._last_step is None or obs.step // self.pull_every_steps != self._last_step // self.pull_every_steps
+        self._last_step = obs.step
+        self.belief.clear(obs.x_m, obs.y_m)
+        if refresh:
+            self.belief.refresh_pull(self.pull_length_m, (obs.x_m, obs.y_m), [(nb.x_m, nb.y_m) for nb in neighbours],
+                                     self.pull_others_weight)
+
+    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        d = self._d
+        heads = obs.heading_deg + self._offsets
+        hr = np.radians(heads)
+        x1, y1 = obs.x_m + d * np.cos(hr), obs.y_m + d * np.sin(hr)
+        h2 = hr[:, None] + np.radians(self._offsets)[None, :]
+        x2, y2 = x1[:, None] + d * np.cos(h2), y1[:, None] + d * np.sin(h2)
+        second_ok = self._hard(x1[:, None], y1[:, None], x2, y2, h2)
+        swept = self.belief.swept_pairs(x1, y1, x2, y2)
+        pull = self.belief.pull(x2, y2)
+        score = np.where(second_ok, swept + self.pull_weight * pull, -np.inf)
+        best = score.max(axis=1)
+        best = np.where(np.isfinite(best), best, np.nanmin(np.where(np.isfinite(score), score, np.nan)) - 1.0
+                        if np.isfinite(score).any() else 0.0)
+        # ties (an empty neighbourhood) are broken at random, so seeds differ
+        pref = best + 1e-9 * rng.random(len(best))
+        ev = self._evaluate(obs, heads, neighbours)
+        return float(heads[self._pick(ev, pref)])
+
+
 class RandomAgent(Agent):
     """Random walk: a uniformly drawn safe heading change within +-phi_max each step."""
 
@@ -628,7 +809,8 @@ class RandomAgent(Agent):
         return float(heads[self._pick(ev, pref)])
 
 
-PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "scan": ScanAgent, "random": RandomAgent}
+PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "scan": ScanAgent,
+                                    "scan-full": ScanFullAgent, "random": RandomAgent}
 
 
 def make_agent(planner: str, uav_id: int, scenario: Scenario, grid: Grid) -> Agent:

@@ -81,13 +81,14 @@ class CoverageMap:
         return new
 
     def unsearched_share(self, cells: list[tuple[int, int]]) -> np.ndarray:
-        """For each cell, the share of its footprint (inside the area) not yet searched."""
+        """For each cell, the share of its whole footprint that is inside the area and not yet
+        searched: a footprint half off the map is worth half as much as a whole one."""
         out = np.empty(len(cells))
+        total = np.count_nonzero(self._mask)
         for k, (ix, iy) in enumerate(cells):
             rows, cols, krows, kcols = self.grid.patch(ix, iy, self._r)
             mask = self._mask[krows, kcols]
-            total = np.count_nonzero(mask)
-            out[k] = np.count_nonzero(mask & ~self.covered[rows, cols]) / total if total else 0.0
+            out[k] = np.count_nonzero(mask & ~self.covered[rows, cols]) / total
         return out
 
     def nearest_unsearched(self, x_m: float, y_m: float) -> tuple[float, float] | None:

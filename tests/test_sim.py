@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from disomp_mav.agent import PLANNERS
 from disomp_mav.kinematic import simulate
-from disomp_mav.scenario import BUILTIN_NAMES, Area, Event, Target, UavStart, load_scenario
+from disomp_mav.scenario import BUILTIN_NAMES, Area, Event, Target, Threat, UavStart, load_scenario
 
-PLANNERS = ("disomp", "scan", "random")
+SCENARIOS = (*BUILTIN_NAMES, "random-2", "random-7")  # and two of the generated family (3 UAVs; 3 threats)
 
 
 def _check_invariants(sc, s):
@@ -25,7 +26,7 @@ def _check_invariants(sc, s):
         assert s["min_separation_m"] >= m.min_separation_m, "two UAVs closer than d_min"
 
 
-@pytest.fixture(scope="module", params=[(n, p) for n in BUILTIN_NAMES for p in PLANNERS], ids=lambda x: f"{x[0]}-{x[1]}")
+@pytest.fixture(scope="module", params=[(n, p) for n in SCENARIOS for p in PLANNERS], ids=lambda x: f"{x[0]}-{x[1]}")
 def run(request):
     name, planner = request.param
     sc = load_scenario(name)
@@ -169,3 +170,91 @@ def test_lossy_delayed_comm_still_safe_and_deterministic():
     assert a["comm"]["lost"] > 0 and a["comm"]["out_of_range"] > 0
     assert _strip_timing(a) == _strip_timing(simulate(sc, "disomp", 400, 2).summary)
     assert a["max_turn_deg"] <= 45.0 + 1e-9 and a["min_border_clearance_m"] >= 0
+
+
+def test_a_target_inside_a_threat_is_waited_for_where_it_comes_out():
+    """A target crosses a threat; the UAV that saw it go in keeps its track, waits where the
+    track leaves the threat, and destroys it there, without entering the threat."""
+    sc = load_scenario("paper")
+    sc = dataclasses.replace(
+        sc,
+        uav=(UavStart(1, 10300.0, 9000.0, heading_deg=90.0),),
+        # seen at once, already inside the keep-out (lambda R_T = 1650 m), heading east through the threat at 20 m/s
+        target=(Target(1, 10900.0, 9000.0, 30.0, 0.0),),
+        threat=(Threat(1, 12500.0, 9000.0, 1500.0),),
+    )
+    out_step = (12500.0 + 1650.0 - 10900.0) / 20.0  # when it leaves the keep-out: step 162.5
+    for planner in ("scan", "disomp+"):
+        r = simulate(sc, planner, 300, 0)
+        s = r.summary
+        assert s["min_threat_clearance_m"] >= 0.0
+        (kill,) = [e for e in s["events"] if e["kind"] == "destroyed"]
+        x, _ = r.target_destroyed_at[1]
+        assert x > 12500.0 + 1500.0  # on the far side: where it came out
+        assert out_step - 10 < kill["step"] < out_step + 15, kill
+
+
+def test_scan_splits_the_area_again_when_a_uav_joins(monkeypatch):
+    """In paper-case2 the third UAV joins at step 172: until then UAV 2 sweeps the east half
+    of the area (two strips, not three with a gap), then the middle third."""
+    from disomp_mav.agent import ScanAgent
+
+    plans = []
+    real = ScanAgent._plan
+
+    def spy(self, team, x_m, y_m):
+        real(self, team, x_m, y_m)
+        if self.id == 2:
+            plans.append((team, [x for x, _ in self._waypoints]))
+
+    monkeypatch.setattr(ScanAgent, "_plan", spy)
+    simulate(load_scenario("paper-case2"), "scan", 200, 0)
+    assert [team for team, _ in plans] == [(1, 2), (1, 2, 3)]
+    (_, two), (_, three) = plans
+    assert 10000.0 < min(two) and max(two) < 20000.0
+    assert 20000.0 / 3 < min(three) and max(three) < 40000.0 / 3
+
+
+def test_scan_does_not_fly_its_first_lane_twice():
+    """Every one of the first 30 steps of paper's lawnmower sweeps new ground."""
+    from disomp_mav.grid import CoverageMap
+    from disomp_mav.kinematic import grid_of
+
+    sc = load_scenario("paper")
+    r = simulate(sc, "scan", 30, 0)
+    for uav in (1, 2):
+        cov = CoverageMap(grid_of(sc), sc.uav_model.detect_radius_m)
+        rows = [row for row in r.trajectory if row.uav == uav]
+        cov.mark(rows[0].x_m, rows[0].y_m)
+        new = [cov.mark(row.x_m, row.y_m) for row in rows[1:]]
+        assert min(new) > 0, f"UAV {uav} flew over its own footprint"
+
+
+def test_late_reports_are_predicted_by_eq14(monkeypatch):
+    """The built-in [comm] delays every report by a step: each UAV predicts its neighbour
+    from a report one step old (Eq. 14), and the prediction is nearer to where the
+    neighbour really is than the report it came from."""
+    from disomp_mav.comm import NeighbourTable
+
+    sc = load_scenario("paper")
+    assert sc.comm.delay_steps == 1
+    seen = []
+    real = NeighbourTable.predicted
+
+    def spy(self, step):
+        out = real(self, step)
+        seen.extend((step, nb, self._latest[nb.uav]) for nb in out)
+        return out
+
+    monkeypatch.setattr(NeighbourTable, "predicted", spy)
+    r = simulate(sc, "disomp", 60, 0)
+    where = {(row.step, row.uav): (row.x_m, row.y_m) for row in r.trajectory}
+    late = [(k, nb, rep) for k, nb, rep in seen if nb.age_steps >= 1]
+    assert len(late) >= 100 and all(nb.age_steps == 1 for _, nb, _ in late)
+    for k, nb, rep in late:
+        tx, ty = where[(k, nb.uav)]
+        err_pred = math.hypot(nb.x_m - tx, nb.y_m - ty)
+        err_raw = math.hypot(rep.x_m - tx, rep.y_m - ty)
+        assert err_pred < err_raw
+        # one step flown up to phi_max off the reported heading: a chord of 2 d sin(phi_max / 2)
+        assert err_pred <= 2 * sc.uav_model.step_m * math.sin(math.radians(sc.uav_model.max_turn_deg) / 2) + 1e-6
