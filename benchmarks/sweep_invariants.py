@@ -1,7 +1,7 @@
 """Safety invariants over many runs: no UAV in a threat, no turn above phi_max, none outside
 the area, no two closer than d_min.
 
-    python benchmarks/sweep_invariants.py --seeds 20 --steps 1000            # built-in scenarios
+    python benchmarks/sweep_invariants.py --seeds 20 --steps 1000            # built-ins and random-0..9
     python benchmarks/sweep_invariants.py --seeds 10 --steps 2000 --dense    # 2-4 UAVs in 4 km x 4 km
 
 Prints every run that breaks one, then the count and the closest pair seen.
@@ -13,10 +13,9 @@ import argparse
 import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 
+from disomp_mav.agent import PLANNERS
 from disomp_mav.kinematic import simulate
-from disomp_mav.scenario import BUILTIN_NAMES, Area, UavStart, load_scenario
-
-PLANNERS = ("disomp", "scan", "random")
+from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, Area, UavStart, load_scenario
 
 
 def dense(n: int):
@@ -47,9 +46,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--generated", type=int, default=10, help="how many of the random-N family to add (default 10)")
     ap.add_argument("--dense", action="store_true", help="the 4 km area with 2, 3 and 4 UAVs instead of the built-ins")
     args = ap.parse_args()
-    names = ["dense2", "dense3", "dense4"] if args.dense else list(BUILTIN_NAMES)
+    names = (["dense2", "dense3", "dense4"] if args.dense
+             else [*BUILTIN_NAMES, *(f"{GENERATED_PREFIX}{n}" for n in range(args.generated))])
     jobs = [(n, p, seed, args.steps) for n in names for p in PLANNERS for seed in range(args.seeds)]
     broken, closest = 0, float("inf")
     with ProcessPoolExecutor() as ex:

@@ -32,11 +32,10 @@ def statistics(values: list[float]) -> dict:
 
 
 def _t95(dof: int) -> float:
-    """Two-sided 95% quantile of Student's t (table to 30, normal beyond)."""
-    table = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-             2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-             2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
-    return table[dof - 1] if 1 <= dof <= len(table) else 1.96
+    """Two-sided 95% quantile of Student's t."""
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
 
 
 def run_campaign(

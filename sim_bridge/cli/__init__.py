@@ -11,11 +11,11 @@ from disomp_mav.mavlink.url import UrlError
 from disomp_mav.scenario import ScenarioError
 
 from ..drivers import ConfigError
-from . import agent, campaign, fly, router, run, scenario, sitl, vehicle, world
+from . import agent, benchmark, campaign, fly, router, run, scenario, sitl, vehicle, world
 
 __all__ = ["main"]
 
-_COMMANDS = (run, campaign, sitl, fly, agent, vehicle, router, world, scenario)
+_COMMANDS = (run, campaign, benchmark, sitl, fly, agent, vehicle, router, world, scenario)
 
 
 def _parser() -> argparse.ArgumentParser:
