@@ -151,8 +151,9 @@ def _neighbour_at(nb, t: float, step_m: float, spread_m: float) -> tuple[float, 
     there it can be (see :func:`_reach`).
 
     A committed next step (its intent, heard in this step's earlier slots) is exact for
-    the first step; otherwise the latest report, predicted by Eq. 14, is as uncertain as
-    its age plus ``t`` steps of turning make it.
+    the first step; a committed step for now, heard late, is where it is now; otherwise
+    the latest report, predicted by Eq. 14, is as uncertain as its age plus ``t`` steps of
+    turning make it.
     """
     if nb.next_xy is not None:
         nx1, ny1 = nb.next_xy
@@ -160,6 +161,9 @@ def _neighbour_at(nb, t: float, step_m: float, spread_m: float) -> tuple[float, 
             return nb.x_m + t * (nx1 - nb.x_m), nb.y_m + t * (ny1 - nb.y_m), 0.0
         h = math.radians(nb.next_heading_deg)
         return nx1 + (t - 1.0) * step_m * math.cos(h), ny1 + (t - 1.0) * step_m * math.sin(h), _reach(t - 1.0) * spread_m
+    if nb.now_xy is not None:
+        h = math.radians(nb.now_heading_deg)
+        return nb.now_xy[0] + t * step_m * math.cos(h), nb.now_xy[1] + t * step_m * math.sin(h), _reach(t) * spread_m
     h = math.radians(nb.heading_deg)
     return nb.x_m + t * step_m * math.cos(h), nb.y_m + t * step_m * math.sin(h), _reach(nb.age_steps + t) * spread_m
 
@@ -294,7 +298,8 @@ class Agent(ABC):
         opening = np.ones(n, bool)
         close_m = dmin + 2.0 * _reach(2.0) * spread
         for nb in near:
-            gap = math.hypot(nb.x_m - x, nb.y_m - y)
+            gx, gy = nb.now_xy or (nb.x_m, nb.y_m)
+            gap = math.hypot(gx - x, gy - y)
             if gap < close_m:
                 qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
                 opening &= np.hypot(nx - qx, ny - qy) >= gap

@@ -148,6 +148,10 @@ class Neighbour:
     age_steps: float
     next_xy: tuple[float, float] | None = None  # its committed position at the next step, if heard
     next_heading_deg: float | None = None
+    # where it is now, exactly, when its committed step for now was heard but no report as
+    # new: the safety filter's start (the search keeps Eq. 14's x_m, y_m)
+    now_xy: tuple[float, float] | None = None
+    now_heading_deg: float | None = None
 
 
 class NeighbourTable:
@@ -178,6 +182,9 @@ class NeighbourTable:
         heading; a fresh report is used as it is. A neighbour whose committed next step for
         ``step`` has been heard is known exactly: from its fresh report, or, when the report
         is older, from the start of that step (its end less one step along its course).
+        A committed step for ``step`` heard late (sent in the previous step) is newer than
+        a report older than its start: it is kept as ``now_xy`` beside the Eq. 14
+        prediction.
         """
         out = []
         for uav in sorted(self._latest):
@@ -196,5 +203,7 @@ class NeighbourTable:
                 continue
             h = math.radians(r.heading_deg)
             ahead = max(age, 0) * self._step_m
-            out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age))
+            now = (intent.x_m, intent.y_m) if intent is not None and intent.step == step - 1 and r.step <= intent.step else None
+            out.append(Neighbour(uav, r.x_m + ahead * math.cos(h), r.y_m + ahead * math.sin(h), r.heading_deg, age,
+                                 now_xy=now, now_heading_deg=intent.heading_deg if now else None))
         return out

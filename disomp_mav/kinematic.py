@@ -142,8 +142,12 @@ def simulate(
             t0 = time.perf_counter()
             decisions[uid] = dec = v.agent.decide(obs, v.rng)
             decision_ms.append((time.perf_counter() - t0) * 1000.0)
-            later = {j: p for j, p in now.items() if j > uid or j == uid}
-            channel.send(k, uid, [StepIntent(uid, k, dec.x_m, dec.y_m, dec.heading_deg)], later, same_step=True)
+            intent = [StepIntent(uid, k, dec.x_m, dec.y_m, dec.heading_deg)]
+            channel.send(k, uid, intent, {j: p for j, p in now.items() if j >= uid}, same_step=True)
+            # UAVs that have decided hear it at their next decision (a step late, or later)
+            earlier = {j: p for j, p in now.items() if j <= uid}
+            if len(earlier) > 1:
+                channel.send(k, uid, intent, earlier, same_step=channel.delay_steps > 0)
 
         # The vehicle flies at most phi_max off its heading, whatever the planner asked.
         for uid, dec in decisions.items():

@@ -63,3 +63,27 @@ def test_intent_is_used_only_for_the_step_it_was_committed_in():
     assert nb.next_xy == (300.0, 100.0)
     (nb,) = nt.predicted(6)  # the report is a step old: the old intent no longer applies
     assert nb.next_xy is None and nb.age_steps == 1
+
+
+def test_a_committed_step_heard_late_is_where_the_neighbour_is_now():
+    from disomp_mav.agent import _neighbour_at, _reach
+    from disomp_mav.comm import StepIntent
+
+    nt = NeighbourTable(step_m=200.0, timeout_steps=10)
+    nt.update(_report(2, 5, 100.0, 100.0, 0.0))
+    nt.intend(StepIntent(2, 5, 241.4, 241.4, 45.0))   # sent in step 5, heard in step 6
+    (nb,) = nt.predicted(6)
+    # the search keeps Eq. 14 (one step straight on from the report) ...
+    assert (nb.x_m, nb.y_m, nb.age_steps) == (pytest.approx(300.0), pytest.approx(100.0), 1)
+    # ... the safety filter starts from the committed step, as uncertain as a fresh report
+    assert nb.now_xy == (241.4, 241.4) and nb.now_heading_deg == 45.0
+    qx, qy, unc = _neighbour_at(nb, 1.0, 200.0, 150.0)
+    assert (qx, qy) == (pytest.approx(241.4 + 141.42, abs=0.01), pytest.approx(241.4 + 141.42, abs=0.01))
+    assert unc == pytest.approx(_reach(1.0) * 150.0)
+    # a report newer than the intent's start wins; an intent two steps old is ignored
+    nt.update(_report(2, 5.5, 170.0, 120.0, 10.0))
+    assert nt.predicted(6)[0].now_xy is None
+    nt2 = NeighbourTable(step_m=200.0, timeout_steps=10)
+    nt2.update(_report(2, 5, 100.0, 100.0, 0.0))
+    nt2.intend(StepIntent(2, 5, 241.4, 241.4, 45.0))
+    assert nt2.predicted(7)[0].now_xy is None
