@@ -63,3 +63,19 @@ def test_router_sends_a_camera_report_only_to_its_planner():
     s = planner.disomp_target_status_encode(0, 0, 1, 9, 3, D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 5).pack(planner)
     r.receive(b, s, 0.0)
     assert sorted(r.poll(0.0)) == [(a, s), (c, s)]
+
+
+def test_the_cached_dialect_is_byte_compiled_even_without_bytecode_writing(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path), "PYTHONDONTWRITEBYTECODE": "1"}
+    code = "from disomp_mav import dialect; print(dialect.load().MAVLink_disomp_step_intent_message.msgname)"
+    for _ in range(2):  # builds and compiles, then loads the compiled module
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == "DISOMP_STEP_INTENT"
+    (src,) = (tmp_path / "disomp-mav" / "dialect").glob("disomp_*.py")
+    (pyc,) = (src.parent / "__pycache__").glob(f"{src.stem}.*.pyc")
+    assert pyc.stat().st_size > 100_000

@@ -71,6 +71,18 @@ def _cache_path() -> Path:
     return base / name
 
 
+def _compile(path: Path) -> None:
+    """Byte-compile the module once, even where PYTHONDONTWRITEBYTECODE is set: compiling
+    its 2 MB of source would cost every process that speaks MAVLink most of a second."""
+    import py_compile
+
+    cached = Path(importlib.util.cache_from_source(str(path)))
+    if cached.exists():
+        return
+    with contextlib.suppress(OSError, py_compile.PyCompileError):  # a read-only cache compiles in memory instead
+        py_compile.compile(str(path), cfile=str(cached), doraise=True)
+
+
 def load():
     """The generated dialect module (``MAVLink``, ``MAVLink_disomp_target_report_message``, ...)."""
     global _module
@@ -81,6 +93,7 @@ def load():
         tmp = path.with_suffix(f".{os.getpid()}.tmp.py")
         build(tmp)
         os.replace(tmp, path)  # atomic: two processes building at once both end with a whole file
+    _compile(path)
     spec = importlib.util.spec_from_file_location("disomp_mavlink_dialect", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
