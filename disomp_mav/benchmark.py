@@ -16,7 +16,6 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-from scipy import stats as _stats
 
 from .campaign import statistics
 from .kinematic import simulate
@@ -42,6 +41,8 @@ def _one(job) -> dict:
 
 def welch(a, b) -> dict:
     """Welch's t-test of mean(a) - mean(b): the difference, its 95% interval, the p-value."""
+    from scipy import stats as _stats  # imported here: it takes a second, which every command would pay
+
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     diff = float(a.mean() - b.mean())
     va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)

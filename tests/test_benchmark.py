@@ -79,7 +79,9 @@ def test_benchmark_command_writes_json_and_table(tmp_path, capsys):
                  "--steps", "30", "--workers", "1", "--out", str(out)]) == 0
     data = json.loads((out / "benchmark.json").read_text())
     assert data["seeds"] == [3, 4] and data["planners"] == ["disomp+", "random"]
-    assert (out / "benchmark.md").read_text() in capsys.readouterr().out
+    table = (out / "benchmark.md").read_text()
+    assert table in capsys.readouterr().out
+    assert table.splitlines()[0].endswith("| disomp+ - random (p) |")
 
 
 @pytest.mark.parametrize("args, message", [
@@ -87,6 +89,7 @@ def test_benchmark_command_writes_json_and_table(tmp_path, capsys):
     (["--seeds", "a-b"], "--seeds: expected"),
     (["--planners", "disomp,ants"], "unknown planner 'ants'"),
     (["--scenarios", "nowhere"], "nowhere: unknown scenario"),
+    (["--planners", "scan,random", "--against", "disomp"], "--against: 'disomp' is not one of --planners"),
 ])
 def test_benchmark_bad_arguments_are_one_line(tmp_path, capsys, args, message):
     assert main(["benchmark", "--out", str(tmp_path / "b"), *args]) == 2

@@ -32,6 +32,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seeds", default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
     p.add_argument("--steps", type=positive_int, default=500)
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
+    p.add_argument("--against", default=None, help="the planner the table compares with each other one "
+                   "(default: disomp+ when it runs, else the first of --planners)")
     p.add_argument("--out", default="runs/benchmark")
     p.set_defaults(func=main)
 
@@ -50,11 +52,14 @@ def main(args) -> int:
     bad = [p for p in planners if p not in PLANNERS]
     if bad or not planners:
         raise UserError(f"--planners: unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
+    against = args.against or ("disomp+" if "disomp+" in planners else planners[0])
+    if against not in planners:
+        raise UserError(f"--against: {against!r} is not one of --planners ({', '.join(planners)})")
     result = run_benchmark(scenarios, planners, _seeds(args.seeds), args.steps, args.workers, progress=sys.stderr.isatty())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "benchmark.json", result)
-    table = benchmark_table(result)
+    table = benchmark_table(result, against)
     (out / "benchmark.md").write_text(table, encoding="utf-8")
     sys.stdout.write(table)
     print(f"-> {out}")
