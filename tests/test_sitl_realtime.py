@@ -19,10 +19,16 @@ from vehicles.autopilot import bank_limit_for_turn
 DISOMP = [sys.executable, "-m", "sim_bridge.cli"]
 
 
+def _ctrl_c_works():
+    # a test run started in the background of a script inherits SIGINT ignored, and so would
+    # the launcher: start it as a terminal would
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _launch(out, *extra, steps=40):
     return subprocess.Popen([*DISOMP, "sitl", "--realtime", "--speedup", "20", "--steps", str(steps), "--out", str(out),
                              "--gcs", "udpin:127.0.0.1:0", "--quiet", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ctrl_c_works)
 
 
 def _check_summary(s, steps, mode="realtime", uavs=(1, 2)):
