@@ -3,6 +3,7 @@ the area, no two closer than d_min.
 
     python benchmarks/sweep_invariants.py --seeds 20 --steps 1000            # built-ins and random-0..9
     python benchmarks/sweep_invariants.py --seeds 10 --steps 2000 --dense    # 2-4 UAVs in 4 km x 4 km
+    ... --delay-steps 0                                                       # reports on time
 
 Prints every run that breaks one, then the count and the closest pair seen.
 """
@@ -27,8 +28,10 @@ def dense(n: int):
 
 
 def _one(job):
-    name, planner, seed, steps = job
+    name, planner, seed, steps, delay = job
     sc = dense(int(name[5:])) if name.startswith("dense") else load_scenario(name)
+    if delay is not None:
+        sc = dataclasses.replace(sc, comm=dataclasses.replace(sc.comm, delay_steps=delay))
     s = simulate(sc, planner, steps, seed).summary
     bad = []
     if s["min_separation_m"] is not None and s["min_separation_m"] < sc.uav_model.min_separation_m:
@@ -48,10 +51,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--generated", type=int, default=10, help="how many of the random-N family to add (default 10)")
     ap.add_argument("--dense", action="store_true", help="the 4 km area with 2, 3 and 4 UAVs instead of the built-ins")
+    ap.add_argument("--delay-steps", type=int, default=None, help="every scenario's report delay (default: its own)")
     args = ap.parse_args()
     names = (["dense2", "dense3", "dense4"] if args.dense
              else [*BUILTIN_NAMES, *(f"{GENERATED_PREFIX}{n}" for n in range(args.generated))])
-    jobs = [(n, p, seed, args.steps) for n in names for p in PLANNERS for seed in range(args.seeds)]
+    jobs = [(n, p, seed, args.steps, args.delay_steps) for n in names for p in PLANNERS for seed in range(args.seeds)]
     broken, closest = 0, float("inf")
     with ProcessPoolExecutor() as ex:
         for name, planner, seed, bad, sep in ex.map(_one, jobs):
