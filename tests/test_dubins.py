@@ -28,9 +28,11 @@ def test_every_word_ends_at_the_goal_and_lengths_add_up(x0, y0, h0, x1, y1, h1, 
         assert _angdiff(eh, h1) < 1e-7
         assert p.length_m == sum(p.lengths_m)
         assert all(v >= 0 for v in p.lengths_m)
-        # the middle turn of a CCC word is at least a half circle (or empty, when degenerate)
+        # the middle turn of a CCC word is at least a half circle and less than a whole one;
+        # a whole one is the same pose as none, and is flown as none (length 0)
         if p.word in ("RLR", "LRL"):
-            assert p.lengths_m[1] >= math.pi * r - 1e-6 or p.lengths_m[1] == 0.0
+            middle = p.lengths_m[1] if p.lengths_m[1] > 0.0 else 2.0 * math.pi * r
+            assert math.pi * r - 1e-6 <= middle <= 2.0 * math.pi * r + 1e-6
     best = shortest_path((x0, y0, h0), (x1, y1, h1), r)
     assert best.length_m == min(p.length_m for p in paths)
     assert best.length_m >= math.hypot(x1 - x0, y1 - y0) - 1e-6
