@@ -11,7 +11,6 @@ the means, its 95% interval and Welch's two-sided p-value. The generated family
 from __future__ import annotations
 
 import itertools
-import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 
@@ -45,14 +44,11 @@ def welch(a, b) -> dict:
 
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     diff = float(a.mean() - b.mean())
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    se = math.sqrt(va + vb)
-    if se == 0.0:
+    if a.var() == 0.0 and b.var() == 0.0:  # two constant samples: scipy has no answer
         return {"diff": diff, "ci95": [diff, diff], "p": 1.0 if diff == 0.0 else 0.0}
-    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
-    half = float(_stats.t.ppf(0.975, dof)) * se
-    p = float(_stats.ttest_ind(a, b, equal_var=False).pvalue)
-    return {"diff": diff, "ci95": [diff - half, diff + half], "p": p}
+    res = _stats.ttest_ind(a, b, equal_var=False)
+    ci = res.confidence_interval(0.95)
+    return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
 
 
 def _summarise(runs: list[dict], planners: list[str]) -> dict:
