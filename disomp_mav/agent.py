@@ -115,6 +115,7 @@ class _Knowledge:
 
 
 WAIT_MAX_STEPS = 100  # a target inside a keep-out is waited for when it comes out within this many steps
+_CLOSE_STEPS = 3.0  # not closing on a neighbour nearer than d_min and twice its reach in this many steps
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
@@ -129,6 +130,7 @@ class _Safety:
     m4: np.ndarray       # margin over four straight steps (m)
     escape: np.ndarray   # a clear max-turn circle away from neighbours
     opening: np.ndarray  # not closing on a near neighbour
+    roomy: np.ndarray    # both max-turn circles clear, where a neighbour is near
 
 
 def _reach(steps: float) -> float:
@@ -265,7 +267,9 @@ class Agent(ABC):
         prediction widened by how far it can turn (:func:`_reach`). Beyond the margin
         over this step, a candidate is better when some safe second step keeps d_min from
         everywhere the neighbour can reach in two, when one of its max-turn circles stays
-        clear of the neighbour, when it does not close on a near neighbour, and when
+        clear of the neighbour, when it does not close on a neighbour within three steps'
+        reach, when both its max-turn circles are clear of the area's edge and the
+        keep-outs (where it may meet a neighbour: a UAV in a notch has one way out), and when
         flying straight on for four steps would not close on the neighbour flying straight
         on: so that converging UAVs turn apart early, before the area's edge or a threat
         leaves them no room.
@@ -284,7 +288,7 @@ class Agent(ABC):
         near = [nb for nb in neighbours
                 if math.hypot(nb.x_m - x, nb.y_m - y) <= 8.0 * d + dmin + (nb.age_steps + 1) * spread]
         if not near:
-            return _Safety(ok, room, m1, np.full(n, np.inf), m4, np.ones(n, bool), np.ones(n, bool))
+            return _Safety(ok, room, m1, np.full(n, np.inf), m4, np.ones(n, bool), np.ones(n, bool), np.ones(n, bool))
         h2 = hr[:, None] + np.radians(self._offsets)[None, :]
         n2x, n2y = nx[:, None] + d * np.cos(h2), ny[:, None] + d * np.sin(h2)
         second = self._hard(nx[:, None], ny[:, None], n2x, n2y, h2)
@@ -296,7 +300,7 @@ class Agent(ABC):
         # Not closing in on a neighbour that is already near keeps two UAVs from squeezing
         # each other into a corner in the first place.
         opening = np.ones(n, bool)
-        close_m = dmin + 2.0 * _reach(2.0) * spread
+        close_m = dmin + 2.0 * _reach(_CLOSE_STEPS) * spread
         for nb in near:
             gx, gy = nb.now_xy or (nb.x_m, nb.y_m)
             gap = math.hypot(gx - x, gy - y)
@@ -324,7 +328,8 @@ class Agent(ABC):
                 np.minimum(slack2, np.hypot(px - qx, py - qy) - unc - dmin, out=slack2)
         # The best second step's margin: >= 0 when some safe second step keeps d_min.
         two = np.max(np.where(second, slack2, -np.inf), axis=1)
-        return _Safety(ok, room, m1, two, np.minimum(m1, m4), escape, opening)
+        roomy = ~np.isnan(circles[0][0]) & ~np.isnan(circles[1][0])
+        return _Safety(ok, room, m1, two, np.minimum(m1, m4), escape, opening, roomy)
 
     def _room(self, nx, ny) -> np.ndarray:
         """Signed clearance (m) of the points from the area's edge and every known keep-out."""
@@ -338,15 +343,18 @@ class Agent(ABC):
         """Apply ``pick(mask)`` to the strictest tier of candidates that has any.
 
         Tiers: safe this step with a separated safe second step, an escape circle, not
-        closing on a near neighbour and room over four straight steps; the same without
-        the four steps; without the closing test; with a separated second step only. Past
+        closing on a near neighbour, room over four straight steps and both max-turn
+        circles clear (no notch between threats, no corner, that a neighbour may be forced
+        out of the other way); the same with one circle clear; without the four steps;
+        without the closing test; with a separated second step only. Past
         those the planner's own preference no longer counts: the candidate with the most
         room over two steps, then over one, is taken; with no safe candidate, the one that
         ends furthest inside the area and outside the keep-outs.
         """
         safe = ev.ok & (ev.m1 >= 0.0)
         two = safe & (ev.two >= 0.0)
-        for mask in (two & ev.escape & ev.opening & (ev.m4 >= 0.0), two & ev.escape & ev.opening, two & ev.escape, two):
+        best = two & ev.escape & ev.opening & (ev.m4 >= 0.0)
+        for mask in (best & ev.roomy, best, two & ev.escape & ev.opening, two & ev.escape, two):
             if mask.any():
                 return pick(mask)
         for mask, room in ((safe, ev.two), (ev.ok, ev.m1)):

@@ -39,6 +39,15 @@ def test_invariants_hold_over_every_run(run):
         _check_invariants(sc, r.summary)
 
 
+@pytest.mark.parametrize("planner, seed", [("disomp", 1), ("disomp+", 3)])
+def test_uavs_squeezed_under_two_overlapping_threats_keep_d_min(planner, seed):
+    # random-8: eight UAVs, and under the two overlapping keep-outs near (9.5 km, 6.6 km) a
+    # notch that a UAV can fly into only one way. These two runs met there head-on (6 m
+    # and 12 m apart) while each planner's tiers judged the other's path straight.
+    sc = load_scenario("random-8")
+    _check_invariants(sc, simulate(sc, planner, 1000, seed).summary)
+
+
 def test_trajectory_is_consistent_with_the_summary(run):
     sc, results = run
     r = results[0]
