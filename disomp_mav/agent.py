@@ -115,7 +115,6 @@ class _Knowledge:
 
 
 WAIT_MAX_STEPS = 100  # a target inside a keep-out is waited for when it comes out within this many steps
-_CLOSE_STEPS = 3.0  # not closing on a neighbour nearer than d_min and twice its reach in this many steps
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
@@ -297,15 +296,18 @@ class Agent(ABC):
         # neighbour will be next: a pose that has one need not fly into a corner it shares.
         rho = self._rho
         escape = np.zeros(n, bool)
-        # Not closing in on a neighbour that is already near keeps two UAVs from squeezing
-        # each other into a corner in the first place.
+        # Not closing in on a neighbour that is near, or will be after a step of both flying
+        # straight on, keeps two UAVs from squeezing each other into a corner in the first
+        # place (head-on, they close two steps in one).
         opening = np.ones(n, bool)
-        close_m = dmin + 2.0 * _reach(_CLOSE_STEPS) * spread
+        close_m = dmin + 2.0 * _reach(2.0) * spread
+        h0 = math.radians(obs.heading_deg)
+        sx, sy = x + d * math.cos(h0), y + d * math.sin(h0)
         for nb in near:
             gx, gy = nb.now_xy or (nb.x_m, nb.y_m)
             gap = math.hypot(gx - x, gy - y)
-            if gap < close_m:
-                qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
+            qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
+            if min(gap, math.hypot(qx - sx, qy - sy)) < close_m:
                 opening &= np.hypot(nx - qx, ny - qy) >= gap
         for cx, cy in circles:
             clear = ~np.isnan(cx)
