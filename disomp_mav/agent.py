@@ -266,8 +266,8 @@ class Agent(ABC):
         prediction widened by how far it can turn (:func:`_reach`). Beyond the margin
         over this step, a candidate is better when some safe second step keeps d_min from
         everywhere the neighbour can reach in two, when one of its max-turn circles stays
-        clear of the neighbour, when it does not close on a neighbour within three steps'
-        reach, when both its max-turn circles are clear of the area's edge and the
+        clear of the neighbour, when it does not close on a neighbour that is near (or will
+        be after a step of both flying straight on), when both its max-turn circles are clear of the area's edge and the
         keep-outs (where it may meet a neighbour: a UAV in a notch has one way out), and when
         flying straight on for four steps would not close on the neighbour flying straight
         on: so that converging UAVs turn apart early, before the area's edge or a threat
