@@ -115,6 +115,7 @@ class _Knowledge:
 
 
 WAIT_MAX_STEPS = 100  # a target inside a keep-out is waited for when it comes out within this many steps
+_CLOSE_STEPS = 3.0  # a neighbour nearer than d_min plus twice its reach in this many steps is not closed on
 _SEPARATION_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # in steps
 
 
@@ -266,9 +267,10 @@ class Agent(ABC):
         prediction widened by how far it can turn (:func:`_reach`). Beyond the margin
         over this step, a candidate is better when some safe second step keeps d_min from
         everywhere the neighbour can reach in two, when one of its max-turn circles stays
-        clear of the neighbour, when it does not close on a neighbour that is near (or will
-        be after a step of both flying straight on), when both its max-turn circles are clear of the area's edge and the
-        keep-outs (where it may meet a neighbour: a UAV in a notch has one way out), and when
+        clear of the neighbour, when it does not close on a neighbour within d_min and
+        twice its three-step reach, when both its max-turn circles are clear of the area's
+        edge and the keep-outs (where it may meet a neighbour: a UAV in a notch has one way
+        out), and when
         flying straight on for four steps would not close on the neighbour flying straight
         on: so that converging UAVs turn apart early, before the area's edge or a threat
         leaves them no room.
@@ -296,18 +298,15 @@ class Agent(ABC):
         # neighbour will be next: a pose that has one need not fly into a corner it shares.
         rho = self._rho
         escape = np.zeros(n, bool)
-        # Not closing in on a neighbour that is near, or will be after a step of both flying
-        # straight on, keeps two UAVs from squeezing each other into a corner in the first
-        # place (head-on, they close two steps in one).
+        # Not closing in on a neighbour that is already near (1.9 km for a 200 m step and
+        # 45 deg) keeps two UAVs from squeezing each other into a corner in the first place.
         opening = np.ones(n, bool)
-        close_m = dmin + 2.0 * _reach(2.0) * spread
-        h0 = math.radians(obs.heading_deg)
-        sx, sy = x + d * math.cos(h0), y + d * math.sin(h0)
+        close_m = dmin + 2.0 * _reach(_CLOSE_STEPS) * spread
         for nb in near:
             gx, gy = nb.now_xy or (nb.x_m, nb.y_m)
             gap = math.hypot(gx - x, gy - y)
-            qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
-            if min(gap, math.hypot(qx - sx, qy - sy)) < close_m:
+            if gap < close_m:
+                qx, qy, _ = _neighbour_at(nb, 1.0, d, spread)
                 opening &= np.hypot(nx - qx, ny - qy) >= gap
         for cx, cy in circles:
             clear = ~np.isnan(cx)
