@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -46,8 +47,12 @@ def welch(a, b) -> dict:
     diff = float(a.mean() - b.mean())
     if a.var() == 0.0 and b.var() == 0.0:  # two constant samples: scipy has no answer
         return {"diff": diff, "ci95": [diff, diff], "p": 1.0 if diff == 0.0 else 0.0}
-    res = _stats.ttest_ind(a, b, equal_var=False)
-    ci = res.confidence_interval(0.95)
+    with warnings.catch_warnings():
+        # a constant sample (the lawnmower on Table 1's straight tracks) makes scipy warn of
+        # precision loss in its moments; the test is then the one-sample t-test, and exact
+        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
+        res = _stats.ttest_ind(a, b, equal_var=False)
+        ci = res.confidence_interval(0.95)
     return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
 
 

@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -54,6 +55,14 @@ def test_welch_matches_scipy_and_its_interval_is_where_p_is_five_percent():
     assert welch(a - lo, b)["p"] == pytest.approx(0.05, abs=1e-9)
     assert welch(a - hi, b)["p"] == pytest.approx(0.05, abs=1e-9)
     assert welch([3, 3, 3], [3, 3, 3])["p"] == 1.0
+
+
+def test_welch_against_a_constant_sample_is_the_one_sample_test_and_does_not_warn():
+    varying = np.random.default_rng(6).integers(2, 8, 40).astype(float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning fails the test
+        w = welch(varying, [5.0] * 40)
+    assert w["p"] == pytest.approx(stats.ttest_1samp(varying, 5.0).pvalue)
 
 
 def test_benchmark_runs_every_case_and_pools_the_family():
