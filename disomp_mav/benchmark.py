@@ -1,11 +1,20 @@
-"""The honest benchmark: every planner on the paper's five cases and a generated family, on
-seeds no tuning used, with Welch's t-test for each pair of planners.
+"""The honest benchmark: every planner on the paper's five cases, on seeds no tuning used, and
+on a family of generated missions no tuning used, with a test for each pair of planners.
 
 Each (scenario, planner, seed) is one kinematic run; every planner meets the same seeds, so
 the same targets. Per scenario and planner: the mean, standard deviation and 95% interval of
-the targets destroyed (and of coverage); per scenario and pair of planners: the difference of
-the means, its 95% interval and Welch's two-sided p-value. The generated family
-(``random-N``) is also pooled into one row. ``benchmark_table`` renders it as Markdown.
+the targets destroyed, of coverage and of the probe detection share
+(:func:`disomp_mav.world.metrics.probe_detection`: the chance that one more target, placed
+at random, would have been found); per scenario and pair of planners: the difference of the
+means, its 95% interval and Welch's two-sided p-value.
+
+The family is many generated missions (``random-N`` for N in ``family``), each flown once by
+every planner, on seed N. A fixed scenario's few targets are one draw: a lawnmower whose
+lanes happen to cross them wins there whatever its search is worth, and ten such missions
+flown forty times each measure ten draws. Hundreds of missions measure the planners on the
+kind of mission. Its pairs are paired by mission (the t-test of the per-mission
+differences): missions differ far more (2-8 UAVs, 6-12 targets) than two planners do on one.
+``benchmark_table`` renders the result as Markdown.
 """
 
 from __future__ import annotations
@@ -20,13 +29,15 @@ import numpy as np
 from .campaign import statistics
 from .kinematic import simulate
 from .scenario import GENERATED_PREFIX, load_scenario
+from .world.metrics import probe_detection
 
-__all__ = ["run_benchmark", "welch", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS", "FAMILY"]
+__all__ = ["run_benchmark", "welch", "paired", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS",
+           "DEFAULT_FAMILY", "FAMILY"]
 
 FAMILY = "random-*"
-DEFAULT_SCENARIOS = ("paper", "paper-case1", "paper-case2", "paper-case3", "paper-case4",
-                     *(f"{GENERATED_PREFIX}{n}" for n in range(10)))
+DEFAULT_SCENARIOS = ("paper", "paper-case1", "paper-case2", "paper-case3", "paper-case4")
 DEFAULT_SEEDS = tuple(range(1000, 1040))  # never used to choose a parameter or a planner's design
+DEFAULT_FAMILY = tuple(range(2000, 2400))  # random-N missions that no tuning or design choice looked at
 
 _KEEP = ("targets_destroyed", "attack_value", "coverage", "min_separation_m", "min_threat_clearance_m",
          "min_border_clearance_m", "max_turn_deg")
@@ -34,8 +45,10 @@ _KEEP = ("targets_destroyed", "attack_value", "coverage", "min_separation_m", "m
 
 def _one(job) -> dict:
     name, planner, seed, steps = job
-    s = simulate(load_scenario(name), planner, steps, seed).summary
+    res = simulate(load_scenario(name), planner, steps, seed)
+    s = res.summary
     return {"scenario": name, "planner": planner, "seed": seed, **{k: s[k] for k in _KEEP},
+            "probe_detection": round(probe_detection(res.scenario, res.trajectory, steps), 6),
             "decision_ms_median": s["decision_ms"]["median"]}
 
 
@@ -56,23 +69,47 @@ def welch(a, b) -> dict:
     return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
 
 
-def _summarise(runs: list[dict], planners: list[str]) -> dict:
-    by = {p: [r for r in runs if r["planner"] == p] for p in planners}
-    out = {"planners": {}, "pairs": {}}
+def paired(a, b) -> dict:
+    """The paired t-test of mean(a - b), a[i] and b[i] being one mission: the difference, its
+    95% interval, the p-value."""
+    from scipy import stats as _stats
+
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape or not len(a):
+        raise ValueError(f"paired samples must match and not be empty: {len(a)} and {len(b)}")
+    d = a - b
+    diff = float(d.mean())
+    if d.var() == 0.0:  # the same difference on every mission: no spread to test against
+        return {"diff": diff, "ci95": [diff, diff], "p": 1.0 if diff == 0.0 else 0.0}
+    res = _stats.ttest_rel(a, b)
+    ci = res.confidence_interval(0.95)
+    return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
+
+
+def _summarise(runs: list[dict], planners: list[str], by_mission: bool = False) -> dict:
+    by = {p: sorted((r for r in runs if r["planner"] == p), key=lambda r: (r["scenario"], r["seed"])) for p in planners}
+    out = {"planners": {}, "pairs": {}, "test": "paired" if by_mission else "welch"}
     for p, rs in by.items():
         out["planners"][p] = {
             "targets_destroyed": statistics([r["targets_destroyed"] for r in rs]),
             "coverage": statistics([r["coverage"] for r in rs]),
             "attack_value": statistics([r["attack_value"] for r in rs]),
+            "probe_detection": statistics([r["probe_detection"] for r in rs]),
         }
+    test = paired if by_mission else welch
     for a, b in itertools.combinations(planners, 2):
-        out["pairs"][f"{a} - {b}"] = welch([r["targets_destroyed"] for r in by[a]], [r["targets_destroyed"] for r in by[b]])
+        out["pairs"][f"{a} - {b}"] = test([r["targets_destroyed"] for r in by[a]], [r["targets_destroyed"] for r in by[b]])
     return out
 
 
-def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | None = None, progress: bool = False) -> dict:
-    """Every (scenario, planner, seed); returns benchmark.json's content."""
+def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | None = None, progress: bool = False,
+                  family=()) -> dict:
+    """Every (scenario, planner, seed), and every generated mission ``random-N`` for N in
+    ``family`` once per planner on seed N; returns benchmark.json's content."""
+    family, seeds = list(family), list(seeds)
     jobs = [(s, p, seed, steps) for s in scenarios for p in planners for seed in seeds]
+    n_fixed = len(jobs)
+    jobs += [(f"{GENERATED_PREFIX}{n}", p, n, steps) for n in family for p in planners]
     workers = workers or os.cpu_count() or 1
     if workers == 1:
         it = map(_one, jobs)
@@ -80,12 +117,12 @@ def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | N
     else:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             runs = _progress(ex.map(_one, jobs, chunksize=4), len(jobs), progress)
-    out = {"steps": steps, "seeds": list(seeds), "planners": list(planners), "scenarios": {}}
+    fixed, missions = runs[:n_fixed], runs[n_fixed:]
+    out = {"steps": steps, "seeds": seeds, "family": family, "planners": list(planners), "scenarios": {}}
     for s in scenarios:
-        out["scenarios"][s] = _summarise([r for r in runs if r["scenario"] == s], list(planners))
-    family = [r for r in runs if r["scenario"].startswith(GENERATED_PREFIX)]
+        out["scenarios"][s] = _summarise([r for r in fixed if r["scenario"] == s], list(planners))
     if family:
-        out["scenarios"][FAMILY] = _summarise(family, list(planners))
+        out["scenarios"][FAMILY] = _summarise(missions, list(planners), by_mission=True)
     out["runs"] = runs
     return out
 
@@ -98,16 +135,24 @@ def _progress(it, total: int, progress: bool) -> list:
     return list(it)
 
 
+def _family_label(result: dict) -> str:
+    fam = result.get("family") or []
+    span = f"{GENERATED_PREFIX}{min(fam)}..{max(fam)}" if fam else FAMILY
+    return f"{span} ({len(fam)} missions, paired)"
+
+
 def benchmark_table(result: dict, against: str | None = None) -> str:
-    """Markdown: mean targets destroyed +- sd per scenario and planner, and Welch's p-value of
-    ``against`` (default: the first planner) minus each other planner."""
+    """Markdown: mean targets destroyed +- sd per scenario and planner, and the p-value of
+    ``against`` (default: the first planner) minus each other planner (Welch's; paired by
+    mission on the family's row); then the mean probe detection share per scenario and
+    planner."""
     planners = result["planners"]
     against = against or planners[0]
     others = [p for p in planners if p != against]
     head = ["scenario", *planners, *(f"{against} - {o} (p)" for o in others)]
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, data in result["scenarios"].items():
-        cells = [f"`{name}`" if name != FAMILY else f"{FAMILY} (pooled)"]
+        cells = [f"`{name}`" if name != FAMILY else _family_label(result)]
         for p in planners:
             t = data["planners"][p]["targets_destroyed"]
             cells.append(f"{t['mean']:.2f} +- {t['std']:.2f}")
@@ -117,5 +162,11 @@ def benchmark_table(result: dict, against: str | None = None) -> str:
                 w = data["pairs"][f"{o} - {against}"]
                 w = {"diff": -w["diff"], "p": w["p"]}
             cells.append(f"{w['diff']:+.2f} ({w['p']:.3f})")
+        rows.append("| " + " | ".join(cells) + " |")
+    rows += ["", "Probe detection share (%): the chance that one more target, placed at random, would have been found.", "",
+             "| scenario | " + " | ".join(planners) + " |", "|" + "---|" * (len(planners) + 1)]
+    for name, data in result["scenarios"].items():
+        cells = [f"`{name}`" if name != FAMILY else _family_label(result)]
+        cells += [f"{100.0 * data['planners'][p]['probe_detection']['mean']:.1f}" for p in planners]
         rows.append("| " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"

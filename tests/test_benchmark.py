@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from disomp_mav.benchmark import FAMILY, benchmark_table, run_benchmark, welch
+from disomp_mav.benchmark import FAMILY, benchmark_table, paired, run_benchmark, welch
 from disomp_mav.grid import CoverageMap, Grid
 from disomp_mav.kinematic import simulate
-from disomp_mav.scenario import ScenarioError, load_scenario, scenario_to_dict
+from disomp_mav.scenario import ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+from disomp_mav.world.metrics import StepRow, probe_detection
 from sim_bridge.cli import main
 
 
@@ -65,29 +66,82 @@ def test_welch_against_a_constant_sample_is_the_one_sample_test_and_does_not_war
     assert w["p"] == pytest.approx(stats.ttest_1samp(varying, 5.0).pvalue)
 
 
-def test_benchmark_runs_every_case_and_pools_the_family():
-    r = run_benchmark(["paper", "random-3", "random-4"], ["scan", "random"], [7, 8], steps=40, workers=1)
-    assert len(r["runs"]) == 3 * 2 * 2
-    direct = simulate(load_scenario("random-4"), "scan", 40, 8).summary["targets_destroyed"]
-    (run,) = [x for x in r["runs"] if (x["scenario"], x["planner"], x["seed"]) == ("random-4", "scan", 8)]
-    assert run["targets_destroyed"] == direct
-    pooled = r["scenarios"][FAMILY]["planners"]["scan"]["targets_destroyed"]
-    fam = [x["targets_destroyed"] for x in r["runs"] if x["planner"] == "scan" and x["scenario"] != "paper"]
-    assert pooled["n"] == 4 and pooled["mean"] == pytest.approx(np.mean(fam))
+def test_paired_test_matches_scipy_and_its_interval_is_where_p_is_five_percent():
+    rng = np.random.default_rng(9)
+    base = rng.normal(6.0, 2.0, 50)  # missions differ far more than the planners do
+    a, b = base + rng.normal(0.3, 0.5, 50), base
+    w = paired(a, b)
+    assert w["diff"] == pytest.approx((a - b).mean())
+    assert w["p"] == pytest.approx(stats.ttest_rel(a, b).pvalue)
+    assert w["p"] < 0.01 < welch(a, b)["p"]  # pairing removes the missions' spread
+    lo, hi = w["ci95"]
+    assert paired(a - lo, b)["p"] == pytest.approx(0.05, abs=1e-9)
+    assert paired(a - hi, b)["p"] == pytest.approx(0.05, abs=1e-9)
+    assert paired([3, 4, 5], [2, 3, 4]) == {"diff": 1.0, "ci95": [1.0, 1.0], "p": 0.0}
+    assert paired([3, 4], [3, 4])["p"] == 1.0
+    with pytest.raises(ValueError, match="must match"):
+        paired([1, 2, 3], [1, 2])
+
+
+def test_benchmark_runs_every_case_and_pairs_the_family_by_mission():
+    r = run_benchmark(["paper", "random-3"], ["scan", "random"], [7, 8], steps=40, workers=1, family=[4, 5, 6])
+    assert len(r["runs"]) == 2 * 2 * 2 + 3 * 2
+    assert r["family"] == [4, 5, 6] and r["seeds"] == [7, 8]
+    res = simulate(load_scenario("random-5"), "scan", 40, 5)
+    (run,) = [x for x in r["runs"] if (x["scenario"], x["planner"], x["seed"]) == ("random-5", "scan", 5)]
+    assert run["targets_destroyed"] == res.summary["targets_destroyed"]
+    assert run["probe_detection"] == pytest.approx(probe_detection(res.scenario, res.trajectory, 40), abs=1e-6)
+    fam = {p: [x["targets_destroyed"] for x in r["runs"] if x["planner"] == p and x["scenario"] in ("random-4", "random-5", "random-6")]
+           for p in ("scan", "random")}
+    pooled = r["scenarios"][FAMILY]
+    assert pooled["test"] == "paired" and pooled["planners"]["scan"]["targets_destroyed"]["n"] == 3
+    assert pooled["planners"]["scan"]["targets_destroyed"]["mean"] == pytest.approx(np.mean(fam["scan"]))
+    assert pooled["pairs"]["scan - random"] == paired(fam["scan"], fam["random"])
+    # a generated scenario named in the scenarios is a row of its own, over the seeds
+    assert r["scenarios"]["random-3"]["test"] == "welch"
+    assert r["scenarios"]["random-3"]["planners"]["scan"]["targets_destroyed"]["n"] == 2
     pair = r["scenarios"]["paper"]["pairs"]["scan - random"]
     assert pair == welch([x["targets_destroyed"] for x in r["runs"] if x["scenario"] == "paper" and x["planner"] == "scan"],
                          [x["targets_destroyed"] for x in r["runs"] if x["scenario"] == "paper" and x["planner"] == "random"])
     table = benchmark_table(r).splitlines()
     assert table[0].startswith("| scenario | scan | random | scan - random (p) |")
-    assert len(table) == 2 + 4 and table[-1].startswith(f"| {FAMILY} (pooled)")
+    assert table[4].startswith("| random-4..6 (3 missions, paired) |")
+    probe_rows = table[table.index("| scenario | scan | random |") + 2:]
+    assert [row.split(" | ")[0] for row in probe_rows] == ["| `paper`", "| `random-3`", "| random-4..6 (3 missions, paired)"]
+
+
+def _still_uav(width_m: float, speed_mps: float, steps: int) -> tuple:
+    sc = scenario_from_dict({"area": {"width_m": width_m, "height_m": width_m, "cell_m": 20.0},
+                             "target_model": {"speed_mps": speed_mps},
+                             "uav": [{"id": 1, "x_m": width_m / 2, "y_m": width_m / 2}]})
+    rows = [StepRow(k, float(k), 1, width_m / 2, width_m / 2, 0.0) for k in range(steps + 1)]
+    return sc, rows
+
+
+def test_probe_detection_of_still_targets_is_the_area_share_under_the_footprints():
+    sc, rows = _still_uav(4000.0, 0.0, 20)
+    share = math.pi * sc.uav_model.detect_radius_m ** 2 / 4000.0 ** 2  # 7.1%
+    assert probe_detection(sc, rows, 20, probes=20000) == pytest.approx(share, abs=0.008)
+    assert probe_detection(sc, rows, 0, probes=20000) == 0.0
+
+
+def test_probe_detection_counts_moving_probes_that_pass_the_footprint_and_is_a_fixed_draw():
+    sc, rows = _still_uav(4000.0, 20.0, 400)
+    early, late = probe_detection(sc, rows, 1, probes=5000), probe_detection(sc, rows, 400, probes=5000)
+    assert early == pytest.approx(math.pi * 600.0 ** 2 / 4000.0 ** 2, abs=0.015)
+    assert late > 3 * early  # targets crossing the area meet the footprint
+    assert probe_detection(sc, rows, 400, probes=5000) == late  # the same probes every time
+    assert probe_detection(sc, rows, 400, probes=5000, seed=1) != late
 
 
 def test_benchmark_command_writes_json_and_table(tmp_path, capsys):
     out = tmp_path / "b"
     assert main(["benchmark", "--scenarios", "paper-case4", "--planners", "disomp+,random", "--seeds", "3-4",
-                 "--steps", "30", "--workers", "1", "--out", str(out)]) == 0
+                 "--family", "5,9", "--steps", "30", "--workers", "1", "--out", str(out)]) == 0
     data = json.loads((out / "benchmark.json").read_text())
-    assert data["seeds"] == [3, 4] and data["planners"] == ["disomp+", "random"]
+    assert data["seeds"] == [3, 4] and data["family"] == [5, 9] and data["planners"] == ["disomp+", "random"]
+    assert sorted({(r["scenario"], r["seed"]) for r in data["runs"]}) == [("paper-case4", 3), ("paper-case4", 4),
+                                                                         ("random-5", 5), ("random-9", 9)]
     table = (out / "benchmark.md").read_text()
     assert table in capsys.readouterr().out
     assert table.splitlines()[0].endswith("| disomp+ - random (p) |")
@@ -96,6 +150,9 @@ def test_benchmark_command_writes_json_and_table(tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--seeds", "5-2"], "--seeds: 5-2 is empty"),
     (["--seeds", "a-b"], "--seeds: expected"),
+    (["--family", "9-3"], "--family: 9-3 is empty"),
+    (["--family", "all"], "--family: expected"),
+    (["--scenarios", "", "--family", "none"], "nothing to run"),
     (["--planners", "disomp,ants"], "unknown planner 'ants'"),
     (["--scenarios", "nowhere"], "nowhere: unknown scenario"),
     (["--planners", "scan,random", "--against", "disomp"], "--against: 'disomp' is not one of --planners"),

@@ -15,21 +15,25 @@ vehicles' telemetry). From them:
   first chord against the heading at the first row);
 - distance_m per UAV: the length of its track.
 
+:func:`probe_detection` is not part of the summary: a search measure that the benchmark
+reports beside the targets destroyed (see its docstring).
+
 Frames: local metres (x east, y north); headings in degrees counter-clockwise from east.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..geometry import segments_distance_min, wrap_deg
 from ..grid import CoverageMap, Grid
-from ..scenario import Scenario
+from ..scenario import Scenario, Target
+from .truth import TargetTruth
 
-__all__ = ["StepRow", "Track", "summarize", "coverage_of"]
+__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,44 @@ def coverage_of(sc: Scenario, rows: list[StepRow], steps: int) -> tuple[float, l
         if s % 10 == 0 or s == steps:
             curve.append((s, round(cov.fraction, 6)))
     return round(cov.fraction, 6), curve
+
+
+PROBES = 2000
+PROBE_SEED = 0x5EA5C4
+
+
+def probe_detection(sc: Scenario, rows: list[StepRow], steps: int, probes: int = PROBES, seed: int = PROBE_SEED) -> float:
+    """The share of probe targets that came within R_S of a UAV's step position.
+
+    Probes are targets drawn like a generated scenario's: uniform start over the area and
+    uniform heading, moving as the scenario's targets do (the world's own motion: speed,
+    border, and each probe taking the motion kind, straight or random, of the scenario's
+    targets in turn), and never destroyed. A probe counts once it is within R_S of a UAV at
+    the start of a step, as a target is sighted. The draw depends on ``seed`` alone, so
+    every planner meets the same probes.
+
+    It is the chance that one more target of the scenario's kind, placed at random, would
+    have been found: a measure of the search that does not hang on where the scenario's
+    own few targets happen to be.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = sc.area.width_m, sc.area.height_m
+    kinds = [t.motion for t in sc.target] or ["straight"]
+    x, y = rng.uniform(0.0, w, probes), rng.uniform(0.0, h, probes)
+    head = rng.uniform(-180.0, 180.0, probes)
+    cast = tuple(Target(id=i, x_m=float(x[i]), y_m=float(y[i]), heading_deg=float(head[i]), motion=kinds[i % len(kinds)])
+                 for i in range(probes))
+    truth = TargetTruth(replace(sc, target=cast), np.random.default_rng([seed, 1]))
+    by_step: dict[int, list[tuple[float, float]]] = {}
+    for r in rows:
+        by_step.setdefault(r.step, []).append((r.x_m, r.y_m))
+    r2 = sc.uav_model.detect_radius_m ** 2
+    seen = np.zeros(probes, dtype=bool)
+    for k in range(steps):
+        for ux, uy in by_step.get(k, ()):
+            seen |= (truth.x - ux) ** 2 + (truth.y - uy) ** 2 <= r2
+        truth.move()
+    return float(seen.mean()) if probes else math.nan
 
 
 def _max_turn(rows: list[StepRow]) -> float:

@@ -1,5 +1,5 @@
-"""``disomp benchmark``: every planner on the paper's cases and a generated family, on seeds no
-tuning used, with Welch's t-test for each pair."""
+"""``disomp benchmark``: every planner on the paper's cases, on seeds no tuning used, and on a
+family of generated missions no tuning used, with a test for each pair."""
 
 from __future__ import annotations
 
@@ -10,26 +10,29 @@ from disomp_mav.agent import PLANNERS
 from .common import UserError, positive_int
 
 
-def _seeds(text: str) -> list[int]:
+def _numbers(text: str, option: str = "--seeds") -> list[int]:
     out = []
     for part in text.split(","):
         a, sep, b = part.partition("-")
         if not a.strip().isdigit() or (sep and not b.strip().isdigit()):
-            raise UserError(f"--seeds: expected A-B or A,B,C (whole numbers), got {text!r}")
+            raise UserError(f"{option}: expected A-B or A,B,C (whole numbers), got {text!r}")
         lo, hi = int(a), int(b) if sep else int(a)
         if hi < lo:
-            raise UserError(f"--seeds: {part} is empty")
+            raise UserError(f"{option}: {part} is empty")
         out += range(lo, hi + 1)
     return out
 
 
 def add_parser(sub) -> None:
-    from disomp_mav.benchmark import DEFAULT_SCENARIOS, DEFAULT_SEEDS
+    from disomp_mav.benchmark import DEFAULT_FAMILY, DEFAULT_SCENARIOS, DEFAULT_SEEDS
 
-    p = sub.add_parser("benchmark", help="every planner on the paper's cases and random-N scenarios, with Welch's t-tests")
+    p = sub.add_parser("benchmark", help="every planner on the paper's cases and on generated random-N missions, with a test per pair")
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help="comma-separated names or files")
     p.add_argument("--planners", default=",".join(PLANNERS))
     p.add_argument("--seeds", default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
+    p.add_argument("--family", default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
+                   help="generated missions random-N, each flown once per planner on seed N: A-B or A,B,C, or 'none' "
+                   "(default: missions no tuning used)")
     p.add_argument("--steps", type=positive_int, default=500)
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--against", default=None, help="the planner the table compares with each other one "
@@ -55,7 +58,12 @@ def main(args) -> int:
     against = args.against or ("disomp+" if "disomp+" in planners else planners[0])
     if against not in planners:
         raise UserError(f"--against: {against!r} is not one of --planners ({', '.join(planners)})")
-    result = run_benchmark(scenarios, planners, _seeds(args.seeds), args.steps, args.workers, progress=sys.stderr.isatty())
+    seeds = _numbers(args.seeds)
+    family = [] if args.family.strip().lower() == "none" else _numbers(args.family, "--family")
+    if not scenarios and not family:
+        raise UserError("nothing to run: no --scenarios and --family none")
+    result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=sys.stderr.isatty(),
+                           family=family)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "benchmark.json", result)
