@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 from disomp_mav.agent import PLANNERS
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, Area, UavStart, load_scenario
+from disomp_mav.world.metrics import broken_invariants
 
 
 def dense(n: int):
@@ -33,15 +34,7 @@ def _one(job):
     if delay is not None:
         sc = dataclasses.replace(sc, comm=dataclasses.replace(sc.comm, delay_steps=delay))
     s = simulate(sc, planner, steps, seed).summary
-    bad = []
-    if s["min_separation_m"] is not None and s["min_separation_m"] < sc.uav_model.min_separation_m:
-        bad.append(f"separation {s['min_separation_m']:.1f} m")
-    if s["min_threat_clearance_m"] is not None and s["min_threat_clearance_m"] < 0:
-        bad.append(f"inside a threat by {-s['min_threat_clearance_m']:.1f} m")
-    if s["min_border_clearance_m"] < 0:
-        bad.append("outside the area")
-    if s["max_turn_deg"] > sc.uav_model.max_turn_deg + 1e-9 or s["turns_clamped"]:
-        bad.append(f"turn {s['max_turn_deg']:.2f} deg")
+    bad = broken_invariants(sc, s)
     return name, planner, seed, bad, s["min_separation_m"]
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from .campaign import statistics
 from .kinematic import simulate
 from .scenario import GENERATED_PREFIX, load_scenario
-from .world.metrics import probe_detection
+from .world.metrics import broken_invariants, probe_detection
 
 __all__ = ["run_benchmark", "welch", "paired", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS",
            "DEFAULT_FAMILY", "FAMILY"]
@@ -49,7 +49,7 @@ def _one(job) -> dict:
     s = res.summary
     return {"scenario": name, "planner": planner, "seed": seed, **{k: s[k] for k in _KEEP},
             "probe_detection": round(probe_detection(res.scenario, res.trajectory, steps), 6),
-            "decision_ms_median": s["decision_ms"]["median"]}
+            "broken": broken_invariants(res.scenario, s), "decision_ms_median": s["decision_ms"]["median"]}
 
 
 def welch(a, b) -> dict:
@@ -95,6 +95,7 @@ def _summarise(runs: list[dict], planners: list[str], by_mission: bool = False) 
             "coverage": statistics([r["coverage"] for r in rs]),
             "attack_value": statistics([r["attack_value"] for r in rs]),
             "probe_detection": statistics([r["probe_detection"] for r in rs]),
+            "broken_runs": sum(bool(r["broken"]) for r in rs),
         }
     test = paired if by_mission else welch
     for a, b in itertools.combinations(planners, 2):
@@ -145,7 +146,7 @@ def benchmark_table(result: dict, against: str | None = None) -> str:
     """Markdown: mean targets destroyed +- sd per scenario and planner, and the p-value of
     ``against`` (default: the first planner) minus each other planner (Welch's; paired by
     mission on the family's row); then the mean probe detection share per scenario and
-    planner."""
+    planner, and the runs that broke a safety invariant."""
     planners = result["planners"]
     against = against or planners[0]
     others = [p for p in planners if p != against]
@@ -169,4 +170,7 @@ def benchmark_table(result: dict, against: str | None = None) -> str:
         cells = [f"`{name}`" if name != FAMILY else _family_label(result)]
         cells += [f"{100.0 * data['planners'][p]['probe_detection']['mean']:.1f}" for p in planners]
         rows.append("| " + " | ".join(cells) + " |")
+    broken = [r for r in result.get("runs", []) if r.get("broken")]
+    rows += ["", f"Runs that broke a safety invariant: {len(broken)} of {len(result.get('runs', []))}" + (":" if broken else ".")]
+    rows += [f"- `{r['scenario']}` {r['planner']} seed {r['seed']}: {'; '.join(r['broken'])}" for r in broken]
     return "\n".join(rows) + "\n"

@@ -12,7 +12,7 @@ from disomp_mav.benchmark import FAMILY, benchmark_table, paired, run_benchmark,
 from disomp_mav.grid import CoverageMap, Grid
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
-from disomp_mav.world.metrics import StepRow, probe_detection
+from disomp_mav.world.metrics import StepRow, broken_invariants, probe_detection
 from sim_bridge.cli import main
 
 
@@ -106,8 +106,25 @@ def test_benchmark_runs_every_case_and_pairs_the_family_by_mission():
     table = benchmark_table(r).splitlines()
     assert table[0].startswith("| scenario | scan | random | scan - random (p) |")
     assert table[4].startswith("| random-4..6 (3 missions, paired) |")
-    probe_rows = table[table.index("| scenario | scan | random |") + 2:]
+    probe_rows = table[table.index("| scenario | scan | random |") + 2:][:3]
     assert [row.split(" | ")[0] for row in probe_rows] == ["| `paper`", "| `random-3`", "| random-4..6 (3 missions, paired)"]
+    assert all(x["broken"] == [] for x in r["runs"]) and table[-1] == "Runs that broke a safety invariant: 0 of 14."
+    hit = r["runs"][3]
+    hit["broken"] = ["separation 7.7 m"]
+    assert benchmark_table(r).splitlines()[-2:] == ["Runs that broke a safety invariant: 1 of 14:",
+                                                    f"- `{hit['scenario']}` {hit['planner']} seed {hit['seed']}: separation 7.7 m"]
+
+
+def test_broken_invariants_names_each_one_a_summary_shows():
+    sc = load_scenario("paper")
+    clean = {"min_separation_m": 150.0, "min_threat_clearance_m": None, "min_border_clearance_m": 3.0,
+             "max_turn_deg": 45.0, "turns_clamped": 0}
+    assert broken_invariants(sc, clean) == []
+    assert broken_invariants(sc, {**clean, "min_separation_m": None}) == []  # one UAV: no pair
+    worst = {"min_separation_m": 99.5, "min_threat_clearance_m": -2.25, "min_border_clearance_m": -0.1,
+             "max_turn_deg": 46.0, "turns_clamped": 0}
+    assert broken_invariants(sc, worst) == ["separation 99.5 m", "inside a threat by 2.2 m", "outside the area", "turn 46.00 deg"]
+    assert broken_invariants(sc, {**clean, "turns_clamped": 2}) == ["turn 45.00 deg"]
 
 
 def _still_uav(width_m: float, speed_mps: float, steps: int) -> tuple:

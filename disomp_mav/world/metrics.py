@@ -33,7 +33,7 @@ from ..grid import CoverageMap, Grid
 from ..scenario import Scenario, Target
 from .truth import TargetTruth
 
-__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection"]
+__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "broken_invariants"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,23 @@ def probe_detection(sc: Scenario, rows: list[StepRow], steps: int, probes: int =
             seen |= (truth.x - ux) ** 2 + (truth.y - uy) ** 2 <= r2
         truth.move()
     return float(seen.mean()) if probes else math.nan
+
+
+def broken_invariants(sc: Scenario, summary: dict) -> list[str]:
+    """What a run's summary says it broke, one phrase each: two UAVs closer than d_min, a
+    UAV inside a threat or outside the area, a turn above phi_max (flown, or asked for and
+    clamped). Empty when it broke none."""
+    bad = []
+    sep, threat, border = summary["min_separation_m"], summary["min_threat_clearance_m"], summary["min_border_clearance_m"]
+    if sep is not None and sep < sc.uav_model.min_separation_m:
+        bad.append(f"separation {sep:.1f} m")
+    if threat is not None and threat < 0:
+        bad.append(f"inside a threat by {-threat:.1f} m")
+    if border is not None and border < 0:
+        bad.append("outside the area")
+    if summary["max_turn_deg"] > sc.uav_model.max_turn_deg + 1e-9 or summary.get("turns_clamped"):
+        bad.append(f"turn {summary['max_turn_deg']:.2f} deg")
+    return bad
 
 
 def _max_turn(rows: list[StepRow]) -> float:
