@@ -346,19 +346,23 @@ class Agent(ABC):
         Tiers: safe this step with a separated safe second step, an escape circle, not
         closing on a near neighbour, room over four straight steps and both max-turn
         circles clear (no notch between threats, no corner, that a neighbour may be forced
-        out of the other way); the same with one circle clear; without the four steps;
-        without the closing test; with a separated second step only. Past
-        those the planner's own preference no longer counts: the candidate with the most
-        room over two steps, then over one, is taken; with no safe candidate, the one that
-        ends furthest inside the area and outside the keep-outs.
+        out of the other way); the same with one circle clear. Past those a neighbour is
+        in conflict, and the planner's own preference no longer counts: in the tiers
+        without the four steps, without the closing test and with a separated second step
+        only, the candidate with the most room over four straight steps is taken, so that
+        both UAVs of a conflict turn away from each other as hard as they can, step after
+        step, instead of each zig-zagging on the other's last heading; past those, the
+        candidate with the most room over two steps, then over one; with no safe candidate,
+        the one that ends furthest inside the area and outside the keep-outs.
         """
         safe = ev.ok & (ev.m1 >= 0.0)
         two = safe & (ev.two >= 0.0)
         best = two & ev.escape & ev.opening & (ev.m4 >= 0.0)
-        for mask in (best & ev.roomy, best, two & ev.escape & ev.opening, two & ev.escape, two):
+        for mask in (best & ev.roomy, best):
             if mask.any():
                 return pick(mask)
-        for mask, room in ((safe, ev.two), (ev.ok, ev.m1)):
+        for mask, room in ((two & ev.escape & ev.opening, ev.m4), (two & ev.escape, ev.m4), (two, ev.m4),
+                           (safe, ev.two), (ev.ok, ev.m1)):
             if mask.any():
                 idx = np.flatnonzero(mask)
                 return int(idx[np.argmax(room[idx])])

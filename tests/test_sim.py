@@ -48,6 +48,19 @@ def test_uavs_squeezed_under_two_overlapping_threats_keep_d_min(planner, seed):
     _check_invariants(sc, simulate(sc, planner, 1000, seed).summary)
 
 
+@pytest.mark.parametrize("name, planner, seed", [("paper-case4", "disomp", 1019), ("random-2028", "scan", 2028),
+                                                 ("random-2038", "disomp+", 2038)])
+def test_uavs_in_a_conflict_turn_away_instead_of_zig_zagging(name, planner, seed):
+    # Three of the benchmark's runs that came within 5.6 m, 7.7 m and 30.3 m while the
+    # tiers past the first two still followed the search's preference: two UAVs head-on
+    # along the west edge, each free to turn only away from it; one following a keep-out's
+    # edge while another crossed it; two side by side turned into each other by a
+    # keep-out. In each, both alternated between two headings, each reacting to the
+    # other's last one.
+    sc = load_scenario(name)
+    _check_invariants(sc, simulate(sc, planner, 500, seed).summary)
+
+
 def test_trajectory_is_consistent_with_the_summary(run):
     sc, results = run
     r = results[0]
