@@ -5,8 +5,9 @@ Each (scenario, planner, seed) is one kinematic run; every planner meets the sam
 the same targets. Per scenario and planner: the mean, standard deviation and 95% interval of
 the targets destroyed, of coverage and of the probe detection share
 (:func:`disomp_mav.world.metrics.probe_detection`: the chance that one more target, placed
-at random, would have been found); per scenario and pair of planners: the difference of the
-means, its 95% interval and Welch's two-sided p-value.
+at random, would have been found), and the safety invariants each run broke
+(:func:`disomp_mav.world.metrics.broken_invariants`); per scenario and pair of planners: the
+difference of the means, its 95% interval and Welch's two-sided p-value.
 
 The family is many generated missions (``random-N`` for N in ``family``), each flown once by
 every planner, on seed N. A fixed scenario's few targets are one draw: a lawnmower whose
