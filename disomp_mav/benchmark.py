@@ -5,7 +5,8 @@ Each (scenario, planner, seed) is one kinematic run; every planner meets the sam
 the same targets. Per scenario and planner: the mean, standard deviation and 95% interval of
 the targets destroyed, of coverage and of the probe detection share
 (:func:`disomp_mav.world.metrics.probe_detection`: the chance that one more target, placed
-at random, would have been found), and the safety invariants each run broke
+at random, would have been found) beside the most any search can expect of it
+(:func:`disomp_mav.world.metrics.swept_area_bound`), and the safety invariants each run broke
 (:func:`disomp_mav.world.metrics.broken_invariants`); per scenario and pair of planners: the
 difference of the means, its 95% interval and Welch's two-sided p-value.
 
@@ -30,7 +31,7 @@ import numpy as np
 from .campaign import statistics
 from .kinematic import simulate
 from .scenario import GENERATED_PREFIX, load_scenario
-from .world.metrics import broken_invariants, probe_detection
+from .world.metrics import broken_invariants, probe_detection, swept_area_bound
 
 __all__ = ["run_benchmark", "welch", "paired", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS",
            "DEFAULT_FAMILY", "FAMILY"]
@@ -50,7 +51,7 @@ def _one(job) -> dict:
     s = res.summary
     return {"scenario": name, "planner": planner, "seed": seed, **{k: s[k] for k in _KEEP},
             "probe_detection": round(probe_detection(res.scenario, res.trajectory, steps), 6),
-            "broken": broken_invariants(res.scenario, s), "decision_ms_median": s["decision_ms"]["median"]}
+            "swept_area_bound": round(swept_area_bound(res.scenario, steps), 6), "broken": broken_invariants(res.scenario, s), "decision_ms_median": s["decision_ms"]["median"]}
 
 
 def welch(a, b) -> dict:
@@ -96,6 +97,7 @@ def _summarise(runs: list[dict], planners: list[str], by_mission: bool = False) 
             "coverage": statistics([r["coverage"] for r in rs]),
             "attack_value": statistics([r["attack_value"] for r in rs]),
             "probe_detection": statistics([r["probe_detection"] for r in rs]),
+            "swept_area_bound": float(np.mean([r["swept_area_bound"] for r in rs])),
             "broken_runs": sum(bool(r["broken"]) for r in rs),
         }
     test = paired if by_mission else welch
@@ -138,16 +140,15 @@ def _progress(it, total: int, progress: bool) -> list:
 
 
 def _family_label(result: dict) -> str:
-    fam = result.get("family") or []
-    span = f"{GENERATED_PREFIX}{min(fam)}..{max(fam)}" if fam else FAMILY
-    return f"{span} ({len(fam)} missions, paired)"
+    fam = result["family"]
+    return f"{GENERATED_PREFIX}{min(fam)}..{max(fam)} ({len(fam)} missions, paired)"
 
 
 def benchmark_table(result: dict, against: str | None = None) -> str:
     """Markdown: mean targets destroyed +- sd per scenario and planner, and the p-value of
     ``against`` (default: the first planner) minus each other planner (Welch's; paired by
     mission on the family's row); then the mean probe detection share per scenario and
-    planner, and the runs that broke a safety invariant."""
+    planner beside the swept-area bound, and the runs that broke a safety invariant."""
     planners = result["planners"]
     against = against or planners[0]
     others = [p for p in planners if p != against]
@@ -165,11 +166,13 @@ def benchmark_table(result: dict, against: str | None = None) -> str:
                 w = {"diff": -w["diff"], "p": w["p"]}
             cells.append(f"{w['diff']:+.2f} ({w['p']:.3f})")
         rows.append("| " + " | ".join(cells) + " |")
-    rows += ["", "Probe detection share (%): the chance that one more target, placed at random, would have been found.", "",
-             "| scenario | " + " | ".join(planners) + " |", "|" + "---|" * (len(planners) + 1)]
+    rows += ["", "Probe detection share (%): the chance that one more target, placed at random, would have been found; "
+             "bound: the share of the area the footprints can sweep, the most any search can expect.", "",
+             "| scenario | " + " | ".join(planners) + " | bound |", "|" + "---|" * (len(planners) + 2)]
     for name, data in result["scenarios"].items():
         cells = [f"`{name}`" if name != FAMILY else _family_label(result)]
         cells += [f"{100.0 * data['planners'][p]['probe_detection']['mean']:.1f}" for p in planners]
+        cells.append(f"{100.0 * data['planners'][planners[0]]['swept_area_bound']:.1f}")
         rows.append("| " + " | ".join(cells) + " |")
     broken = [r for r in result.get("runs", []) if r.get("broken")]
     rows += ["", f"Runs that broke a safety invariant: {len(broken)} of {len(result.get('runs', []))}" + (":" if broken else ".")]

@@ -12,7 +12,7 @@ from disomp_mav.benchmark import FAMILY, benchmark_table, paired, run_benchmark,
 from disomp_mav.grid import CoverageMap, Grid
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
-from disomp_mav.world.metrics import StepRow, broken_invariants, probe_detection
+from disomp_mav.world.metrics import StepRow, broken_invariants, probe_detection, swept_area_bound
 from sim_bridge.cli import main
 
 
@@ -106,7 +106,7 @@ def test_benchmark_runs_every_case_and_pairs_the_family_by_mission():
     table = benchmark_table(r).splitlines()
     assert table[0].startswith("| scenario | scan | random | scan - random (p) |")
     assert table[4].startswith("| random-4..6 (3 missions, paired) |")
-    probe_rows = table[table.index("| scenario | scan | random |") + 2:][:3]
+    probe_rows = table[table.index("| scenario | scan | random | bound |") + 2:][:3]
     assert [row.split(" | ")[0] for row in probe_rows] == ["| `paper`", "| `random-3`", "| random-4..6 (3 missions, paired)"]
     assert all(x["broken"] == [] for x in r["runs"]) and table[-1] == "Runs that broke a safety invariant: 0 of 14."
     hit = r["runs"][3]
@@ -140,6 +140,19 @@ def test_probe_detection_of_still_targets_is_the_area_share_under_the_footprints
     share = math.pi * sc.uav_model.detect_radius_m ** 2 / 4000.0 ** 2  # 7.1%
     assert probe_detection(sc, rows, 20, probes=20000) == pytest.approx(share, abs=0.008)
     assert probe_detection(sc, rows, 0, probes=20000) == 0.0
+
+
+def test_swept_area_bound_counts_each_uav_from_its_join_to_its_loss():
+    sc = load_scenario("paper")
+    one = math.pi * 600.0 ** 2 + 2 * 600.0 * 200.0 * 500 * 1.0025  # m^2; targets at a tenth of the UAVs' speed
+    assert swept_area_bound(sc, 500) == pytest.approx(2 * one / 20000.0 ** 2, rel=1e-4)  # 60.7%
+    joins = load_scenario("paper-case2")  # UAV 3 joins at step 172
+    late = math.pi * 600.0 ** 2 + 2 * 600.0 * 200.0 * (500 - 172) * 1.0025
+    assert swept_area_bound(joins, 500) == pytest.approx((2 * one + late) / 20000.0 ** 2, rel=1e-4)
+    assert swept_area_bound(joins, 100) == pytest.approx(swept_area_bound(sc, 100))  # not joined yet
+    assert swept_area_bound(sc, 100000) == 1.0
+    sc_still, rows = _still_uav(4000.0, 0.0, 50)
+    assert probe_detection(sc_still, rows, 50, probes=5000) <= swept_area_bound(sc_still, 50) + 0.01
 
 
 def test_probe_detection_counts_moving_probes_that_pass_the_footprint_and_is_a_fixed_draw():

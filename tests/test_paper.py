@@ -8,8 +8,6 @@ footprints can sweep. The held-out comparison with every baseline is ``disomp be
 (README).
 """
 
-import math
-
 import numpy as np
 import pytest
 
@@ -17,7 +15,7 @@ from disomp_mav.benchmark import welch
 from disomp_mav.campaign import run_campaign
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import load_scenario
-from disomp_mav.world.metrics import probe_detection
+from disomp_mav.world.metrics import probe_detection, swept_area_bound
 
 
 def _destroyed(result, planner):
@@ -45,7 +43,6 @@ def test_three_uavs_beat_two(two_uavs):
 
 def test_disomp_plus_finds_more_probe_targets_than_the_lawnmower_and_the_random_walk():
     sc = load_scenario("paper")
-    m = sc.uav_model
 
     def share(planner, seed):
         res = simulate(sc, planner, 500, seed)
@@ -54,10 +51,7 @@ def test_disomp_plus_finds_more_probe_targets_than_the_lawnmower_and_the_random_
     plus = [share("disomp+", s) for s in range(4)]
     scan = share("scan", 0)  # the same lanes whatever the seed
     rand = [share("random", s) for s in range(4)]
-    # what two footprints can sweep in 500 steps, with the targets' motion adding at most
-    # the mean relative speed's excess over the UAV's (V_T / V = 0.1: a quarter of a percent)
-    swept = len(sc.uav) * (math.pi * m.detect_radius_m ** 2 + 2 * m.detect_radius_m * m.step_m * 500 * 1.0025)
-    bound = swept / (sc.area.width_m * sc.area.height_m)  # 60.7%
+    bound = swept_area_bound(sc, 500)  # what two footprints can sweep in 500 steps: 60.7%
     assert max(plus + rand + [scan]) <= bound
     assert np.mean(plus) >= scan + 0.03, (plus, scan)  # measured: 51% against 46%
     assert np.mean(plus) >= np.mean(rand) + 0.10, (plus, rand)  # and 34%

@@ -16,7 +16,8 @@ vehicles' telemetry). From them:
 - distance_m per UAV: the length of its track.
 
 :func:`probe_detection` is not part of the summary: a search measure that the benchmark
-reports beside the targets destroyed (see its docstring).
+reports beside the targets destroyed, with :func:`swept_area_bound`, the most any search
+can expect of it (see their docstrings).
 
 Frames: local metres (x east, y north); headings in degrees counter-clockwise from east.
 """
@@ -33,7 +34,7 @@ from ..grid import CoverageMap, Grid
 from ..scenario import Scenario, Target
 from .truth import TargetTruth
 
-__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "broken_invariants"]
+__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "swept_area_bound", "broken_invariants"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,29 @@ def probe_detection(sc: Scenario, rows: list[StepRow], steps: int, probes: int =
             seen |= (truth.x - ux) ** 2 + (truth.y - uy) ** 2 <= r2
         truth.move()
     return float(seen.mean()) if probes else math.nan
+
+
+def swept_area_bound(sc: Scenario, steps: int) -> float:
+    """The most of :func:`probe_detection` that any planner can expect over ``steps``: the
+    area the UAVs' footprints can sweep, as a share of the whole.
+
+    Targets not yet found are nowhere denser than at the start (uniform), so a UAV finds
+    them at most as fast as its footprint (2 R_S wide, plus the disk it starts with) sweeps
+    new ground relative to them: at the mean of |V_u - V_T| over the targets' headings,
+    which for targets at a tenth of the UAV's speed is a quarter of a percent above V_u.
+    Each UAV counts from its join step to the step it is lost.
+    """
+    m = sc.uav_model
+    ratio = sc.target_model.speed_mps / m.speed_mps if m.speed_mps > 0 else 0.0
+    theta = np.linspace(0.0, 2.0 * math.pi, 3600, endpoint=False)
+    relative = float(np.mean(np.sqrt(1.0 + ratio * ratio - 2.0 * ratio * np.cos(theta))))
+    area = 0.0
+    for u in sc.uav:
+        end = sc.lost_step(u.id)
+        flown = max(0, min(steps, steps if end is None else end) - u.join_step)
+        if u.join_step < steps:
+            area += math.pi * m.detect_radius_m ** 2 + 2.0 * m.detect_radius_m * m.step_m * flown * relative
+    return min(1.0, area / (sc.area.width_m * sc.area.height_m))
 
 
 def broken_invariants(sc: Scenario, summary: dict) -> list[str]:
