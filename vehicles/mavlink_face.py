@@ -11,22 +11,31 @@ go-to by MISSION_ITEM_INT with current = 2, the mission protocol for missions, f
 rally points (MISSION_START; upload with re-requests, download, clear, set-current, item reached; the
 legacy MISSION_REQUEST / MISSION_ITEM too), and parameters. A corrupt or unknown frame is
 dropped and counted.
+
+Every command, mission item and parameter is checked (:mod:`vehicles.limits`) and refused
+with the protocol's answer when a field is NaN, infinite or out of range. As a last line, a
+handler that still raises is logged with the frame that caused it and counted
+(``stats.errors``), and the vehicle flies on.
 """
 
 from __future__ import annotations
 
+import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from disomp_mav.mavlink.framing import Framer
 from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, VIRTUAL_EPOCH_US
 
+from .limits import alt_rel_ok, as_int, latlon_ok, params_ok
 from .modes import Mode
-from .vehicle import FENCE, MISSION, RALLY, MissionItem, Vehicle
+from .vehicle import _RELATIVE_FRAMES, FENCE, MISSION, RALLY, MissionItem, Vehicle
 
 __all__ = ["VehicleMavlink", "DEFAULT_RATES_HZ", "FaceStats"]
+
+_log = logging.getLogger(__name__)
 
 M = mavlink
 COMPID = AUTOPILOT_COMPID
@@ -66,6 +75,14 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
 }
 
+MAX_STREAM_HZ = 50.0      # ArduPlane's main loop rate: no stream goes faster
+MIN_HEARTBEAT_HZ = 1.0    # a client may speed the heartbeat up, not slow or stop it
+_MAV_CMDS = frozenset(M.enums["MAV_CMD"])
+_ITEM_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT,
+                          M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT))
+# items whose x, y, z this vehicle never flies to (DO and condition commands, return to launch):
+# their positions are not checked. Fence vertices and circles (5001-5004) and rally points (5100) are.
+_NO_POSITION = frozenset(c for c in _MAV_CMDS if 93 <= c < 5000 or c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 UPLOAD_TIMEOUT_S = 1.0
 UPLOAD_RETRIES = 5
 _EPOCH_US = VIRTUAL_EPOCH_US  # virtual time 0 is 2026-01-01T00:00:00Z
@@ -78,6 +95,7 @@ class FaceStats:
     unknown: int = 0   # message ids this dialect does not know
     ignored: int = 0   # addressed to someone else
     sent: int = 0
+    errors: int = 0    # frames whose handler raised (logged with the frame), and telemetry that could not be built
 
 
 @dataclass
@@ -152,7 +170,12 @@ class VehicleMavlink:
             except M.MAVError:  # framed and CRC-checked, yet its fields do not decode
                 self.stats.bad += 1
                 continue
-            handler(msg, now_s)
+            try:
+                handler(msg, now_s)
+            except Exception:  # the last line: every input is checked before this
+                self.stats.errors += 1
+                _log.exception("vehicle %d: handler for %s raised on frame %s; frame dropped",
+                               me, msg.get_type(), fr.raw.hex())
 
     def poll(self, now_s: float) -> list[bytes]:
         """Frames to send now: queued replies, mission re-requests, due telemetry."""
@@ -178,7 +201,7 @@ class VehicleMavlink:
                     continue
                 if now_s >= self._next_due[msgid]:
                     self._next_due[msgid] = max(self._next_due[msgid] + 1.0 / rate, now_s)
-                    self._send(self._telemetry(msgid, now_s))
+                    self._send_telemetry(msgid, now_s)
                 soonest = min(soonest, self._next_due[msgid])
             self._next_stream = soonest
         out, self._queue = self._queue, []
@@ -186,6 +209,13 @@ class VehicleMavlink:
         return out
 
     # ------------------------------------------------------------------ telemetry
+
+    def _send_telemetry(self, msgid: int, now_s: float) -> None:
+        try:
+            self._send(self._telemetry(msgid, now_s))
+        except Exception:  # a state the message cannot carry (an airframe gone NaN): the rest still goes
+            self.stats.errors += 1
+            _log.exception("vehicle %d: could not build message %d", self.vehicle.sysid, msgid)
 
     def _boot_ms(self, now_s: float) -> int:
         return int(max(0.0, now_s - self._boot_s) * 1000) & 0xFFFFFFFF
@@ -260,17 +290,22 @@ class VehicleMavlink:
 
     def _command(self, command: int, p: list[float], frame: int | None, peer, now_s) -> None:
         v = self.vehicle
+        denied = M.MAV_RESULT_DENIED  # supported, but a parameter is NaN, infinite or out of range
         if command == M.MAV_CMD_REQUEST_MESSAGE:
-            msgid = int(p[0])
+            msgid = as_int(p[0], 0, 0xFFFFFF)
+            if msgid is None:
+                return self._ack(command, denied, peer)
             if msgid not in self._ON_REQUEST:
                 return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
             self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
-            return self._send(self._telemetry(msgid, now_s))
+            return self._send_telemetry(msgid, now_s)
         if command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
-            return self._send(self._telemetry(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now_s))
+            return self._send_telemetry(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now_s)
         if command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msgid, interval_us = int(p[0]), p[1]
+            msgid, interval_us = as_int(p[0], 0, 0xFFFFFF), p[1]
+            if msgid is None or not math.isfinite(interval_us):
+                return self._ack(command, denied, peer)
             if msgid not in self._ON_REQUEST:
                 return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
             if interval_us == 0:
@@ -278,39 +313,57 @@ class VehicleMavlink:
             elif interval_us < 0:
                 rate = 0.0
             else:
-                rate = 1e6 / interval_us
+                rate = min(1e6 / interval_us, MAX_STREAM_HZ)
+            if msgid == M.MAVLINK_MSG_ID_HEARTBEAT and rate < MIN_HEARTBEAT_HZ:
+                return self._ack(command, denied, peer)  # the link's liveness is not a client's to switch off
             self._rates[msgid] = rate
             self._next_due[msgid] = now_s
             self._next_stream = now_s
             return self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
         if command == M.MAV_CMD_DO_SET_MODE:
-            ok = int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and v.set_mode(int(p[1]))
+            base, custom = as_int(p[0], 0, 255), as_int(p[1], 0, 0xFFFFFFFF)
+            if base is None or custom is None:
+                return self._ack(command, denied, peer)
+            ok = base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and v.set_mode(custom)
             return self._ack(command, _result(bool(ok)), peer)
         if command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            ok = v.arm(p[0] >= 0.5, force=int(p[1]) == FORCE_DISARM_MAGIC)
+            if p[0] not in (0.0, 1.0) or not math.isfinite(p[1]):
+                return self._ack(command, denied, peer)
+            ok = v.arm(p[0] == 1.0, force=p[1] == FORCE_DISARM_MAGIC)
             return self._ack(command, _result(ok), peer)
         if command == M.MAV_CMD_DO_REPOSITION:
-            change_mode = int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-            if not change_mode and v.mode is not Mode.GUIDED:
+            flags = as_int(p[1], 0, 0xFF)
+            lat, lon, alt = p[4], p[5], p[6]
+            if flags is None or math.isinf(p[0]) or not latlon_ok(lat, lon) or (lat == 0 and lon == 0):
+                return self._ack(command, denied, peer)
+            alt_amsl = None
+            if not math.isnan(alt):  # NaN: keep the altitude, as the command's spec has it
+                alt_amsl = self._alt_amsl(alt, frame)
+                if not alt_rel_ok(alt_amsl - v.home[2]):
+                    return self._ack(command, denied, peer)
+            if not flags & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE and v.mode is not Mode.GUIDED:
                 return self._ack(command, M.MAV_RESULT_FAILED, peer)  # ArduPlane: only in GUIDED
-            lat, lon = p[4], p[5]
-            if not (math.isfinite(lat) and math.isfinite(lon)) or (lat == 0 and lon == 0):
-                return self._ack(command, M.MAV_RESULT_FAILED, peer)
-            if p[0] > 0:
-                v.set_speed(p[0])
-            alt = self._alt_amsl(p[6], frame) if math.isfinite(p[6]) else None
-            v.goto(lat, lon, alt)
+            if p[0] > 0 and not v.set_speed(p[0]):
+                return self._ack(command, denied, peer)
+            v.goto(lat, lon, alt_amsl)
             return self._ack(command, M.MAV_RESULT_ACCEPTED, peer)
         if command == M.MAV_CMD_DO_CHANGE_SPEED:
+            if not math.isfinite(p[1]):
+                return self._ack(command, denied, peer)
             return self._ack(command, _result(v.set_speed(p[1])), peer)
         if command == M.MAV_CMD_MISSION_START:
-            first = int(p[0])
+            first = as_int(p[0], 0, 0xFFFF)
+            if first is None:
+                return self._ack(command, denied, peer)
             if first > 0 and not v.set_current(first):
                 return self._ack(command, M.MAV_RESULT_FAILED, peer)
             return self._ack(command, _result(v.set_mode(Mode.AUTO)), peer)
         if command == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            seq = as_int(p[0], 0, 0xFFFF)
+            if seq is None:
+                return self._ack(command, denied, peer)
             self._last_seq_reported = -1  # poll() reports MISSION_CURRENT
-            return self._ack(command, _result(v.set_current(int(p[0]))), peer)
+            return self._ack(command, _result(v.set_current(seq)), peer)
         return self._ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
 
     def _on_set_mode(self, msg, now_s):
@@ -336,12 +389,43 @@ class VehicleMavlink:
         self._upload = _Upload(mtype, msg.count, peer)
         self._request_item(self._upload, now_s)
 
+    def _check_item(self, item: MissionItem) -> int:
+        """MAV_MISSION_ACCEPTED, or the MAV_MISSION_RESULT that refuses ``item``."""
+        if item.command not in _MAV_CMDS:
+            return M.MAV_MISSION_UNSUPPORTED
+        if item.frame not in _ITEM_FRAMES:
+            return M.MAV_MISSION_UNSUPPORTED_FRAME
+        bad = params_ok(item.command, (item.param1, item.param2, item.param3, item.param4))
+        if bad is not None:
+            return getattr(M, f"MAV_MISSION_INVALID_PARAM{bad}")
+        if item.frame == M.MAV_FRAME_MISSION or item.command in _NO_POSITION:
+            return M.MAV_MISSION_ACCEPTED  # no position: a DO command, or a NAV one flown where the vehicle is
+        lat, lon = item.x / 1e7, item.y / 1e7
+        if not abs(lat) <= 90.0:
+            return M.MAV_MISSION_INVALID_PARAM5_X
+        if not abs(lon) <= 180.0:
+            return M.MAV_MISSION_INVALID_PARAM6_Y
+        if not math.isfinite(item.z):
+            return M.MAV_MISSION_INVALID_PARAM7
+        if item.mission_type == MISSION and item.seq == 0:
+            return M.MAV_MISSION_ACCEPTED  # home: replaced by the vehicle's own
+        if item.mission_type == FENCE:
+            return M.MAV_MISSION_ACCEPTED  # a fence vertex or circle: z holds nothing
+        relative_zero = item.z == 0 and item.frame in _RELATIVE_FRAMES  # "at the current altitude"
+        if not relative_zero and not alt_rel_ok(self._alt_amsl(item.z, item.frame) - self.vehicle.home[2]):
+            return M.MAV_MISSION_INVALID_PARAM7
+        return M.MAV_MISSION_ACCEPTED
+
     def _take_item(self, item: MissionItem, peer, now_s) -> None:
         up = self._upload
         if up is None or item.mission_type != up.mission_type:
             return  # not uploading that: a stray or late duplicate, dropped
         expected = len(up.items)
         if item.seq == expected:
+            result = self._check_item(item)
+            if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; what the vehicle held stays
+                self._upload = None
+                return self._send(self.mav.mission_ack_encode(peer[0], peer[1], result, item.mission_type))
             up.items.append(item)
             up.retries = 0
             if len(up.items) == up.count:
@@ -351,23 +435,30 @@ class VehicleMavlink:
         # a duplicate or a skip: ask again for the one we need
         self._request_item(up, now_s)
 
+    def _goto_item(self, item: MissionItem, peer) -> None:
+        """A guided go-to (current = 2), checked as a mission item is."""
+        result = self._check_item(replace(item, seq=1))
+        if result == M.MAV_MISSION_ACCEPTED and item.frame == M.MAV_FRAME_MISSION:
+            result = M.MAV_MISSION_UNSUPPORTED_FRAME
+        if result == M.MAV_MISSION_ACCEPTED:
+            self.vehicle.goto(item.x / 1e7, item.y / 1e7, self._alt_amsl(item.z, item.frame))
+        self._send(self.mav.mission_ack_encode(peer[0], peer[1], result, item.mission_type))
+
     def _on_mission_item_int(self, msg, now_s):
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
                            msg.param3, msg.param4, msg.x, msg.y, msg.z, getattr(msg, "mission_type", MISSION))
         if msg.current == 2:  # guided go-to, as ArduPlane
-            self.vehicle.goto(msg.x / 1e7, msg.y / 1e7, self._alt_amsl(msg.z, msg.frame))
-            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
+            return self._goto_item(item, peer)
         self._take_item(item, peer, now_s)
 
     def _on_mission_item(self, msg, now_s):
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        x, y = (int(round(c * 1e7)) if abs(c) <= 1000.0 else 2**31 - 1 for c in (msg.x, msg.y))  # NaN and inf: out of range
         item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
-                           msg.param3, msg.param4, int(round(msg.x * 1e7)), int(round(msg.y * 1e7)), msg.z,
-                           getattr(msg, "mission_type", MISSION))
+                           msg.param3, msg.param4, x, y, msg.z, getattr(msg, "mission_type", MISSION))
         if msg.current == 2:
-            self.vehicle.goto(msg.x, msg.y, self._alt_amsl(msg.z, msg.frame))
-            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
+            return self._goto_item(item, peer)
         self._take_item(item, peer, now_s)
 
     def _on_mission_request_list(self, msg, now_s):

@@ -1,0 +1,224 @@
+"""Hostile and broken input on the vehicle's MAVLink face: every command, mission item and
+parameter checked and refused with the protocol's answer; nothing escapes the face."""
+
+import logging
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from vehicles.limits import MAX_TARGET_ALT_REL_M, MIN_TARGET_ALT_REL_M
+from vehicles.mavlink_face import VehicleMavlink
+from vehicles.modes import Mode
+from vehicles.vehicle import MISSION, Vehicle
+
+HOME = (-35.363261, 149.165230, 584.0)
+NAN, INF = float("nan"), float("inf")
+
+
+class Gcs:
+    def __init__(self, face):
+        self.face = face
+        self.mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.rx = M.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.now = 0.0
+
+    def send(self, msg):
+        # pymavlink packs NaN and inf as IEEE floats, as any client can put them on the wire
+        self.face.receive(msg.pack(self.mav), self.now)
+
+    def poll(self, dt=0.0):
+        self.now += dt
+        out = []
+        for frame in self.face.poll(self.now):
+            out += self.rx.parse_buffer(frame) or []
+        return out
+
+    def replies(self, kind, dt=0.0):
+        return [m for m in self.poll(dt) if m.get_type() == kind]
+
+    def command(self, command, *p, use_int=False, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+        p = list(p) + [0.0] * (7 - len(p))
+        if use_int:
+            x, y = (int(c * 1e7) if math.isfinite(c) and abs(c) < 214 else 2**31 - 1 for c in p[4:6])
+            self.send(self.mav.command_int_encode(7, 1, frame, command, 0, 0, *p[:4], x, y, p[6]))
+        else:
+            self.send(self.mav.command_long_encode(7, 1, command, 0, *p))
+        (ack,) = self.replies("COMMAND_ACK")
+        assert ack.command == command
+        return ack.result
+
+
+@pytest.fixture(scope="module")
+def base_vehicle():
+    return Vehicle.air_start(7, "disomp_uav", *HOME, heading_deg=0.0)
+
+
+@pytest.fixture
+def gcs(base_vehicle):
+    base_vehicle.set_mission(MISSION, [])
+    base_vehicle.set_mode(Mode.LOITER)
+    base_vehicle.airspeed_cmd_mps = base_vehicle.params["AIRSPEED_CRUISE"]
+    g = Gcs(VehicleMavlink(base_vehicle))
+    g.poll()
+    return g
+
+
+def _state(v):
+    return (v.mode, v.armed, v._nav, v.airspeed_cmd_mps, v.current_seq, dict(v.params._values))
+
+
+@pytest.mark.parametrize("bad", [NAN, INF, -INF])
+@pytest.mark.parametrize("command, params", [
+    (M.MAV_CMD_COMPONENT_ARM_DISARM, ("x", 0)),
+    (M.MAV_CMD_COMPONENT_ARM_DISARM, (0, "x")),
+    (M.MAV_CMD_DO_SET_MODE, ("x", 11)),
+    (M.MAV_CMD_DO_SET_MODE, (1, "x")),
+    (M.MAV_CMD_REQUEST_MESSAGE, ("x",)),
+    (M.MAV_CMD_SET_MESSAGE_INTERVAL, ("x", 1000)),
+    (M.MAV_CMD_SET_MESSAGE_INTERVAL, (M.MAVLINK_MSG_ID_ATTITUDE, "x")),
+    (M.MAV_CMD_DO_CHANGE_SPEED, (0, "x")),
+    (M.MAV_CMD_MISSION_START, ("x",)),
+    (M.MAV_CMD_DO_SET_MISSION_CURRENT, ("x",)),
+    (M.MAV_CMD_DO_REPOSITION, (-1, "x", 0, 0, HOME[0], HOME[1], 100)),
+    (M.MAV_CMD_DO_REPOSITION, (-1, 1, 0, 0, "x", HOME[1], 100)),
+    (M.MAV_CMD_DO_REPOSITION, (-1, 1, 0, 0, HOME[0], "x", 100)),
+])
+def test_a_non_finite_command_parameter_is_denied_and_changes_nothing(gcs, command, params, bad):
+    p = [bad if v == "x" else v for v in params]
+    before = _state(gcs.face.vehicle)
+    assert gcs.command(command, *p) == M.MAV_RESULT_DENIED
+    assert _state(gcs.face.vehicle) == before
+    assert gcs.face.stats.errors == 0
+
+
+@pytest.mark.parametrize("use_int", [False, True])
+@pytest.mark.parametrize("lat, lon, alt", [
+    (1000.0, HOME[1], 100.0),          # latitude out of range
+    (HOME[0], -200.0, 100.0),          # longitude out of range
+    (HOME[0] + 0.01, HOME[1], 1e30),   # flies off for good
+    (HOME[0] + 0.01, HOME[1], -10000), # into the ground
+    (HOME[0] + 0.01, HOME[1], INF),
+    (HOME[0] + 0.01, HOME[1], MIN_TARGET_ALT_REL_M - 1),
+    (HOME[0] + 0.01, HOME[1], MAX_TARGET_ALT_REL_M + 1),
+])
+def test_reposition_outside_the_limits_is_denied(gcs, lat, lon, alt, use_int):
+    before = _state(gcs.face.vehicle)
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, lon, alt, use_int=use_int) == M.MAV_RESULT_DENIED
+    assert _state(gcs.face.vehicle) == before
+
+
+def test_reposition_altitude_limits_hold_in_the_amsl_frame_too(gcs):
+    v = gcs.face.vehicle
+    lat = HOME[0] + 0.01
+    # 50 m AMSL is 534 m below home
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, HOME[1], 50.0, use_int=True,
+                       frame=M.MAV_FRAME_GLOBAL_INT) == M.MAV_RESULT_DENIED
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, HOME[1], HOME[2] + 150.0, use_int=True,
+                       frame=M.MAV_FRAME_GLOBAL_INT) == M.MAV_RESULT_ACCEPTED
+    assert v._nav.alt_m == pytest.approx(HOME[2] + 150.0)
+    # NaN altitude: keep the current one, as the command's definition says
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, HOME[1], NAN, use_int=True) == M.MAV_RESULT_ACCEPTED
+    assert v._nav.alt_m == pytest.approx(v.state.alt_m)
+
+
+def test_the_heartbeat_cannot_be_switched_off(gcs):
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, -1) == M.MAV_RESULT_DENIED
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 1e12) == M.MAV_RESULT_DENIED
+    beats = sum(1 for _ in range(50) for m in gcs.poll(0.1) if m.get_type() == "HEARTBEAT")
+    assert 4 <= beats <= 6
+    # a stream asked for faster than the main loop runs gets the main loop's rate
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1) == M.MAV_RESULT_ACCEPTED
+    n = sum(1 for _ in range(100) for m in gcs.poll(0.01) if m.get_type() == "ATTITUDE")
+    assert 45 <= n <= 55
+
+
+def _upload(gcs, items, mission_type=MISSION):
+    gcs.send(gcs.mav.mission_count_encode(7, 1, len(items), mission_type))
+    for it in items:
+        reqs = gcs.replies("MISSION_REQUEST_INT")
+        if not reqs:
+            break
+        gcs.send(it)
+    acks = gcs.replies("MISSION_ACK")
+    return acks[-1].type if acks else None
+
+
+def _wp(seq, lat, lon, alt, command=M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, params=(0, 0, 0, 0)):
+    x, y = (int(c * 1e7) if math.isfinite(c) and abs(c) < 214 else 2**31 - 1 for c in (lat, lon))
+    return M.MAVLink_mission_item_int_message(7, 1, seq, frame, command, 0, 1, *params, x, y, alt, MISSION)
+
+
+def _mission(**last):
+    base = dict(lat=HOME[0] + 0.01, lon=HOME[1], alt=100.0)
+    base.update(last)
+    return [_wp(0, *HOME), _wp(1, HOME[0] + 0.005, HOME[1], 100.0), _wp(2, **base)]
+
+
+@pytest.mark.parametrize("last, result", [
+    (dict(lat=1000.0), M.MAV_MISSION_INVALID_PARAM5_X),
+    (dict(lon=NAN), M.MAV_MISSION_INVALID_PARAM6_Y),
+    (dict(alt=NAN), M.MAV_MISSION_INVALID_PARAM7),
+    (dict(alt=-10000.0), M.MAV_MISSION_INVALID_PARAM7),
+    (dict(alt=1e30), M.MAV_MISSION_INVALID_PARAM7),
+    (dict(params=(INF, 0, 0, 0)), M.MAV_MISSION_INVALID_PARAM1),
+    (dict(command=M.MAV_CMD_NAV_LOITER_TURNS, params=(2, 0, NAN, 0)), M.MAV_MISSION_INVALID_PARAM3),
+    (dict(command=31337), M.MAV_MISSION_UNSUPPORTED),
+    (dict(frame=M.MAV_FRAME_BODY_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
+])
+def test_a_bad_mission_item_ends_the_upload_with_its_error_and_keeps_the_old_mission(gcs, last, result):
+    v = gcs.face.vehicle
+    assert _upload(gcs, _mission()) == M.MAV_MISSION_ACCEPTED
+    held = list(v.missions[MISSION])
+    assert _upload(gcs, _mission(**last)) == result
+    assert v.missions[MISSION] == held
+    gcs.poll(5.0)
+    assert gcs.replies("MISSION_REQUEST_INT", dt=2.0) == []  # the upload is over: no re-requests
+
+
+def test_nan_yaw_of_a_waypoint_is_allowed_as_in_ardupilot(gcs):
+    assert _upload(gcs, _mission(params=(0, 0, 0, NAN))) == M.MAV_MISSION_ACCEPTED
+
+
+def test_a_guided_goto_item_with_bad_coordinates_is_refused(gcs):
+    v = gcs.face.vehicle
+    before = _state(v)
+    for lat, alt, result in ((NAN, 100.0, M.MAV_MISSION_INVALID_PARAM5_X), (HOME[0], NAN, M.MAV_MISSION_INVALID_PARAM7),
+                             (HOME[0], -10000.0, M.MAV_MISSION_INVALID_PARAM7)):
+        it = _wp(0, lat, HOME[1], alt)
+        it.current = 2
+        gcs.send(it)
+        assert gcs.replies("MISSION_ACK")[0].type == result
+        assert _state(v) == before
+    # the legacy float item too
+    gcs.send(M.MAVLink_mission_item_message(7, 1, 0, 3, 16, 2, 1, 0, 0, 0, 0, NAN, HOME[1], 100.0, MISSION))
+    assert gcs.replies("MISSION_ACK")[0].type == M.MAV_MISSION_INVALID_PARAM5_X
+    assert _state(v) == before
+
+
+def test_a_non_finite_parameter_value_is_refused(gcs):
+    v = gcs.face.vehicle
+    for bad in (NAN, INF, -INF, 1e30):
+        gcs.send(gcs.mav.param_set_encode(7, 1, b"WP_RADIUS", bad, M.MAV_PARAM_TYPE_REAL32))
+        (pv,) = gcs.replies("PARAM_VALUE")
+        assert pv.param_value == v.params["WP_RADIUS"] and math.isfinite(pv.param_value)
+
+
+def test_a_handler_that_raises_is_logged_with_its_frame_counted_and_the_vehicle_flies_on(gcs, monkeypatch, caplog):
+    v = gcs.face.vehicle
+
+    def broken(*_):
+        raise RuntimeError("broken on purpose")
+
+    monkeypatch.setattr(v, "set_mode", broken)
+    msg = gcs.mav.command_long_encode(7, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 11, 0, 0, 0, 0, 0)
+    raw = msg.pack(gcs.mav)
+    with caplog.at_level(logging.ERROR, logger="vehicles.mavlink_face"):
+        gcs.face.receive(raw, gcs.now)
+    assert gcs.face.stats.errors == 1
+    assert raw.hex() in caplog.text and "COMMAND_LONG" in caplog.text
+    t0 = v.state.t_s
+    for _ in range(200):
+        v.step()
+    assert v.state.t_s > t0
+    assert any(m.get_type() == "HEARTBEAT" for m in gcs.poll(1.5))
