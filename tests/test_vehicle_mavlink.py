@@ -82,7 +82,8 @@ def test_every_command_is_answered(gcs):
     assert cmd(M.MAV_CMD_NAV_TAKEOFF) == M.MAV_RESULT_UNSUPPORTED
     assert cmd(31337) == M.MAV_RESULT_UNSUPPORTED
     assert cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_FAILED           # no disarm in the air
-    assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 10) == M.MAV_RESULT_FAILED               # AUTO without a mission
+    assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 10) == M.MAV_RESULT_ACCEPTED             # AUTO without a mission:
+    assert gcs.face.vehicle.mode.name == "RTL"                                     # complete at once, as ArduPlane
     assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 2) == M.MAV_RESULT_FAILED                # a mode not flown here
     assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 11) == M.MAV_RESULT_ACCEPTED             # RTL
     assert cmd(M.MAV_CMD_DO_CHANGE_SPEED, 0, 28) == M.MAV_RESULT_ACCEPTED
@@ -132,8 +133,10 @@ def test_upload_tolerates_duplicates_and_re_requests_on_timeout(gcs):
     gcs.send(_item(0, FENCE))
     (req,) = gcs.replies("MISSION_REQUEST_INT")
     assert req.seq == 1
-    gcs.send(_item(0, FENCE))                   # a duplicate: asked again for 1
-    assert [r.seq for r in gcs.replies("MISSION_REQUEST_INT")] == [1]
+    gcs.send(_item(0, FENCE))                   # a duplicate: said so, as ArduPilot does, and the upload goes on
+    msgs = gcs.poll()
+    assert [(m.get_type(), m.type) for m in msgs if m.get_type() == "MISSION_ACK"] == [("MISSION_ACK", M.MAV_MISSION_INVALID_SEQUENCE)]
+    assert not [m for m in msgs if m.get_type() == "MISSION_REQUEST_INT"]
     assert gcs.replies("MISSION_REQUEST_INT", dt=UPLOAD_TIMEOUT_S / 2) == []
     assert [r.seq for r in gcs.replies("MISSION_REQUEST_INT", dt=UPLOAD_TIMEOUT_S)] == [1]  # re-request on timeout
     gcs.send(_item(1, FENCE))

@@ -104,14 +104,18 @@ def _items():
     return [at(0, 0, 0)] + [at(n, e, i + 1) for i, (n, e) in enumerate(pts)]
 
 
-def test_mission_raw_upload_downloads_back_equal_and_is_flown_in_order(sim):
+def test_mission_raw_upload_downloads_back_as_ardupilot_stores_it_and_is_flown_in_order(sim):
     vehicle, face, system = sim
     mr = MissionRaw(system)
     items = _items()
     mr.upload_mission(items)
     down = mr.download_mission()
     fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z", "mission_type")
-    assert [tuple(getattr(i, f) for f in fields) for i in down] == [tuple(getattr(i, f) for f in fields) for i in items]
+    # ArduPlane's way: its own home in item 0 (frame GLOBAL, altitude AMSL), and the items
+    # sent as GLOBAL_RELATIVE_ALT_INT (6) back as GLOBAL_RELATIVE_ALT (3)
+    home = (0, 0, 16, 1, 0.0, 0.0, 0.0, 0.0, int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)), HOME[2], 0)
+    want = [home] + [tuple(3 if f == "frame" else getattr(i, f) for f in fields) for i in items[1:]]
+    assert [tuple(getattr(i, f) for f in fields) for i in down] == want
     assert len(vehicle.missions[MISSION]) == 6
     reached = []
     orig = face.poll

@@ -40,8 +40,10 @@ _log = logging.getLogger(__name__)
 M = mavlink
 COMPID = AUTOPILOT_COMPID
 FORCE_DISARM_MAGIC = 21196
-# ArduPlane 4.5.0, official release
-FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
+# The ArduPlane version emulated: its parameter names, messages and behaviour (docs/arduplane.md)
+ARDUPLANE_VERSION = (4, 5, 7)
+FLIGHT_SW_VERSION = (ARDUPLANE_VERSION[0] << 24) | (ARDUPLANE_VERSION[1] << 16) | (ARDUPLANE_VERSION[2] << 8) | 255  # official
+BANNER = "ArduPlane V{}.{}.{} (disomp-mav)".format(*ARDUPLANE_VERSION)
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -83,8 +85,13 @@ _ITEM_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION, M.MAV_FRAME_G
 # items whose x, y, z this vehicle never flies to (DO and condition commands, return to launch):
 # their positions are not checked. Fence vertices and circles (5001-5004) and rally points (5100) are.
 _NO_POSITION = frozenset(c for c in _MAV_CMDS if 93 <= c < 5000 or c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-UPLOAD_TIMEOUT_S = 1.0
-UPLOAD_RETRIES = 5
+# Items each list holds. A count above is refused with MAV_MISSION_NO_SPACE before any item is sent.
+CAPACITY = {MISSION: 700, FENCE: 84, RALLY: 10}
+# How ArduPilot stores a frame, and so returns it on download: the _INT frames as their float twins.
+_STORED_FRAME = {M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                 M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT}
+UPLOAD_TIMEOUT_S = 1.0       # an item not received for this long is asked for again
+UPLOAD_GIVE_UP_S = 8.0       # and an upload that receives nothing for this long is cancelled (ArduPilot's figures)
 _EPOCH_US = VIRTUAL_EPOCH_US  # virtual time 0 is 2026-01-01T00:00:00Z
 
 
@@ -104,8 +111,12 @@ class _Upload:
     count: int
     peer: tuple[int, int]
     items: list = field(default_factory=list)
-    last_s: float = 0.0
-    retries: int = 0
+    last_s: float = 0.0          # the last request sent
+    received_s: float = 0.0      # the last item received (or the count)
+
+
+def _stored(item: MissionItem) -> MissionItem:
+    return replace(item, frame=_STORED_FRAME.get(item.frame, item.frame), current=0)
 
 
 def _result(ok: bool) -> int:
@@ -129,11 +140,25 @@ class VehicleMavlink:
         self._queue: list[bytes] = []
         self._upload: _Upload | None = None
         self._last_seq_reported = -1
+        self._text_id = 0
+        self._statustext(M.MAV_SEVERITY_INFO, BANNER)
 
     # ------------------------------------------------------------------ plumbing
 
     def _send(self, msg) -> None:
         self._queue.append(msg.pack(self.mav))
+
+    def _statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT, in 50-byte chunks sharing an id when the text is longer."""
+        data = text.encode("utf-8", errors="replace")
+        if len(data) <= 50:
+            return self._send(self.mav.statustext_encode(severity, data, 0, 0))
+        self._text_id = self._text_id % 0xFFFF + 1
+        for k in range(0, len(data) + 1, 50):  # the last chunk is shorter than 50: its NUL ends the text
+            self._send(self.mav.statustext_encode(severity, data[k:k + 50], self._text_id, k // 50))
+
+    def _mission_ack(self, peer: tuple[int, int], result: int, mission_type: int) -> None:
+        self._send(self.mav.mission_ack_encode(peer[0], peer[1], result, mission_type))
 
     def _ack(self, command: int, result: int, peer: tuple[int, int]) -> None:
         self._send(self.mav.command_ack_encode(command, result, 0, 0, peer[0], peer[1]))
@@ -181,15 +206,17 @@ class VehicleMavlink:
         """Frames to send now: queued replies, mission re-requests, due telemetry."""
         v = self.vehicle
         up = self._upload
-        if up is not None and now_s - up.last_s >= UPLOAD_TIMEOUT_S:
-            if up.retries >= UPLOAD_RETRIES:
-                self._send(self.mav.mission_ack_encode(up.peer[0], up.peer[1], M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type))
-                self._upload = None
-            else:
-                up.retries += 1
-                self._request_item(up, now_s)
+        if up is not None and now_s - up.received_s > UPLOAD_GIVE_UP_S:
+            self._mission_ack(up.peer, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            if up.mission_type == MISSION:
+                self._statustext(M.MAV_SEVERITY_WARNING, "Mission upload timeout")
+            self._upload = None
+        elif up is not None and now_s - up.last_s > UPLOAD_TIMEOUT_S:
+            self._request_item(up, now_s)
         while v.reached:
             self._send(self.mav.mission_item_reached_encode(v.reached.pop(0)))
+        while v.events:
+            self._statustext(*v.events.pop(0))
         if v.current_seq != self._last_seq_reported:
             self._last_seq_reported = v.current_seq
             self._next_due[M.MAVLINK_MSG_ID_MISSION_CURRENT] = now_s
@@ -381,12 +408,18 @@ class VehicleMavlink:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype not in (MISSION, FENCE, RALLY):
-            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_UNSUPPORTED, mtype))
+            return self._mission_ack(peer, M.MAV_MISSION_UNSUPPORTED, mtype)
+        up = self._upload
+        if up is not None and up.mission_type == mtype and up.peer != peer:
+            return self._mission_ack(peer, M.MAV_MISSION_DENIED, mtype)  # one uploader at a time, as ArduPilot
+        if msg.count > CAPACITY[mtype]:
+            self._statustext(M.MAV_SEVERITY_WARNING, f"Only {CAPACITY[mtype]} items are supported")
+            return self._mission_ack(peer, M.MAV_MISSION_NO_SPACE, mtype)
         if msg.count == 0:
             self.vehicle.set_mission(mtype, [])
             self._upload = None
-            return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, mtype))
-        self._upload = _Upload(mtype, msg.count, peer)
+            return self._mission_ack(peer, M.MAV_MISSION_ACCEPTED, mtype)
+        self._upload = _Upload(mtype, msg.count, peer, received_s=now_s)
         self._request_item(self._upload, now_s)
 
     def _check_item(self, item: MissionItem) -> int:
@@ -420,20 +453,23 @@ class VehicleMavlink:
         up = self._upload
         if up is None or item.mission_type != up.mission_type:
             return  # not uploading that: a stray or late duplicate, dropped
-        expected = len(up.items)
-        if item.seq == expected:
-            result = self._check_item(item)
-            if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; what the vehicle held stays
-                self._upload = None
-                return self._send(self.mav.mission_ack_encode(peer[0], peer[1], result, item.mission_type))
-            up.items.append(item)
-            up.retries = 0
-            if len(up.items) == up.count:
-                self.vehicle.set_mission(up.mission_type, up.items)
-                self._upload = None
-                return self._send(self.mav.mission_ack_encode(peer[0], peer[1], M.MAV_MISSION_ACCEPTED, item.mission_type))
-        # a duplicate or a skip: ask again for the one we need
-        self._request_item(up, now_s)
+        if item.seq != len(up.items):  # a duplicate or a skip: said so; the re-request on timeout asks again
+            return self._mission_ack(peer, M.MAV_MISSION_INVALID_SEQUENCE, item.mission_type)
+        if peer != up.peer:
+            return self._mission_ack(peer, M.MAV_MISSION_DENIED, item.mission_type)
+        result = self._check_item(item)
+        if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; what the vehicle held stays
+            self._upload = None
+            return self._mission_ack(peer, result, item.mission_type)
+        up.items.append(_stored(item))
+        up.received_s = now_s
+        if len(up.items) < up.count:
+            return self._request_item(up, now_s)
+        self.vehicle.set_mission(up.mission_type, up.items)
+        self._upload = None
+        self._mission_ack(peer, M.MAV_MISSION_ACCEPTED, item.mission_type)
+        if item.mission_type == MISSION:
+            self._statustext(M.MAV_SEVERITY_INFO, "Flight plan received")
 
     def _goto_item(self, item: MissionItem, peer) -> None:
         """A guided go-to (current = 2), checked as a mission item is."""
@@ -461,35 +497,67 @@ class VehicleMavlink:
             return self._goto_item(item, peer)
         self._take_item(item, peer, now_s)
 
+    def _uploading(self, mtype: int) -> bool:
+        return self._upload is not None and self._upload.mission_type == mtype
+
+    def _count(self, mtype: int) -> int:
+        """Items a download gets: a mission always has its home item, as in ArduPilot."""
+        n = len(self.vehicle.missions.get(mtype, []))
+        return max(n, 1) if mtype == MISSION else n
+
     def _on_mission_request_list(self, msg, now_s):
         mtype = getattr(msg, "mission_type", MISSION)
-        items = self.vehicle.missions.get(mtype, [])
-        self._send(self.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), len(items), mtype))
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._uploading(mtype):
+            return self._mission_ack(peer, M.MAV_MISSION_DENIED, mtype)  # no download during an upload
+        self._send(self.mav.mission_count_encode(peer[0], peer[1], self._count(mtype), mtype))
 
-    def _item_for(self, msg):
+    def _item_for(self, msg) -> tuple[MissionItem, int] | None:
+        """The stored item a download asks for, and its current flag; home in item 0, as ArduPilot."""
         mtype = getattr(msg, "mission_type", MISSION)
-        items = self.vehicle.missions.get(mtype, [])
-        if not 0 <= msg.seq < len(items):
-            self._send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), M.MAV_MISSION_INVALID_SEQUENCE, mtype))
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._uploading(mtype):
+            self._mission_ack(peer, M.MAV_MISSION_DENIED, mtype)
             return None
-        return items[msg.seq]
+        items = self.vehicle.missions.get(mtype, [])
+        if mtype == MISSION and msg.seq == 0 and not items:
+            items = [MissionItem(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 0.0)]
+        if not 0 <= msg.seq < len(items):
+            if mtype == MISSION:  # ArduPilot tells the client how many there are
+                self._send(self.mav.mission_count_encode(peer[0], peer[1], self._count(mtype), mtype))
+                self._mission_ack(peer, M.MAV_MISSION_ERROR, mtype)
+            else:
+                self._mission_ack(peer, M.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return None
+        it = replace(items[msg.seq], autocontinue=1)  # ArduPilot stores no autocontinue: every item continues
+        if mtype != MISSION:
+            return it, 0
+        if it.seq == 0:
+            lat, lon, alt = self.vehicle.home
+            it = replace(it, frame=M.MAV_FRAME_GLOBAL, command=M.MAV_CMD_NAV_WAYPOINT, param1=0.0, param2=0.0, param3=0.0,
+                         param4=0.0, x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=alt)
+        return it, int(it.seq == self.vehicle.current_seq)
 
     def _on_mission_request_int(self, msg, now_s):
-        it = self._item_for(msg)
-        if it is not None:
+        got = self._item_for(msg)
+        if got is not None:
+            it, current = got
             self._send(self.mav.mission_item_int_encode(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
-                                                        int(it.seq == self.vehicle.current_seq), it.autocontinue, it.param1,
-                                                        it.param2, it.param3, it.param4, it.x, it.y, it.z, it.mission_type))
+                                                        current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                        it.x, it.y, it.z, it.mission_type))
 
     def _on_mission_request(self, msg, now_s):
-        it = self._item_for(msg)
-        if it is not None:
+        got = self._item_for(msg)
+        if got is not None:
+            it, current = got
             self._send(self.mav.mission_item_encode(msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
-                                                    int(it.seq == self.vehicle.current_seq), it.autocontinue, it.param1,
-                                                    it.param2, it.param3, it.param4, it.x / 1e7, it.y / 1e7, it.z, it.mission_type))
+                                                    current, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                    it.x / 1e7, it.y / 1e7, it.z, it.mission_type))
 
     def _on_mission_clear_all(self, msg, now_s):
         mtype = getattr(msg, "mission_type", MISSION)
+        if self._upload is not None and mtype in (self._upload.mission_type, M.MAV_MISSION_TYPE_ALL):
+            return self._mission_ack((msg.get_srcSystem(), msg.get_srcComponent()), M.MAV_MISSION_ERROR, mtype)
         if mtype == M.MAV_MISSION_TYPE_ALL:
             for t in (MISSION, FENCE, RALLY):
                 self.vehicle.set_mission(t, [])

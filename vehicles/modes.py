@@ -6,9 +6,9 @@ Rules:
   command implies: a guided go-to (DO_REPOSITION with the change-mode flag, or a
   MISSION_ITEM_INT with current = 2) selects GUIDED; DO_SET_MISSION_CURRENT does not change
   the mode, as in ArduPlane.
-- AUTO needs a mission with at least one item after the home item (seq 0); without one
-  the change is refused.
-- When AUTO runs out of items it loiters at the last waypoint, staying in AUTO.
+- AUTO flies the mission from item 1 (seq 0 is home). When it runs out of items, or has
+  none, it says "Mission complete, changing mode to RTL" and switches to RTL, as ArduPlane
+  does.
 - Modes that are not flown here (MANUAL, FBWA, ...) are refused.
 """
 
@@ -28,15 +28,11 @@ class Mode(IntEnum):
 
 MODE_NAMES = {m: m.name for m in Mode}
 
-# (mode, needs a mission) -> allowed; the table is small because every flown mode may
-# follow every other.
-_NEEDS_MISSION = {Mode.AUTO: True, Mode.RTL: False, Mode.LOITER: False, Mode.GUIDED: False}
-
-
-def can_enter(custom_mode: int, has_mission: bool) -> bool:
-    """Whether ``custom_mode`` may be entered now."""
+def can_enter(custom_mode: int) -> bool:
+    """Whether ``custom_mode`` may be entered: every flown mode may follow every other,
+    AUTO with or without a mission."""
     try:
-        mode = Mode(custom_mode)
+        Mode(custom_mode)
     except ValueError:
         return False
-    return has_mission or not _NEEDS_MISSION[mode]
+    return True

@@ -31,6 +31,11 @@ class NAV:
     DO_CHANGE_SPEED = 178
 
 
+SEVERITY_INFO = 6  # MAV_SEVERITY_INFO
+# AP_Mission's short names of the commands, as "Mission: <seq> <name>" shows them
+_ITEM_NAMES = {NAV.WAYPOINT: "WP", NAV.LOITER_UNLIM: "LoitUnlim", NAV.LOITER_TURNS: "LoitTurns",
+               NAV.LOITER_TIME: "LoitTime", NAV.RETURN_TO_LAUNCH: "RTL", NAV.DO_CHANGE_SPEED: "ChangeSpeed"}
+
 _RELATIVE_FRAMES = {3, 6, 10, 11}  # GLOBAL_RELATIVE_ALT(_INT), GLOBAL_TERRAIN_ALT(_INT)
 
 
@@ -122,6 +127,7 @@ class Vehicle:
     current_seq: int = 0
     airspeed_cmd_mps: float = 0.0
     reached: list[int] = field(default_factory=list)  # MISSION_ITEM_REACHED to report
+    events: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text): STATUSTEXT to send
     _nav: _Nav | None = None
     _item_state: dict = field(default_factory=dict)
 
@@ -156,14 +162,10 @@ class Vehicle:
     def home(self) -> tuple[float, float, float]:
         return self.fdm.home
 
-    @property
-    def has_mission(self) -> bool:
-        return len(self.missions[MISSION]) > 1  # item 0 is home, as in ArduPilot
-
     # ------------------------------------------------------------------ commanding
 
     def set_mode(self, custom_mode: int) -> bool:
-        if not can_enter(custom_mode, self.has_mission):
+        if not can_enter(custom_mode):
             return False
         mode = Mode(custom_mode)
         s = self._state
@@ -175,7 +177,9 @@ class Vehicle:
         elif mode is Mode.AUTO:
             if self.current_seq < 1 or self.current_seq >= len(self.missions[MISSION]):
                 self.current_seq = 1
-            self._start_item(here)
+            self.mode = mode
+            self._start_item(here)  # with nothing to fly, the mission is complete at once: RTL
+            return True
         elif mode is Mode.GUIDED and (self._nav is None or self.mode is not Mode.GUIDED):
             # GUIDED without a target circles where it is, as ArduPlane does
             self._nav = _Nav(here, here, s.alt_m, loiter=True, radius_m=self.params["WP_LOITER_RAD"])
@@ -240,13 +244,13 @@ class Vehicle:
                 self.set_speed(speed)
             self.current_seq += 1
         if not 1 <= self.current_seq < len(items):
-            s = self._state
-            last = self._nav.target_ne if self._nav else (s.north_m, s.east_m)
-            self._nav = _Nav(from_ne, last, self._nav.alt_m if self._nav else s.alt_m, loiter=True,
-                             radius_m=self.params["WP_LOITER_RAD"])
             self.current_seq = max(0, len(items) - 1)
+            if self.mode is Mode.AUTO:
+                self.say(SEVERITY_INFO, "Mission complete, changing mode to RTL")
+                self.set_mode(Mode.RTL)
             return
         it = items[self.current_seq]
+        self.say(SEVERITY_INFO, f"Mission: {self.current_seq} {_ITEM_NAMES.get(it.command, it.command)}")
         self._item_state = {"arrived_t": None, "angle": None, "swept": 0.0}
         if it.command == NAV.RETURN_TO_LAUNCH:
             self._nav = _Nav(from_ne, (0.0, 0.0), self.home[2] + self.params["RTL_ALTITUDE"])
@@ -262,9 +266,19 @@ class Vehicle:
             self._start_item(from_ne)
 
     def _advance(self) -> None:
-        self.reached.append(self.current_seq)
+        self._reached(self.current_seq)
         self.current_seq += 1
         self._start_item(self._nav.target_ne)
+
+    def say(self, severity: int, text: str) -> None:
+        """Tell the user, as ArduPlane's STATUSTEXT does."""
+        self.events.append((severity, text))
+
+    def _reached(self, seq: int) -> None:
+        self.reached.append(seq)
+        s = self._state
+        d = math.hypot(s.north_m - self._nav.target_ne[0], s.east_m - self._nav.target_ne[1])
+        self.say(SEVERITY_INFO, f"Reached waypoint #{seq} dist {d:.0f}m")
 
     def _update_auto(self, s: AircraftState) -> None:
         items = self.missions[MISSION]
@@ -284,7 +298,7 @@ class Vehicle:
                 nav.loiter = True
                 st["arrived_t"] = s.t_s
                 if it.command == NAV.LOITER_UNLIM:
-                    self.reached.append(self.current_seq)
+                    self._reached(self.current_seq)
             if not nav.loiter:
                 return
             ang = math.atan2(pos[1] - nav.target_ne[1], pos[0] - nav.target_ne[0])
