@@ -82,6 +82,7 @@ class Autopilot:
         self._roll_i = 0.0
         self.bank_cmd_deg = 0.0
         self.pitch_cmd_deg = 0.0
+        self.pitch_limits_deg = (-15.0, 20.0)  # PTCH_LIM_MIN_DEG, PTCH_LIM_MAX_DEG
 
     # ------------------------------------------------------------------ lateral
 
@@ -179,7 +180,8 @@ class Autopilot:
         climb = -s.vd_mps
         gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
         self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
-        self.pitch_cmd_deg = max(-15.0, min(20.0, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb)))
+        lo, hi = self.pitch_limits_deg
+        self.pitch_cmd_deg = max(lo, min(hi, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb)))
         # A level turn at bank phi needs load factor n = 1 / cos(phi): the extra lift is extra
         # angle of attack, held by elevator (per g, scaling as 1 / V^2), not by pitch attitude,
         # which hardly changes. The nose also pitches at g tan(phi) sin(phi) cos(theta) / V in

@@ -13,9 +13,11 @@ from dataclasses import dataclass, field, replace
 
 from .autopilot import Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
+from .fence import fence_breach
 from .modes import Mode, can_enter
+from .params import PARAM_DEFAULTS, Params
 
-__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
+__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]  # Params: vehicles.params
 
 MISSION, FENCE, RALLY = 0, 1, 2  # MAV_MISSION_TYPE
 
@@ -31,7 +33,7 @@ class NAV:
     DO_CHANGE_SPEED = 178
 
 
-SEVERITY_INFO = 6  # MAV_SEVERITY_INFO
+SEVERITY_CRITICAL, SEVERITY_INFO = 2, 6  # MAV_SEVERITY
 # AP_Mission's short names of the commands, as "Mission: <seq> <name>" shows them
 _ITEM_NAMES = {NAV.WAYPOINT: "WP", NAV.LOITER_UNLIM: "LoitUnlim", NAV.LOITER_TURNS: "LoitTurns",
                NAV.LOITER_TIME: "LoitTime", NAV.RETURN_TO_LAUNCH: "RTL", NAV.DO_CHANGE_SPEED: "ChangeSpeed"}
@@ -58,50 +60,6 @@ class MissionItem:
     mission_type: int = MISSION
 
 
-# name -> (default, min, max); ArduPlane's names. Airspeeds in m/s, distances in metres.
-PARAM_DEFAULTS: dict[str, tuple[float, float, float]] = {
-    "SYSID_THISMAV": (1, 1, 255),
-    "ROLL_LIMIT_DEG": (45, 5, 80),
-    "WP_RADIUS": (60, 1, 1000),
-    "WP_LOITER_RAD": (80, -1000, 1000),
-    "AIRSPEED_CRUISE": (25, 5, 100),
-    "AIRSPEED_MIN": (16, 5, 100),
-    "AIRSPEED_MAX": (32, 5, 100),
-    "RTL_ALTITUDE": (100, 0, 1000),
-    "NAVL1_PERIOD": (15, 1, 60),
-    "NAVL1_DAMPING": (0.75, 0.6, 1.0),
-}
-
-
-class Params:
-    """A small, self-consistent parameter set: values keep their ranges, and the airspeeds
-    their order (AIRSPEED_MIN <= AIRSPEED_CRUISE <= AIRSPEED_MAX)."""
-
-    def __init__(self, overrides: dict[str, float] | None = None):
-        self._values = {k: float(v[0]) for k, v in PARAM_DEFAULTS.items()}
-        for k, v in (overrides or {}).items():
-            self._values[k] = float(v)
-
-    def __getitem__(self, name: str) -> float:
-        return self._values[name]
-
-    def names(self) -> list[str]:
-        return list(self._values)
-
-    def set(self, name: str, value: float) -> bool:
-        """Set one parameter; False (and no change) when unknown, out of range or inconsistent."""
-        if name not in PARAM_DEFAULTS or not math.isfinite(value):
-            return False
-        _, lo, hi = PARAM_DEFAULTS[name]
-        if not lo <= value <= hi:
-            return False
-        trial = {**self._values, name: float(value)}
-        if not trial["AIRSPEED_MIN"] <= trial["AIRSPEED_CRUISE"] <= trial["AIRSPEED_MAX"]:
-            return False
-        self._values = trial
-        return True
-
-
 @dataclass
 class _Nav:
     """Where the vehicle is going: a track to a point, or a loiter around one."""
@@ -126,10 +84,15 @@ class Vehicle:
     missions: dict[int, list[MissionItem]] = field(default_factory=lambda: {MISSION: [], FENCE: [], RALLY: []})
     current_seq: int = 0
     airspeed_cmd_mps: float = 0.0
+    controls: Controls | None = None  # what the autopilot last commanded
     reached: list[int] = field(default_factory=list)  # MISSION_ITEM_REACHED to report
     events: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text): STATUSTEXT to send
     _nav: _Nav | None = None
     _item_state: dict = field(default_factory=dict)
+    _home: tuple[float, float, float] | None = None  # set by DO_SET_HOME; else where it air-started
+    fence_breach: str = ""  # what the fence found breached, "" inside it
+    fence_breaches: int = 0
+    fence_breach_ms: int = 0  # flight time of the last breach
 
     @classmethod
     def air_start(cls, sysid: int, airframe: str, home_lat_deg: float, home_lon_deg: float, home_alt_m: float,
@@ -160,7 +123,24 @@ class Vehicle:
 
     @property
     def home(self) -> tuple[float, float, float]:
-        return self.fdm.home
+        """Home (lat, lon, alt AMSL): where it air-started, until DO_SET_HOME moves it."""
+        return self._home or self.fdm.home
+
+    @property
+    def home_ne(self) -> tuple[float, float]:
+        """Home in the vehicle's local frame (metres north/east of where it air-started)."""
+        return self.fdm.local_of(*self.home[:2]) if self._home else (0.0, 0.0)
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        """Move home, as DO_SET_HOME does; RTL in progress heads for the new one."""
+        self._home = (lat_deg, lon_deg, alt_m)
+        if self.mode is Mode.RTL:
+            self.set_mode(Mode.RTL)
+
+    def _rtl_nav(self, from_ne: tuple[float, float]) -> _Nav:
+        alt = self.params["RTL_ALTITUDE"]
+        alt = self._state.alt_m if alt < 0 else self.home[2] + alt  # -1: the altitude it has
+        return _Nav(from_ne, self.home_ne, alt, radius_m=self.params["RTL_RADIUS"] or self.params["WP_LOITER_RAD"])
 
     # ------------------------------------------------------------------ commanding
 
@@ -173,7 +153,7 @@ class Vehicle:
         if mode is Mode.LOITER:
             self._nav = _Nav(here, here, s.alt_m, loiter=True, radius_m=self.params["WP_LOITER_RAD"])
         elif mode is Mode.RTL:
-            self._nav = _Nav(here, (0.0, 0.0), self.home[2] + self.params["RTL_ALTITUDE"])
+            self._nav = self._rtl_nav(here)
         elif mode is Mode.AUTO:
             if self.current_seq < 1 or self.current_seq >= len(self.missions[MISSION]):
                 self.current_seq = 1
@@ -193,11 +173,11 @@ class Vehicle:
         self.armed = arm
         return True
 
-    def goto(self, lat_deg: float, lon_deg: float, alt_m: float | None = None) -> None:
-        """Guided go-to: fly to the point and loiter there, in GUIDED."""
+    def goto(self, lat_deg: float, lon_deg: float, alt_m: float | None = None, loiter_radius_m: float = 0.0) -> None:
+        """Guided go-to: fly to the point and loiter there (``loiter_radius_m``, or WP_LOITER_RAD), in GUIDED."""
         s = self._state
         alt = s.alt_m if alt_m is None or not math.isfinite(alt_m) else alt_m
-        self._nav = _Nav((s.north_m, s.east_m), self.fdm.local_of(lat_deg, lon_deg), alt)
+        self._nav = _Nav((s.north_m, s.east_m), self.fdm.local_of(lat_deg, lon_deg), alt, radius_m=loiter_radius_m)
         self.mode = Mode.GUIDED
 
     def set_speed(self, airspeed_mps: float) -> bool:
@@ -209,9 +189,11 @@ class Vehicle:
     def set_mission(self, mission_type: int, items: list[MissionItem]) -> None:
         self.missions[mission_type] = [replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)]
         if mission_type == MISSION:
-            self.current_seq = 0
-            if self.mode is Mode.AUTO:
-                self.set_mode(Mode.LOITER)
+            if self.mode is Mode.AUTO:  # ArduPlane flies on: the new mission's item at the same index
+                s = self._state
+                self._start_item((s.north_m, s.east_m))
+            else:
+                self.current_seq = 0
 
     def set_current(self, seq: int) -> bool:
         if not 0 <= seq < len(self.missions[MISSION]):
@@ -253,7 +235,7 @@ class Vehicle:
         self.say(SEVERITY_INFO, f"Mission: {self.current_seq} {_ITEM_NAMES.get(it.command, it.command)}")
         self._item_state = {"arrived_t": None, "angle": None, "swept": 0.0}
         if it.command == NAV.RETURN_TO_LAUNCH:
-            self._nav = _Nav(from_ne, (0.0, 0.0), self.home[2] + self.params["RTL_ALTITUDE"])
+            self._nav = self._rtl_nav(from_ne)
             return
         ne, alt = self._item_target(it)
         if it.command in (NAV.LOITER_UNLIM, NAV.LOITER_TURNS, NAV.LOITER_TIME):
@@ -269,6 +251,16 @@ class Vehicle:
         self._reached(self.current_seq)
         self.current_seq += 1
         self._start_item(self._nav.target_ne)
+
+    def _check_fence(self, s: AircraftState) -> None:
+        breach = fence_breach(self, s)
+        if breach and not self.fence_breach:
+            self.fence_breaches += 1
+            self.fence_breach_ms = int(s.t_s * 1000)
+            self.say(SEVERITY_CRITICAL, f"Fence breached: {breach}")
+            if self.params["FENCE_ACTION"] == 1 and self.mode is not Mode.RTL:
+                self.set_mode(Mode.RTL)
+        self.fence_breach = breach
 
     def say(self, severity: int, text: str) -> None:
         """Tell the user, as ArduPlane's STATUSTEXT does."""
@@ -313,10 +305,12 @@ class Vehicle:
     def _nav_command(self, s: AircraftState) -> NavCommand:
         nav = self._nav
         pos = (s.north_m, s.east_m)
-        # GUIDED and RTL targets, once reached, are loitered around.
+        # GUIDED and RTL targets, once reached, are loitered around (at the radius the command
+        # or RTL_RADIUS gave, else WP_LOITER_RAD).
         if not nav.loiter and self.mode in (Mode.GUIDED, Mode.RTL):
-            if math.hypot(pos[0] - nav.target_ne[0], pos[1] - nav.target_ne[1]) <= abs(self.params["WP_LOITER_RAD"]):
-                nav.loiter, nav.radius_m = True, self.params["WP_LOITER_RAD"]
+            radius = nav.radius_m or self.params["WP_LOITER_RAD"]
+            if math.hypot(pos[0] - nav.target_ne[0], pos[1] - nav.target_ne[1]) <= abs(radius):
+                nav.loiter, nav.radius_m = True, radius
         if nav.loiter:
             r = nav.radius_m or self.params["WP_LOITER_RAD"]
             return NavCommand(nav.target_ne, nav.target_ne, nav.alt_m, self.airspeed_cmd_mps, loiter_radius_m=r)
@@ -325,13 +319,24 @@ class Vehicle:
     def step(self) -> None:
         """One flight-model step: guidance for the mode, the autopilot, the airframe."""
         s = self._state
-        self.autopilot.roll_limit_deg = self.params["ROLL_LIMIT_DEG"]
-        self.autopilot.l1_period_s = self.params["NAVL1_PERIOD"]
-        self.autopilot.l1_damping = self.params["NAVL1_DAMPING"]
+        p = self.params
+        self.sysid = int(p["SYSID_THISMAV"])
+        ap = self.autopilot
+        ap.roll_limit_deg = p["ROLL_LIMIT_DEG"]
+        ap.pitch_limits_deg = (p["PTCH_LIM_MIN_DEG"], p["PTCH_LIM_MAX_DEG"])
+        ap.l1_period_s = p["NAVL1_PERIOD"]
+        ap.l1_damping = p["NAVL1_DAMPING"]
+        if p["FENCE_ENABLE"]:
+            self._check_fence(s)
         if self.mode is Mode.AUTO:
             self._update_auto(s)
-        controls = self.autopilot.update(s, self._nav_command(s), self.fdm.dt_s)
+        cmd = self._nav_command(s)
+        if p["MIN_GROUNDSPEED"] > s.groundspeed_mps:  # fly faster through the air to keep the groundspeed
+            want = s.airspeed_mps + p["MIN_GROUNDSPEED"] - s.groundspeed_mps  # the airspeed that gives it
+            cmd = replace(cmd, airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
+        controls = ap.update(s, cmd, self.fdm.dt_s)
         if not self.armed:
             controls = Controls(controls.aileron, controls.elevator, controls.rudder, 0.0)
+        self.controls = controls
         self.fdm.step(controls)
         self._state = self.fdm.state()
