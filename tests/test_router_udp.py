@@ -77,11 +77,11 @@ def test_targeted_command_reaches_only_its_vehicle(net):
     c = _gcs(server)
     try:
         _collect(c, 1.0, ["HEARTBEAT"])
-        c.mav.command_long_send(2, 1, 178, 0, 0, 27.0, -1, 0, 0, 0, 0)  # DO_CHANGE_SPEED to vehicle 2 only
+        c.mav.command_long_send(2, 1, 176, 0, 1, 11, 0, 0, 0, 0, 0)  # DO_SET_MODE RTL to vehicle 2 only
         acks = _collect(c, 1.5, ["COMMAND_ACK"])
         assert [a.get_srcSystem() for a in acks] == [2]
-        assert vehicles[1][0].airspeed_cmd_mps == 27.0
-        assert vehicles[0][0].airspeed_cmd_mps != 27.0
+        assert vehicles[1][0].mode.name == "RTL"
+        assert vehicles[0][0].mode.name != "RTL"
     finally:
         c.close()
 

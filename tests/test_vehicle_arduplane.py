@@ -187,7 +187,7 @@ def test_a_count_beyond_capacity_is_refused_with_no_space_at_once():
 def test_one_uploader_at_a_time_and_no_download_during_an_upload():
     v = _vehicle()
     g = Gcs(v)
-    other = M.MAVLink(None, srcSystem=254, srcComponent=190)
+    other = M.MAVLink(None, srcSystem=255, srcComponent=191)  # another program on the ground station
     g.send(g.mav.mission_count_encode(SYSID, 1, 2, MISSION))
     got = g.send(other.mission_count_encode(SYSID, 1, 2, MISSION), mav=other)
     assert [m.type for m in got if m.get_type() == "MISSION_ACK"] == [M.MAV_MISSION_DENIED]
@@ -215,3 +215,299 @@ def test_an_upload_that_stops_is_re_requested_every_second_then_cancelled_with_a
     assert "Mission upload timeout" in g.texts()
     cancelled_at = [t for t, m in g.log if m.get_type() == "MISSION_ACK"][0]
     assert cancelled_at - t0 == pytest.approx(UPLOAD_GIVE_UP_S, abs=0.05)
+
+
+# ---------------------------------------------------------------------- identity and parameters
+
+def test_heartbeat_base_mode_is_arduplanes():
+    g = Gcs(_vehicle())
+    (hb,) = [m for m in g.drain() if m.get_type() == "HEARTBEAT"]
+    assert hb.custom_mode == Mode.LOITER and hb.base_mode == 217  # ArduPlane armed in LOITER
+    assert hb.system_status == M.MAV_STATE_ACTIVE
+
+
+def test_autopilot_version_states_the_firmware_emulated_and_our_build():
+    g = Gcs(_vehicle())
+    got = g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                           0, 0, 0, 0, 0, 0))
+    (ver,) = [m for m in got if m.get_type() == "AUTOPILOT_VERSION"]
+    assert ver.flight_sw_version == 0x040507FF  # 4.5.7, official
+    assert bytes(ver.flight_custom_version).rstrip(b"\0").decode() in BANNER
+    assert not ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT  # not handled here
+
+
+def test_parameters_go_with_arduplanes_types_and_the_banner():
+    from vehicles.params import INT8, INT16, REAL32
+
+    g = Gcs(_vehicle())
+    g.drain()
+    got = g.send(g.mav.param_request_list_encode(SYSID, 1))
+    assert [m.text for m in got if m.get_type() == "STATUSTEXT"] == [BANNER]
+    types = {m.param_id: m.param_type for m in got if m.get_type() == "PARAM_VALUE"}
+    for name in ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_MIN", "AIRSPEED_MAX", "RTL_RADIUS", "SYSID_THISMAV",
+                 "SYSID_MYGCS", "SR0_POSITION", "SR0_EXTRA1"):
+        assert types[name] == INT16, name
+    assert types["SYSID_ENFORCE"] == INT8 and types["FENCE_ENABLE"] == INT8
+    for name in ("ROLL_LIMIT_DEG", "AIRSPEED_CRUISE", "RTL_ALTITUDE", "PTCH_LIM_MAX_DEG", "FENCE_RADIUS"):
+        assert types[name] == REAL32, name
+    # an integer parameter holds integers, as ArduPilot stores it
+    got = g.send(g.mav.param_set_encode(SYSID, 1, b"WP_RADIUS", 70.6, INT16))
+    (pv,) = [m for m in got if m.get_type() == "PARAM_VALUE"]
+    assert (pv.param_value, pv.param_type, pv.param_index) == (71.0, INT16, 65535)
+
+
+def test_an_unknown_parameter_gets_param_error_does_not_exist():
+    g = Gcs(_vehicle())
+    for msg in (g.mav.param_request_read_encode(SYSID, 1, b"NO_SUCH_PARAM", -1),
+                g.mav.param_set_encode(SYSID, 1, b"NO_SUCH_PARAM", 1.0, M.MAV_PARAM_TYPE_REAL32)):
+        got = g.send(msg)
+        (err,) = [m for m in got if m.get_type() == "PARAM_ERROR"]
+        assert err.param_id == "NO_SUCH_PARAM" and err.error == M.MAV_PARAM_ERROR_DOES_NOT_EXIST
+        assert not [m for m in got if m.get_type() == "PARAM_VALUE"]
+
+
+def test_only_the_ground_station_and_the_vehicles_own_system_may_command():
+    v = _vehicle()
+    g = Gcs(v)
+    stranger = M.MAVLink(None, srcSystem=42, srcComponent=190)
+    planner = M.MAVLink(None, srcSystem=SYSID, srcComponent=191)
+    for mav in (stranger,):
+        got = g.send(mav.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=mav)
+        assert not [m for m in got if m.get_type() == "COMMAND_ACK"] and v.mode is Mode.LOITER
+        g.send(mav.command_long_encode(SYSID, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0), mav=mav)
+        assert v.armed
+        g.send(mav.param_set_encode(SYSID, 1, b"ROLL_LIMIT_DEG", 80.0, M.MAV_PARAM_TYPE_REAL32), mav=mav)
+        assert v.params["ROLL_LIMIT_DEG"] != 80.0
+    assert g.face.stats.refused_sysids[42] == 3
+    got = g.send(planner.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=planner)
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED] and v.mode is Mode.RTL
+    # SYSID_MYGCS names the ground station; SYSID_ENFORCE 0 hears everyone, as ArduPlane's default
+    g.send(g.mav.param_set_encode(SYSID, 1, b"SYSID_MYGCS", 42.0, M.MAV_PARAM_TYPE_INT16))
+    got = g.send(stranger.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.LOITER, 0, 0, 0, 0, 0), mav=stranger)
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+    got = g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0))
+    assert not [m for m in got if m.get_type() == "COMMAND_ACK"]  # 255 is no longer the ground station
+    other = M.MAVLink(None, srcSystem=99, srcComponent=190)
+    g.send(stranger.param_set_encode(SYSID, 1, b"SYSID_ENFORCE", 0.0, M.MAV_PARAM_TYPE_INT8), mav=stranger)
+    got = g.send(other.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=other)
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+
+
+def test_sysid_thismav_takes_effect():
+    v = _vehicle()
+    g = Gcs(v)
+    g.send(g.mav.param_set_encode(SYSID, 1, b"SYSID_THISMAV", 9.0, M.MAV_PARAM_TYPE_INT16))
+    v.step()
+    beats = [m for m in g.fly(1.5) if m.get_type() == "HEARTBEAT"]
+    assert beats and all(m.get_srcSystem() == 9 for m in beats)
+    got = g.send(g.mav.command_long_encode(9, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0))
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+
+
+# ---------------------------------------------------------------------- streams
+
+def _rates(g, seconds=4.0):
+    counts = {}
+    for m in g.fly(seconds):
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    return {k: n / seconds for k, n in counts.items()}
+
+
+def test_request_data_stream_sets_the_sr0_parameters_and_their_groups():
+    v = _vehicle()
+    g = Gcs(v)
+    g.fly(1.0)
+    g.send(g.mav.request_data_stream_encode(SYSID, 1, M.MAV_DATA_STREAM_ALL, 4, 1))
+    r = _rates(g)
+    for name in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYS_STATUS", "SERVO_OUTPUT_RAW", "EKF_STATUS_REPORT",
+                 "NAV_CONTROLLER_OUTPUT", "WIND"):
+        assert 3.5 <= r[name] <= 4.5, (name, r[name])
+    assert v.params["SR0_POSITION"] == 4 and v.params["SR0_EXTRA3"] == 4
+    assert 0.75 <= r["HEARTBEAT"] <= 1.25
+    g.send(g.mav.request_data_stream_encode(SYSID, 1, M.MAV_DATA_STREAM_POSITION, 0, 0))  # stop one group
+    r = _rates(g)
+    assert "GLOBAL_POSITION_INT" not in r and 3.5 <= r["ATTITUDE"] <= 4.5
+    # and a PARAM_SET of an SR0_ parameter takes effect at once
+    g.send(g.mav.param_set_encode(SYSID, 1, b"SR0_POSITION", 2.0, M.MAV_PARAM_TYPE_INT16))
+    r = _rates(g)
+    assert 1.5 <= r["GLOBAL_POSITION_INT"] <= 2.5
+
+
+def test_message_intervals_as_arduplane_answers_them():
+    g = Gcs(_vehicle())
+
+    def interval(msgid):
+        got = g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0, msgid, 0, 0, 0, 0, 0, 0))
+        (ack,) = [m for m in got if m.get_type() == "COMMAND_ACK"]
+        (mi,) = [m for m in got if m.get_type() == "MESSAGE_INTERVAL"]
+        return ack.result, mi.interval_us
+
+    assert interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == (M.MAV_RESULT_ACCEPTED, 100000)  # SR0_POSITION 10 Hz
+    assert interval(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE) == (M.MAV_RESULT_ACCEPTED, -1)       # not streamed
+    assert interval(60001)[0] == M.MAV_RESULT_FAILED
+    assert g.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 500000) == M.MAV_RESULT_ACCEPTED
+    assert interval(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE) == (M.MAV_RESULT_ACCEPTED, 500000)
+    r = _rates(g)
+    assert 1.5 <= r["EXTENDED_SYS_STATE"] <= 2.5
+    assert g.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 60001, 100000) == M.MAV_RESULT_DENIED
+    assert g.command(M.MAV_CMD_REQUEST_MESSAGE, 60001) == M.MAV_RESULT_FAILED
+
+
+def test_timesync_requests_are_sent_and_answered():
+    g = Gcs(_vehicle())
+    reqs = [m for m in g.fly(25.0) if m.get_type() == "TIMESYNC"]
+    assert 2 <= len(reqs) <= 3 and all(m.tc1 == 0 for m in reqs)
+    got = g.send(g.mav.timesync_encode(0, 123456789))
+    (ans,) = [m for m in got if m.get_type() == "TIMESYNC"]
+    assert ans.ts1 == 123456789 and ans.tc1 == pytest.approx(g.v.state.t_s * 1e9, abs=1e7)
+
+
+def test_nav_controller_output_gives_the_waypoint_distance():
+    v = _vehicle()
+    g = Gcs(v)
+    lat, lon = v.fdm.global_of(2000.0, 0.0)
+    got = g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                          -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0))
+    outs = [m for m in g.fly(2.0) if m.get_type() == "NAV_CONTROLLER_OUTPUT"]
+    assert outs
+    d = math.hypot(2000.0 - v.state.north_m, v.state.east_m)
+    assert outs[-1].wp_dist == pytest.approx(d, abs=30.0)
+    assert abs(outs[-1].target_bearing - math.degrees(math.atan2(-v.state.east_m, 2000.0 - v.state.north_m))) < 5.0
+
+
+# ---------------------------------------------------------------------- commands
+
+def test_rtl_and_loiter_unlim_commands_change_mode():
+    g = Gcs(_vehicle())
+    assert g.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED and g.v.mode is Mode.RTL
+    assert g.command(M.MAV_CMD_NAV_LOITER_UNLIM) == M.MAV_RESULT_ACCEPTED and g.v.mode is Mode.LOITER
+
+
+def test_set_mode_answers_as_arduplane():
+    g = Gcs(_vehicle())
+    assert g.command(M.MAV_CMD_DO_SET_MODE, 0, Mode.RTL) == M.MAV_RESULT_DENIED          # no custom-mode flag
+    assert g.command(M.MAV_CMD_DO_SET_MODE, 1, 9) == M.MAV_RESULT_FAILED                 # no such mode
+    assert "No such mode 9" in g.texts()
+    assert g.command(M.MAV_CMD_DO_SET_MODE, 1, 5) == M.MAV_RESULT_FAILED                 # FBWA: not flown here
+    assert g.v.mode is Mode.LOITER
+
+
+def test_change_speed_default_and_groundspeed():
+    v = _vehicle()
+    g = Gcs(v)
+    assert g.command(M.MAV_CMD_DO_CHANGE_SPEED, 0, 20) == M.MAV_RESULT_FAILED  # in LOITER
+    lat, lon = v.fdm.global_of(3000.0, 0.0)
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0))
+    assert g.command(M.MAV_CMD_DO_CHANGE_SPEED, 0, 20) == M.MAV_RESULT_ACCEPTED and v.airspeed_cmd_mps == 20
+    assert "Set airspeed 20 m/s" in g.texts()
+    assert g.command(M.MAV_CMD_DO_CHANGE_SPEED, 0, -2) == M.MAV_RESULT_ACCEPTED
+    assert v.airspeed_cmd_mps == v.params["AIRSPEED_CRUISE"]
+    # a groundspeed is a minimum groundspeed: the airspeed demand rises to keep it
+    assert g.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 29) == M.MAV_RESULT_ACCEPTED
+    assert v.params["MIN_GROUNDSPEED"] == 29 and v.airspeed_cmd_mps == v.params["AIRSPEED_CRUISE"]
+    g.fly(25.0)
+    assert v.state.groundspeed_mps == pytest.approx(29.0, abs=1.5)
+
+
+def test_set_home_and_get_home_position():
+    v = _vehicle()
+    g = Gcs(v)
+    lat, lon = v.fdm.global_of(1000.0, 1000.0)
+    got = g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
+                                          int(lat * 1e7), int(lon * 1e7), HOME[2] + 10.0))
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+    (hp,) = [m for m in got if m.get_type() == "HOME_POSITION"]  # told at once
+    assert (hp.latitude, hp.longitude, hp.altitude) == (int(round(lat * 1e7)), int(round(lon * 1e7)), int(round((HOME[2] + 10) * 1000)))
+    assert g.command(M.MAV_CMD_GET_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+    # RTL goes to the new home, at RTL_ALTITUDE above it
+    assert g.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
+    g.fly(200.0, until=lambda new: math.hypot(v.state.north_m - 1000.0, v.state.east_m - 1000.0) < 250.0)
+    assert math.hypot(v.state.north_m - 1000.0, v.state.east_m - 1000.0) < 250.0
+    assert g.command(M.MAV_CMD_DO_SET_HOME, 1) == M.MAV_RESULT_ACCEPTED  # here
+    assert v.home[:2] == (v.state.lat_deg, v.state.lon_deg)
+    far_lat, far_lon = v.fdm.global_of(500_000.0, 0.0)
+    got = g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
+                                          int(far_lat * 1e7), int(far_lon * 1e7), HOME[2]))
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_FAILED]
+
+
+def test_mission_start_with_a_range_is_denied():
+    g = Gcs(_vehicle())
+    assert g.command(M.MAV_CMD_MISSION_START, 2, 3) == M.MAV_RESULT_DENIED
+    assert g.v.mode is Mode.LOITER
+
+
+# ---------------------------------------------------------------------- parameters that act
+
+def test_rtl_radius_and_altitude_minus_one():
+    v = _vehicle()
+    g = Gcs(v)
+    g.send(g.mav.param_set_encode(SYSID, 1, b"RTL_RADIUS", 250.0, M.MAV_PARAM_TYPE_INT16))
+    g.send(g.mav.param_set_encode(SYSID, 1, b"RTL_ALTITUDE", -1.0, M.MAV_PARAM_TYPE_REAL32))
+    alt0 = v.state.alt_m
+    assert g.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
+    assert v._nav.alt_m == pytest.approx(alt0)
+    g.fly(120.0)
+    r = math.hypot(v.state.north_m, v.state.east_m)
+    assert abs(r - 250.0) < 40.0
+
+
+def test_pitch_limit_bounds_the_climb():
+    v = _vehicle()
+    g = Gcs(v)
+    g.send(g.mav.param_set_encode(SYSID, 1, b"PTCH_LIM_MAX_DEG", 3.0, M.MAV_PARAM_TYPE_REAL32))
+    lat, lon = v.fdm.global_of(3000.0, 0.0)
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 400.0))
+    pitch = []
+    for _ in range(30):
+        g.fly(0.5)
+        pitch.append(v.autopilot.pitch_cmd_deg)
+    assert max(pitch) <= 3.0 + 1e-9
+
+
+def test_fence_breach_changes_mode_to_rtl_and_is_reported():
+    v = _vehicle()
+    g = Gcs(v)
+    for name, value in ((b"FENCE_RADIUS", 600.0), (b"FENCE_TYPE", 2.0), (b"FENCE_ENABLE", 1.0)):
+        g.send(g.mav.param_set_encode(SYSID, 1, name, value, M.MAV_PARAM_TYPE_REAL32))
+    lat, lon = v.fdm.global_of(3000.0, 0.0)
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0))
+    g.fly(120.0, until=lambda new: v.mode is Mode.RTL)
+    assert v.mode is Mode.RTL and 550.0 < math.hypot(v.state.north_m, v.state.east_m) < 700.0
+    g.fly(1.0)
+    assert "Fence breached: circle" in g.texts()
+    status = [m for _, m in g.log if m.get_type() == "FENCE_STATUS"]
+    assert status and status[-1].breach_count == 1 and status[-1].breach_type == M.FENCE_BREACH_BOUNDARY
+
+
+def test_an_uploaded_exclusion_circle_is_a_fence():
+    from vehicles.fence import CIRCLE_OUT
+
+    v = _vehicle()
+    g = Gcs(v)
+    lat, lon = v.fdm.global_of(1500.0, 0.0)
+    circle = (M.MAV_FRAME_GLOBAL, CIRCLE_OUT, 0, 1, 400.0, 0.0, 0.0, 0.0, int(lat * 1e7), int(lon * 1e7), 0.0)
+    assert g.upload([circle], mission_type=FENCE) == M.MAV_MISSION_ACCEPTED
+    for name, value in ((b"FENCE_TYPE", 4.0), (b"FENCE_ENABLE", 1.0)):
+        g.send(g.mav.param_set_encode(SYSID, 1, name, value, M.MAV_PARAM_TYPE_INT8))
+    tlat, tlon = v.fdm.global_of(3000.0, 0.0)
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    -1, 1, 0, 0, int(tlat * 1e7), int(tlon * 1e7), 100.0))
+    g.fly(120.0, until=lambda new: v.mode is Mode.RTL)
+    assert v.mode is Mode.RTL and "Fence breached: exclusion circle" in g.texts()
+    assert math.hypot(v.state.north_m - 1500.0, v.state.east_m) <= 420.0
+
+
+def test_a_mission_uploaded_in_auto_is_flown_from_the_same_index():
+    v = _vehicle()
+    g = Gcs(v)
+    assert g.upload([_home_item(), _wp(v, 2000, 0), _wp(v, 2000, 2000)]) == M.MAV_MISSION_ACCEPTED
+    assert g.command(M.MAV_CMD_MISSION_START) == M.MAV_RESULT_ACCEPTED
+    g.fly(5.0)
+    assert v.current_seq == 1
+    assert g.upload([_home_item(), _wp(v, 0, 2000), _wp(v, -2000, 0)]) == M.MAV_MISSION_ACCEPTED
+    assert v.mode is Mode.AUTO and v.current_seq == 1
+    assert v._nav.target_ne == pytest.approx(v.fdm.local_of(*v.fdm.global_of(0, 2000)), abs=1.0)

@@ -69,30 +69,41 @@ def _state(v):
 
 
 @pytest.mark.parametrize("bad", [NAN, INF, -INF])
-@pytest.mark.parametrize("command, params", [
-    (M.MAV_CMD_COMPONENT_ARM_DISARM, ("x", 0)),
-    (M.MAV_CMD_COMPONENT_ARM_DISARM, (0, "x")),
-    (M.MAV_CMD_DO_SET_MODE, ("x", 11)),
-    (M.MAV_CMD_DO_SET_MODE, (1, "x")),
-    (M.MAV_CMD_REQUEST_MESSAGE, ("x",)),
-    (M.MAV_CMD_SET_MESSAGE_INTERVAL, ("x", 1000)),
-    (M.MAV_CMD_SET_MESSAGE_INTERVAL, (M.MAVLINK_MSG_ID_ATTITUDE, "x")),
-    (M.MAV_CMD_DO_CHANGE_SPEED, (0, "x")),
-    (M.MAV_CMD_MISSION_START, ("x",)),
-    (M.MAV_CMD_DO_SET_MISSION_CURRENT, ("x",)),
-    (M.MAV_CMD_DO_REPOSITION, (-1, "x", 0, 0, HOME[0], HOME[1], 100)),
-    (M.MAV_CMD_DO_REPOSITION, (-1, 1, 0, 0, "x", HOME[1], 100)),
-    (M.MAV_CMD_DO_REPOSITION, (-1, 1, 0, 0, HOME[0], "x", 100)),
+@pytest.mark.parametrize("command, params, result", [
+    # ArduPilot: an arm/disarm parameter that is neither 0 nor 1 is no command it knows
+    (M.MAV_CMD_COMPONENT_ARM_DISARM, ("x", 0), M.MAV_RESULT_UNSUPPORTED),
+    (M.MAV_CMD_COMPONENT_ARM_DISARM, (0, "x"), M.MAV_RESULT_FAILED),  # not the force magic: no disarm in the air
+    (M.MAV_CMD_DO_SET_MODE, ("x", 11), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_DO_SET_MODE, (1, "x"), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_REQUEST_MESSAGE, ("x",), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_SET_MESSAGE_INTERVAL, ("x", 1000), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_SET_MESSAGE_INTERVAL, (M.MAVLINK_MSG_ID_ATTITUDE, "x"), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_DO_CHANGE_SPEED, (0, "x"), M.MAV_RESULT_FAILED),  # ArduPlane: no airspeed it can fly
+    (M.MAV_CMD_MISSION_START, ("x",), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_DO_SET_MISSION_CURRENT, ("x",), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_DO_SET_HOME, (0, 0, 0, 0, "x", HOME[1], 584), M.MAV_RESULT_DENIED),
+    (M.MAV_CMD_DO_SET_HOME, (0, 0, 0, 0, HOME[0], HOME[1], "x"), M.MAV_RESULT_DENIED),
 ])
-def test_a_non_finite_command_parameter_is_denied_and_changes_nothing(gcs, command, params, bad):
+def test_a_non_finite_command_parameter_is_refused_and_changes_nothing(gcs, command, params, result, bad):
     p = [bad if v == "x" else v for v in params]
     before = _state(gcs.face.vehicle)
-    assert gcs.command(command, *p) == M.MAV_RESULT_DENIED
+    assert gcs.command(command, *p) == result
     assert _state(gcs.face.vehicle) == before
     assert gcs.face.stats.errors == 0
 
 
-@pytest.mark.parametrize("use_int", [False, True])
+@pytest.mark.parametrize("bad", [NAN, INF, -INF])
+@pytest.mark.parametrize("params", [(-1, "x", 0, 0, HOME[0], HOME[1], 100), (-1, 1, 0, 0, "x", HOME[1], 100),
+                                    (-1, 1, 0, 0, HOME[0], "x", 100), ("inf", 1, 0, 0, HOME[0], HOME[1], 100),
+                                    (-1, 1, "inf", 0, HOME[0], HOME[1], 100)])
+def test_a_non_finite_reposition_is_denied_and_changes_nothing(gcs, params, bad):
+    # (a NaN speed or radius means "no change", as the command defines it: only infinities there)
+    p = [bad if v == "x" else (bad if math.isinf(bad) else INF) if v == "inf" else v for v in params]
+    before = _state(gcs.face.vehicle)
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, *p, use_int=True) == M.MAV_RESULT_DENIED
+    assert _state(gcs.face.vehicle) == before
+
+
 @pytest.mark.parametrize("lat, lon, alt", [
     (1000.0, HOME[1], 100.0),          # latitude out of range
     (HOME[0], -200.0, 100.0),          # longitude out of range
@@ -102,9 +113,9 @@ def test_a_non_finite_command_parameter_is_denied_and_changes_nothing(gcs, comma
     (HOME[0] + 0.01, HOME[1], MIN_TARGET_ALT_REL_M - 1),
     (HOME[0] + 0.01, HOME[1], MAX_TARGET_ALT_REL_M + 1),
 ])
-def test_reposition_outside_the_limits_is_denied(gcs, lat, lon, alt, use_int):
+def test_reposition_outside_the_limits_is_denied(gcs, lat, lon, alt):
     before = _state(gcs.face.vehicle)
-    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, lon, alt, use_int=use_int) == M.MAV_RESULT_DENIED
+    assert gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, lat, lon, alt, use_int=True) == M.MAV_RESULT_DENIED
     assert _state(gcs.face.vehicle) == before
 
 

@@ -67,8 +67,10 @@ def test_heartbeat_and_streams(gcs):
     assert hb.custom_mode == 12 and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.get_srcSystem() == 7 and hb.get_srcComponent() == 1
     assert 1 <= kinds["HEARTBEAT"] <= 3 and 15 <= kinds["GLOBAL_POSITION_INT"] <= 22
-    for k in ("SYS_STATUS", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "SYSTEM_TIME"):
+    for k in ("SYS_STATUS", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD", "MISSION_CURRENT", "SYSTEM_TIME", "NAV_CONTROLLER_OUTPUT",
+              "EKF_STATUS_REPORT", "RC_CHANNELS", "SERVO_OUTPUT_RAW", "BATTERY_STATUS", "WIND", "AHRS"):
         assert kinds.get(k, 0) >= 1, k
+    assert "EXTENDED_SYS_STATE" not in kinds  # ArduPlane sends it only when asked: MAVSDK's in-air is then unknown
 
 
 def test_every_command_is_answered(gcs):
@@ -86,13 +88,19 @@ def test_every_command_is_answered(gcs):
     assert gcs.face.vehicle.mode.name == "RTL"                                     # complete at once, as ArduPlane
     assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 2) == M.MAV_RESULT_FAILED                # a mode not flown here
     assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 11) == M.MAV_RESULT_ACCEPTED             # RTL
+    assert cmd(M.MAV_CMD_DO_CHANGE_SPEED, 0, 28) == M.MAV_RESULT_FAILED            # ArduPlane: only in AUTO and GUIDED
+    # DO_REPOSITION outside GUIDED needs the change-mode flag, as in ArduPlane, and COMMAND_INT
+    assert cmd(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, HOME[0] + 0.01, HOME[1], 50) == M.MAV_RESULT_UNSUPPORTED
+    gcs.send(gcs.mav.command_int_encode(7, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                        -1, 0, 0, 0, int((HOME[0] + 0.01) * 1e7), int(HOME[1] * 1e7), 50.0))
+    assert gcs.replies("COMMAND_ACK")[0].result == M.MAV_RESULT_FAILED
+    gcs.send(gcs.mav.command_int_encode(7, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                        -1, 1, 0, 0, int((HOME[0] + 0.01) * 1e7), int(HOME[1] * 1e7), 50.0))
+    assert gcs.replies("COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED
+    assert gcs.face.vehicle.mode.name == "GUIDED"
     assert cmd(M.MAV_CMD_DO_CHANGE_SPEED, 0, 28) == M.MAV_RESULT_ACCEPTED
     assert gcs.face.vehicle.airspeed_cmd_mps == 28
     assert cmd(M.MAV_CMD_DO_CHANGE_SPEED, 0, 99) == M.MAV_RESULT_FAILED           # above AIRSPEED_MAX
-    # DO_REPOSITION outside GUIDED needs the change-mode flag, as in ArduPlane
-    assert cmd(M.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, HOME[0] + 0.01, HOME[1], 50) == M.MAV_RESULT_FAILED
-    assert cmd(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, HOME[0] + 0.01, HOME[1], 50) == M.MAV_RESULT_ACCEPTED
-    assert gcs.face.vehicle.mode.name == "GUIDED"
     assert cmd(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == M.MAV_RESULT_ACCEPTED
 
 
@@ -195,7 +203,7 @@ def test_parameters(gcs):
 
 def test_corrupt_and_unknown_frames_are_dropped_and_counted(gcs):
     rng = random.Random(3)
-    good = gcs.mav.command_long_encode(7, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 22, 0, 0, 0, 0, 0).pack(gcs.mav)
+    good = gcs.mav.command_long_encode(7, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 12, 0, 0, 0, 0, 0).pack(gcs.mav)
     bad = bytearray(good)
     bad[-3] ^= 0xFF  # payload byte: CRC no longer matches
     gcs.face.receive(bytes(bad), gcs.now)
@@ -268,3 +276,40 @@ def test_qgc_wpl_file_through_pymavlinks_loader_over_udp(tmp_path):
         th.join(timeout=10)
         link.close()
         gcs.close()
+
+
+def test_every_client_on_a_udpin_port_gets_telemetry_and_a_taken_port_is_an_error():
+    from disomp_mav.mavlink.links import LinkError, open_link
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    vehicle = Vehicle.air_start(4, "disomp_uav", *HOME, heading_deg=0.0)
+    face = VehicleMavlink(vehicle)
+    link = open_link(f"udpin:127.0.0.1:{port}", udp_peers="recent")
+    with pytest.raises(LinkError, match="in use"):
+        open_link(f"udpin:127.0.0.1:{port}", udp_peers="recent")  # a second vehicle on the same port
+    stop = threading.Event()
+    th = threading.Thread(target=run_realtime, args=(vehicle, face, link, 5.0), kwargs={"stop": stop.is_set, "seconds": 600.0},
+                          daemon=True)
+    th.start()
+    clients = [mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190 + k,
+                                          dialect="ardupilotmega") for k in range(2)]
+    try:
+        heard = [0, 0]
+        clients[0].mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # heard once, then only listens
+        t_end = time.monotonic() + 8.0
+        while time.monotonic() < t_end and min(heard) < 3:
+            clients[1].mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # the last sender, always
+            for k, c in enumerate(clients):
+                while (m := c.recv_match(type="HEARTBEAT", blocking=False)) is not None:
+                    heard[k] += m.get_srcSystem() == 4
+            time.sleep(0.05)
+        assert min(heard) >= 3, heard  # the second client did not take the telemetry from the first
+    finally:
+        stop.set()
+        th.join(timeout=10)
+        link.close()
+        for c in clients:
+            c.close()

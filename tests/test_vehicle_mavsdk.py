@@ -17,10 +17,12 @@ from mavsdk import Vehicle as VehicleType
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
 from mavsdk.plugins.mission_raw import MissionRaw
+from mavsdk.plugins.param import Param, ParamError, ParamResult
 from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 HOME = (-35.363261, 149.165230, 584.0)
 SPEEDUP = 10.0
+MAVSDK_SYSID = 245
 
 
 def _free_port() -> int:
@@ -44,7 +46,8 @@ def _wait(pred, timeout_s: float, what: str):
 @pytest.fixture(scope="module")
 def sim():
     port = _free_port()
-    vehicle = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=90.0)
+    # MAVSDK's ground station is sysid 245: the vehicle takes commands from it as SYSID_MYGCS
+    vehicle = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=90.0, params={"SYSID_MYGCS": MAVSDK_SYSID})
     face = VehicleMavlink(vehicle)
     link = UdpLink(f"udpout:127.0.0.1:{port}")
     stop = threading.Event()
@@ -160,3 +163,23 @@ def test_goto_location_flies_there_and_loiters(sim):
     assert vehicle.mode.name == "GUIDED"
     assert max(samples) < radius + 40.0 and min(samples) > radius - 40.0
     assert abs(vehicle.state.alt_m - (HOME[2] + 120.0)) < 10.0
+
+
+def test_parameters_have_arduplanes_types_and_an_unknown_name_does_not_exist(sim):
+    vehicle, face, system = sim
+    param = Param(system)
+    assert param.get_param_int("WP_RADIUS") == vehicle.params["WP_RADIUS"]      # INT16, as ArduPlane
+    assert param.get_param_int("SYSID_THISMAV") == 1
+    assert param.get_param_float("AIRSPEED_CRUISE") == pytest.approx(vehicle.params["AIRSPEED_CRUISE"])  # REAL32
+    with pytest.raises(ParamError) as wrong_type:
+        param.get_param_float("WP_RADIUS")
+    assert wrong_type.value.result in (ParamResult.WRONG_TYPE, ParamResult.TYPE_MISMATCH)
+    with pytest.raises(ParamError) as unknown:
+        param.get_param_float("NO_SUCH_PARAM")
+    assert unknown.value.result == ParamResult.DOES_NOT_EXIST
+    param.set_param_int("WP_RADIUS", 70)
+    assert vehicle.params["WP_RADIUS"] == 70
+    with pytest.raises(ParamError) as refused:
+        param.set_param_int("WP_RADIUS", 0)  # below its range
+    assert refused.value.result == ParamResult.VALUE_OUT_OF_RANGE
+    assert vehicle.params["WP_RADIUS"] == 70

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["Mode", "MODE_NAMES", "can_enter"]
+__all__ = ["Mode", "MODE_NAMES", "ARDUPLANE_MODES", "can_enter"]
 
 
 class Mode(IntEnum):
@@ -27,6 +27,11 @@ class Mode(IntEnum):
 
 
 MODE_NAMES = {m: m.name for m in Mode}
+# every ArduPlane custom mode, flown here or not
+ARDUPLANE_MODES = {0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB", 7: "CRUISE",
+                   8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF", 14: "AVOID_ADSB", 15: "GUIDED",
+                   17: "QSTABILIZE", 18: "QHOVER", 19: "QLOITER", 20: "QLAND", 21: "QRTL", 22: "QAUTOTUNE", 23: "QACRO",
+                   24: "THERMAL", 25: "LOITER_ALT_QLAND"}
 
 def can_enter(custom_mode: int) -> bool:
     """Whether ``custom_mode`` may be entered: every flown mode may follow every other,
