@@ -7,8 +7,9 @@ Every link has the same small surface, so a driver loop is the same whatever the
     link.send(frames)            # whole frames; UDP packs them into datagrams of at most MAX_DATAGRAM
     link.close()
 
-- :class:`UdpLink`: ``udpin`` binds and answers whoever sent last; ``udpout`` sends to a fixed
-  address and hears its replies.
+- :class:`UdpLink`: ``udpin`` binds and answers whoever sent last, or (``peers="recent"``,
+  as a vehicle serves its ground stations) every client heard in the last ``PEER_TIMEOUT_S``;
+  ``udpout`` sends to a fixed address and hears its replies.
 - :class:`TcpClientLink`: ``tcp``, connects and reconnects (ArduPilot SITL listens on 5760).
 - :class:`TcpServerLink`: ``tcpin``, one client at a time; a new client takes the place of
   the old.
@@ -30,6 +31,7 @@ from .url import Url, parse_url
 __all__ = ["LinkError", "UdpLink", "TcpClientLink", "TcpServerLink", "SerialLink", "open_link", "MAX_DATAGRAM"]
 
 MAX_DATAGRAM = 1400  # bytes: under a typical MTU
+PEER_TIMEOUT_S = 10.0  # a udpin client not heard for this long gets no more (peers="recent")
 
 
 class LinkError(OSError):
@@ -49,16 +51,21 @@ def _chunks(frames: list[bytes], limit: int):
 
 
 class UdpLink:
-    """One UDP socket: ``udpout`` sends to a fixed address, ``udpin`` answers the last sender."""
+    """One UDP socket: ``udpout`` sends to a fixed address, ``udpin`` answers the last sender
+    (``peers="last"``) or every sender heard in the last ``PEER_TIMEOUT_S`` (``peers="recent"``)."""
 
     datagram = True
 
-    def __init__(self, url: str | Url, rcvbuf_bytes: int = 1 << 20):
+    def __init__(self, url: str | Url, rcvbuf_bytes: int = 1 << 20, peers: str = "last"):
         u = parse_url(url) if isinstance(url, str) else url
         if u.kind not in ("udpin", "udpout"):
             raise LinkError(f"{u}: not a UDP address")
+        if peers not in ("last", "recent"):
+            raise ValueError(f"peers: 'last' or 'recent', not {peers!r}")
         self.url = u
         self.answer_last = u.kind == "udpin"
+        self.recent = self.answer_last and peers == "recent"
+        self._heard: dict[tuple, float] = {}  # peers="recent": client -> when last heard (monotonic)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         try:
@@ -96,22 +103,38 @@ class UdpLink:
                 continue
             if self.answer_last:
                 self.peer = addr
+                if self.recent:
+                    self._heard[addr] = time.monotonic()
             out.append(data)
         self.rx_datagrams += len(out)
         return out
 
+    def peers(self) -> list[tuple]:
+        """Where a send goes: the fixed address, the last sender, or every recent one."""
+        if not self.recent:
+            return [] if self.peer is None else [self.peer]
+        t_old = time.monotonic() - PEER_TIMEOUT_S
+        for addr in [a for a, t in self._heard.items() if t < t_old]:
+            del self._heard[addr]
+        return list(self._heard)
+
     def send(self, frames: list[bytes]) -> None:
-        if self.peer is None or not frames:
+        peers = self.peers() if frames else []
+        if not peers:
             return
         for chunk in _chunks(frames, MAX_DATAGRAM):
-            try:
-                self.sock.sendto(chunk, self.peer)
-                self.tx_datagrams += 1
-            except (BlockingIOError, ConnectionRefusedError, InterruptedError):
-                pass  # nobody listening yet, or a full buffer: MAVLink resends what matters
-            except OSError as exc:
-                if exc.errno not in (errno.ENETUNREACH, errno.EHOSTUNREACH, errno.EPERM):
-                    raise
+            for peer in peers:
+                self._sendto(chunk, peer)
+
+    def _sendto(self, chunk: bytes, peer: tuple) -> None:
+        try:
+            self.sock.sendto(chunk, peer)
+            self.tx_datagrams += 1
+        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
+            pass  # nobody listening yet, or a full buffer: MAVLink resends what matters
+        except OSError as exc:
+            if exc.errno not in (errno.ENETUNREACH, errno.EHOSTUNREACH, errno.EPERM):
+                raise
 
     def close(self) -> None:
         self.sock.close()
@@ -302,7 +325,10 @@ class SerialLink:
 _KINDS = {"udpin": UdpLink, "udpout": UdpLink, "tcp": TcpClientLink, "tcpin": TcpServerLink, "serial": SerialLink}
 
 
-def open_link(url: str | Url):
-    """The link for an address (see :mod:`disomp_mav.mavlink.url`)."""
+def open_link(url: str | Url, udp_peers: str = "last"):
+    """The link for an address (see :mod:`disomp_mav.mavlink.url`); ``udp_peers`` is
+    :class:`UdpLink`'s ``peers`` for a ``udpin`` address."""
     u = parse_url(url) if isinstance(url, str) else url
+    if u.kind == "udpin":
+        return UdpLink(u, peers=udp_peers)
     return _KINDS[u.kind](u)
