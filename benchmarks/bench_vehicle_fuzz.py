@@ -8,7 +8,11 @@ step while the vehicle flies. Printed: frames fed, frames per second, what the f
 (received, bad, unknown, ignored) and, what must be 0, the exceptions its last line caught;
 and the longest gap between two heartbeats it sent (at 1 Hz: at most 1 s plus a step).
 
-Run: python benchmarks/bench_vehicle_fuzz.py [--frames N] [--seed S]
+With ``--signed`` the vehicle has a signing key the fuzzer does not know: then no command
+may be taken at all, and the count of COMMAND_ACK, PARAM_VALUE and MISSION_ACK answers the
+vehicle sent is printed, which must be 0.
+
+Run: python benchmarks/bench_vehicle_fuzz.py [--frames N] [--seed S] [--signed]
 """
 
 from __future__ import annotations
@@ -91,26 +95,34 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--signed", action="store_true", help="the vehicle signs, with a key the fuzzer does not have")
     args = ap.parse_args(argv)
     rng = random.Random(args.seed)
     vehicle = Vehicle.air_start(SYSID, "disomp_uav", *HOME, heading_deg=0.0)
-    face = VehicleMavlink(vehicle)
+    face = VehicleMavlink(vehicle, signing_key=bytes(range(32)) if args.signed else None)
     mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+    mavs = [mav]
+    if args.signed:  # half the frames signed, with a key that is not the vehicle's
+        wrong = M.MAVLink(None, srcSystem=255, srcComponent=190)
+        wrong.signing.secret_key, wrong.signing.sign_outgoing, wrong.signing.timestamp = bytes(32 * [7]), True, 1 << 40
+        mavs.append(wrong)
     rx = M.MAVLink(None)
     handled = sorted(face._handlers)
     per_step = 100
-    fed, beats, last_beat, worst_gap = 0, 0, None, 0.0
+    fed, beats, last_beat, worst_gap, answers = 0, 0, None, 0.0, 0
+    answer_ids = {M.MAVLINK_MSG_ID_COMMAND_ACK, M.MAVLINK_MSG_ID_PARAM_VALUE, M.MAVLINK_MSG_ID_MISSION_ACK}
     t0 = time.perf_counter()
     while fed < args.frames:
         now = vehicle.state.t_s
         k = 0
         while k < per_step and fed < args.frames:
             n = min(rng.randint(1, 8), args.frames - fed, per_step - k)
-            face.receive(b"".join(_mutate(rng, _message(rng, mav, handled)) for _ in range(n)), now)
+            face.receive(b"".join(_mutate(rng, _message(rng, rng.choice(mavs), handled)) for _ in range(n)), now)
             fed += n
             k += n
         vehicle.step()
         for frame in face.poll(vehicle.state.t_s):
+            answers += (frame[7] | frame[8] << 8 | frame[9] << 16) in answer_ids
             if frame[7] == 0 and frame[8] == 0 and frame[9] == 0:  # HEARTBEAT, msgid 0
                 msg = rx.parse_buffer(frame)
                 if msg and msg[0].get_type() == "HEARTBEAT":
@@ -125,7 +137,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"face: received {st.received:,}, bad {st.bad:,}, unknown {st.unknown:,}, ignored {st.ignored:,}, sent {st.sent:,}")
     print(f"exceptions caught by the last line: {st.errors}")
     print(f"heartbeats {beats}, longest gap {worst_gap:.2f} s; mode {vehicle.mode.name}, armed {vehicle.armed}")
-    return 0 if st.errors == 0 and worst_gap <= 1.0 + 2 * vehicle.fdm.dt_s else 1
+    ok = st.errors == 0 and worst_gap <= 1.0 + 2 * vehicle.fdm.dt_s
+    if args.signed:
+        print(f"signing on: answers sent (COMMAND_ACK, PARAM_VALUE, MISSION_ACK) {answers}; dropped unsigned "
+              f"{st.unsigned:,}, bad signature {st.bad_signature:,}, replays {st.replays:,}")
+        ok = ok and answers == 0
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
