@@ -89,6 +89,7 @@ def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
     (["vehicle", "--param", "ROLL_LIMIT_DEG=500"], "ROLL_LIMIT_DEG=500 refused"),
     (["vehicle", "--param", "WARP_DRIVE=1"], "unknown parameter 'WARP_DRIVE'"),
     (["vehicle", "--alt-agl-m", "-5"], "--alt-agl-m: must be a positive number"),
+    (["vehicle", "--signing-key", "/nonexistent/signing.key"], "--signing-key: /nonexistent/signing.key: No such file"),
     (["router", "--onboard", "ghost=3"], "--onboard: no endpoint named 'ghost'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
@@ -100,6 +101,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
 @pytest.mark.parametrize("argv", [
     ["sitl", "--speedup", "0"], ["sitl", "--speedup", "nan"], ["sitl", "--seed", "-1"], ["sitl", "--gcs", "bogus"],
     ["sitl", "--steps", "0"], ["vehicle", "--connect", "udpin:127.0.0.1"], ["world", "--duration-s", "nan"],
+    ["vehicle", "--gcs-sysid", "0"], ["vehicle", "--gcs-sysid", "x"],
 ])
 def test_bad_arguments_are_refused_by_the_parser(argv, capsys):
     with pytest.raises(SystemExit) as exc:

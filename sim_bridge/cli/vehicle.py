@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import time
 
 from .common import URL_HELP, UserError, add_clock_args, shared_pacer, speedup, stop_on_sigterm, sysid, url
 
@@ -18,12 +19,29 @@ def add_parser(sub) -> None:
     p.add_argument("--heading-deg", type=float, default=0.0, help="start heading, compass degrees")
     p.add_argument("--alt-agl-m", type=float, default=100.0, help="start altitude above home")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
+    p.add_argument("--gcs-sysid", type=sysid_or_gcs, default=None,
+                   help="the ground station's sysid (SYSID_MYGCS, default 255; MAVSDK's is 245): with SYSID_ENFORCE "
+                        "(on by default) only it and the vehicle's own system may command")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing with this secret key (32 bytes, or 64 hex digits): frames sent are signed, "
+                        "and only rightly signed ones are heard (SETUP_SIGNING from the ground station changes the key)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set an ArduPlane parameter at start (e.g. ROLL_LIMIT_DEG=12.3), as a SITL defaults file does")
     add_clock_args(p)
     p.add_argument("--start-s", type=float, default=0.0, help=argparse.SUPPRESS)  # its mission start time
     p.add_argument("--duration-s", type=speedup, default=None, help="stop after this much flight time")
     p.set_defaults(func=main)
+
+
+def sysid_or_gcs(text: str) -> int:
+    """A ground station's sysid: 1..255."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a sysid 1..255, got {text!r}") from None
+    if not 1 <= v <= 255:
+        raise argparse.ArgumentTypeError(f"expected a sysid 1..255, got {v}")
+    return v
 
 
 def parse_params(specs: list[str]) -> dict[str, float]:
@@ -47,7 +65,8 @@ def main(args) -> int:
     from vehicles.drivers import run_realtime
     from vehicles.fdm import AIRFRAMES
     from vehicles.mavlink_face import VehicleMavlink
-    from vehicles.vehicle import PARAM_DEFAULTS, Vehicle
+    from vehicles.params import PARAM_DEFAULTS
+    from vehicles.vehicle import Vehicle
 
     if args.airframe not in AIRFRAMES:
         raise UserError(f"--airframe: unknown airframe {args.airframe!r} (known: {', '.join(AIRFRAMES)})")
@@ -62,6 +81,8 @@ def main(args) -> int:
     if not (math.isfinite(args.alt_agl_m) and args.alt_agl_m > 0):
         raise UserError(f"--alt-agl-m: must be a positive number of metres, got {args.alt_agl_m}")
     params = parse_params(args.param)
+    if args.gcs_sysid is not None:
+        params["SYSID_MYGCS"] = args.gcs_sysid
     for name in params:
         if name not in PARAM_DEFAULTS:
             raise UserError(f"--param: unknown parameter {name!r} (known: {', '.join(PARAM_DEFAULTS)})")
@@ -70,21 +91,40 @@ def main(args) -> int:
         if not vehicle.params.set(name, value):
             lo, hi = PARAM_DEFAULTS[name][1:]
             raise UserError(f"--param: {name}={value:g} refused (range {lo:g}..{hi:g}, airspeeds in order)")
-    face = VehicleMavlink(vehicle, boot_s=args.start_s)
+    key = None
+    if args.signing_key is not None:
+        from disomp_mav.mavlink.signing import read_key
+
+        try:
+            key = read_key(args.signing_key)
+        except ValueError as exc:
+            raise UserError(f"--signing-key: {exc}") from None
+    # signing timestamps follow the wall clock, as a real vehicle's follow GPS time
+    face = VehicleMavlink(vehicle, boot_s=args.start_s, signing_key=key,
+                          signing_epoch_us=time.time() * 1e6 - args.start_s * 1e6)
     stop_on_sigterm()
-    link = open_link(args.connect)
+    link = open_link(args.connect, udp_peers="recent")  # a vehicle serves every ground station that talks to it
     where = args.connect
     u = parse_url(args.connect)
     if u.listens and u.port == 0:  # say which port it took, for whoever connects to it
         where = f"{u.kind}:{u.host}:{link.local_port}"
 
+    told: set[int] = set()
+
     def report(v):
+        for refused in sorted(set(face.stats.refused_sysids) - told):  # once per sysid, so a user sees why
+            told.add(refused)
+            print(f"vehicle {v.sysid}: ignoring frames from sysid {refused}: only SYSID_MYGCS "
+                  f"{v.params['SYSID_MYGCS']:g} and its own system may command (--gcs-sysid {refused}, "
+                  "or --param SYSID_ENFORCE=0)", flush=True)
         s = v.state
         print(f"t {s.t_s:7.1f} s  sysid {v.sysid}  {v.mode.name:<6} {s.lat_deg:.7f},{s.lon_deg:.7f}  alt {s.alt_m - v.home[2]:6.1f} m  "
               f"heading {s.yaw_deg:5.1f}  airspeed {s.airspeed_mps:4.1f} m/s", flush=True)
 
     print(f"vehicle {args.sysid} ({args.airframe}) air-started at {lat:.7f},{lon:.7f}, {args.alt_agl_m:g} m above "
-          f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {where}, x{args.speedup:g} real time"
+          f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {where}, x{args.speedup:g} real time; "
+          + (f"commands from sysid {vehicle.params['SYSID_MYGCS']:g} and its own" if vehicle.params["SYSID_ENFORCE"]
+             else "commands from any sysid") + ("; MAVLink 2 signing on" if key is not None else "")
           + (f"; {', '.join(f'{k}={v:g}' for k, v in params.items())}" if params else ""), flush=True)
     try:
         pacer = shared_pacer(args, f"vehicle {args.sysid}")
@@ -94,6 +134,7 @@ def main(args) -> int:
     finally:
         link.close()
         st = face.stats
-        print(f"vehicle {args.sysid}: received {st.received}, sent {st.sent}, dropped {st.bad} corrupt and {st.unknown} unknown frames",
-              flush=True)
+        refused = f", ignored {st.refused} from other systems" if st.refused else ""
+        print(f"vehicle {args.sysid}: received {st.received}, sent {st.sent}, dropped {st.bad} corrupt and {st.unknown} "
+              f"unknown frames{refused}", flush=True)
     return 0
