@@ -109,3 +109,20 @@ def test_bad_arguments_are_refused_by_the_parser(argv, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "error:" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("kind", ["udpin", "tcpin"])
+def test_a_vehicle_on_a_taken_port_is_one_line_and_exit_2(kind, capsys):
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM if kind == "udpin" else socket.SOCK_STREAM)
+    try:
+        s.bind(("127.0.0.1", 0))
+        if kind == "tcpin":
+            s.listen()
+        port = s.getsockname()[1]
+        assert main(["vehicle", "--connect", f"{kind}:127.0.0.1:{port}", "--duration-s", "1"]) == 2
+    finally:
+        s.close()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"disomp: error: {kind}:127.0.0.1:{port}: Address already in use"]
