@@ -368,11 +368,13 @@ def test_nav_controller_output_gives_the_waypoint_distance():
     lat, lon = v.fdm.global_of(2000.0, 0.0)
     got = g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
                                           -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0))
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
     outs = [m for m in g.fly(2.0) if m.get_type() == "NAV_CONTROLLER_OUTPUT"]
     assert outs
     d = math.hypot(2000.0 - v.state.north_m, v.state.east_m)
     assert outs[-1].wp_dist == pytest.approx(d, abs=30.0)
-    assert abs(outs[-1].target_bearing - math.degrees(math.atan2(-v.state.east_m, 2000.0 - v.state.north_m))) < 5.0
+    want = math.degrees(math.atan2(-v.state.east_m, 2000.0 - v.state.north_m)) % 360.0
+    assert abs((outs[-1].target_bearing - want + 180.0) % 360.0 - 180.0) < 5.0
 
 
 # ---------------------------------------------------------------------- commands

@@ -41,7 +41,6 @@ from .messages import (BANNER, BUILT, CAPABILITIES, FLIGHT_SW_VERSION, HEARTBEAT
                        TIMESYNC_EVERY_S, Telemetry)
 from .mission_protocol import CAPACITY, UPLOAD_GIVE_UP_S, UPLOAD_TIMEOUT_S, MissionProtocol
 from .modes import ARDUPLANE_MODES, Mode
-from .params import STREAMS
 from .vehicle import _RELATIVE_FRAMES, Vehicle
 
 __all__ = ["VehicleMavlink", "FaceStats", "BANNER", "CAPABILITIES", "CAPACITY", "FLIGHT_SW_VERSION",

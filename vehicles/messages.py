@@ -142,8 +142,8 @@ class Telemetry:
             tn, te = nav.target_ne[0] - nav.prev_ne[0], nav.target_ne[1] - nav.prev_ne[1]
             leg = math.hypot(tn, te)
             xtrack = (tn * -de - te * -dn) / leg if leg > 1e-6 else 0.0
-        nav_bearing = bearing if -180 < bearing < 180 else bearing - 360
-        return self.mav.nav_controller_output_encode(ap.bank_cmd_deg, ap.pitch_cmd_deg, nav_bearing, nav_bearing,
+        # both bearings are the compass bearing to the target (ArduPlane's nav_bearing is its L1 point's)
+        return self.mav.nav_controller_output_encode(ap.bank_cmd_deg, ap.pitch_cmd_deg, bearing, bearing,
                                                      min(int(dist), 0xFFFF), nav.alt_m - s.alt_m,
                                                      v.airspeed_cmd_mps - s.airspeed_mps, xtrack)
 
