@@ -513,3 +513,46 @@ def test_a_mission_uploaded_in_auto_is_flown_from_the_same_index():
     assert g.upload([_home_item(), _wp(v, 0, 2000), _wp(v, -2000, 0)]) == M.MAV_MISSION_ACCEPTED
     assert v.mode is Mode.AUTO and v.current_seq == 1
     assert v._nav.target_ne == pytest.approx(v.fdm.local_of(*v.fdm.global_of(0, 2000)), abs=1.0)
+
+
+def test_throttle_limits_and_trim_throttle_act():
+    v = _vehicle()
+    g = Gcs(v)
+    assert v.params["TRIM_THROTTLE"] == round(100 * v.fdm.airframe.trim_throttle)
+    g.send(g.mav.param_set_encode(SYSID, 1, b"THR_MAX", 30.0, M.MAV_PARAM_TYPE_INT8))
+    lat, lon = v.fdm.global_of(3000.0, 0.0)
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    32.0, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 300.0))  # fast and climbing: full throttle wanted
+    servo = [m.servo3_raw for m in g.fly(20.0) if m.get_type() == "SERVO_OUTPUT_RAW"]
+    assert servo and max(servo) <= 1300 and max(servo) >= 1290
+    # no airspeed it can fly, a throttle: TRIM_THROTTLE, as ArduPlane
+    assert g.command(M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 55) == M.MAV_RESULT_ACCEPTED
+    assert v.params["TRIM_THROTTLE"] == 55 and "Set throttle 55" in g.texts()
+    v.step()
+    assert v.autopilot.trim_throttle == pytest.approx(0.55)
+
+
+def test_the_roll_rate_limit_acts():
+    v = _vehicle()
+    g = Gcs(v)
+    g.send(g.mav.param_set_encode(SYSID, 1, b"RLL2SRV_RMAX", 8.0, M.MAV_PARAM_TYPE_INT16))
+    lat, lon = v.fdm.global_of(-3000.0, 0.0)  # behind it: a hard turn
+    g.send(g.mav.command_int_encode(SYSID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                    -1, 1, 0, 0, int(lat * 1e7), int(lon * 1e7), 100.0))
+    rolls = []
+    for _ in range(400):
+        v.step()
+        rolls.append(v.state.roll_deg)
+    dt = v.fdm.dt_s
+    rates = [abs(rolls[k + 10] - rolls[k]) / (10 * dt) for k in range(0, len(rolls) - 10, 10)]
+    assert max(rates) <= 8.0 + 3.0
+
+
+def test_wp_max_radius_limits_the_finish_line():
+    from vehicles.autopilot import waypoint_reached
+
+    prev, wp = (0.0, 0.0), (1000.0, 0.0)
+    past_but_far = (1010.0, 500.0)
+    assert waypoint_reached(prev, wp, past_but_far, 60.0)
+    assert not waypoint_reached(prev, wp, past_but_far, 60.0, max_radius_m=200.0)
+    assert waypoint_reached(prev, wp, (1010.0, 150.0), 60.0, max_radius_m=200.0)

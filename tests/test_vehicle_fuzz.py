@@ -143,11 +143,17 @@ def test_mutated_frames_raise_nothing_and_leave_the_vehicle_sane(frames, as_stre
 
 
 def test_after_the_fuzzing_a_clean_client_still_gets_answers():
+    # The fuzzing may have changed who the vehicle is and whom it hears (SYSID_THISMAV,
+    # SYSID_MYGCS, a SETUP_SIGNING key): a client that knows that must still be answered.
     FACE.receive(b"", 0.0, datagram=False)  # whatever a stream left half-parsed is flushed by the next frames
+    me = M.MAVLink(None, srcSystem=int(VEHICLE.params["SYSID_MYGCS"]), srcComponent=190)
+    if FACE.signing is not None:
+        me.signing.secret_key, me.signing.sign_outgoing = FACE.signing.key, True
+        me.signing.link_id, me.signing.timestamp = 77, FACE.signing.timestamp + 1000
     rx = M.MAVLink(None)
     got = []
     for _ in range(3):
-        FACE.receive(GCS.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 12, 0, 0, 0, 0, 0).pack(GCS),
+        FACE.receive(me.command_long_encode(VEHICLE.sysid, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 12, 0, 0, 0, 0, 0).pack(me),
                      VEHICLE.state.t_s, datagram=True)
         for fr in FACE.poll(VEHICLE.state.t_s + 2.0):
             got += rx.parse_buffer(fr) or []

@@ -83,6 +83,10 @@ class Autopilot:
         self.bank_cmd_deg = 0.0
         self.pitch_cmd_deg = 0.0
         self.pitch_limits_deg = (-15.0, 20.0)  # PTCH_LIM_MIN_DEG, PTCH_LIM_MAX_DEG
+        self.roll_tau_s = airframe.roll_tau_s                # RLL2SRV_TCONST
+        self.roll_rate_max_deg_s = airframe.roll_rate_max_deg_s  # RLL2SRV_RMAX (0: no limit)
+        self.trim_throttle = airframe.trim_throttle          # TRIM_THROTTLE / 100
+        self.throttle_limits = (0.0, 1.0)                    # THR_MIN, THR_MAX / 100
 
     # ------------------------------------------------------------------ lateral
 
@@ -158,8 +162,8 @@ class Autopilot:
     def _aileron(self, s: AircraftState, phi: float, theta: float, dt_s: float) -> float:
         """Aileron that flies ``bank_cmd_deg``: bank error -> limited roll-rate demand -> rate loop."""
         af = self.af
-        rate_max = math.radians(af.roll_rate_max_deg_s)
-        rate_cmd = max(-rate_max, min(rate_max, (math.radians(self.bank_cmd_deg) - phi) / af.roll_tau_s))
+        rate_max = math.radians(self.roll_rate_max_deg_s) if self.roll_rate_max_deg_s > 0 else math.inf
+        rate_cmd = max(-rate_max, min(rate_max, (math.radians(self.bank_cmd_deg) - phi) / self.roll_tau_s))
         # Euler roll rate, not body p: in a steady turn p = -psi_dot sin(theta), not zero, and
         # the integrator would hold a bank error to cancel it.
         phi_dot = s.p_rad_s + (s.q_rad_s * math.sin(phi) + s.r_rad_s * math.cos(phi)) * math.tan(theta)
@@ -209,22 +213,27 @@ class Autopilot:
         v_cmd = max(af.min_airspeed_mps, min(af.max_airspeed_mps, cmd.airspeed_mps))
         err = v_cmd - s.airspeed_mps
         self._thr_i = max(-0.5, min(0.5, self._thr_i + af.throttle_ki * err * dt_s))
-        throttle = af.trim_throttle + af.throttle_kp * err + self._thr_i + 0.05 * climb_cmd
+        throttle = self.trim_throttle + af.throttle_kp * err + self._thr_i + 0.05 * climb_cmd
 
         # Yaw damper, washed out against the turn rate a coordinated turn needs, and
         # sideslip feedback. JSBSim's convention: positive rudder yaws the nose left.
         v = max(s.airspeed_mps, 1.0)
         r_coord = G_MPS2 * math.tan(phi) / v * math.cos(phi)
         rudder = af.yaw_damper * (s.r_rad_s - r_coord) - af.sideslip_k * s.beta_rad
-        return Controls(aileron, elevator, rudder, max(0.0, min(1.0, throttle)))
+        lo, hi = self.throttle_limits
+        return Controls(aileron, elevator, rudder, max(lo, min(hi, throttle)))
 
 
-def waypoint_reached(prev_ne: tuple[float, float], next_ne: tuple[float, float], pos_ne: tuple[float, float], radius_m: float) -> bool:
+def waypoint_reached(prev_ne: tuple[float, float], next_ne: tuple[float, float], pos_ne: tuple[float, float], radius_m: float,
+                     max_radius_m: float = 0.0) -> bool:
     """ArduPlane's acceptance: within ``radius_m`` of the waypoint, or past the line through
-    it perpendicular to the track from ``prev_ne``."""
+    it perpendicular to the track from ``prev_ne`` (when ``max_radius_m`` > 0, WP_MAX_RADIUS,
+    only within it)."""
     dx, dy = next_ne[0] - pos_ne[0], next_ne[1] - pos_ne[1]
     if math.hypot(dx, dy) <= radius_m:
         return True
+    if max_radius_m > 0 and math.hypot(dx, dy) > max_radius_m:
+        return False
     tx, ty = next_ne[0] - prev_ne[0], next_ne[1] - prev_ne[1]
     if math.hypot(tx, ty) < 1e-6:
         return False

@@ -440,7 +440,8 @@ class VehicleMavlink(MissionProtocol):
 
     def _change_speed(self, p: list[float]) -> int:
         """DO_CHANGE_SPEED as ArduPlane takes it: in AUTO and GUIDED only; airspeed within
-        AIRSPEED_MIN..MAX, or -2 for the default; a groundspeed sets MIN_GROUNDSPEED."""
+        AIRSPEED_MIN..MAX, or -2 for the default; a groundspeed sets MIN_GROUNDSPEED; else a
+        throttle (0-100%) sets TRIM_THROTTLE."""
         v = self.vehicle
         if v.mode not in (Mode.AUTO, Mode.GUIDED):
             return M.MAV_RESULT_FAILED
@@ -455,7 +456,10 @@ class VehicleMavlink(MissionProtocol):
         elif kind == M.SPEED_TYPE_GROUNDSPEED and v.params.set("MIN_GROUNDSPEED", speed):
             self._statustext(M.MAV_SEVERITY_INFO, f"Set groundspeed {v.params['MIN_GROUNDSPEED']:.0f}")
             return M.MAV_RESULT_ACCEPTED
-        return M.MAV_RESULT_FAILED  # (ArduPlane would set a throttle; this vehicle has no throttle trim)
+        if 0 < p[2] <= 100 and v.params.set("TRIM_THROTTLE", p[2]):  # no speed it can fly: a throttle, as ArduPlane
+            self._statustext(M.MAV_SEVERITY_INFO, f"Set throttle {v.params['TRIM_THROTTLE']:.0f}")
+            return M.MAV_RESULT_ACCEPTED
+        return M.MAV_RESULT_FAILED
 
     def _set_home(self, p: list[float], frame: int) -> int:
         """DO_SET_HOME: param1 = 1 for here, else the position given."""

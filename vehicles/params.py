@@ -11,7 +11,7 @@ model has, or ArduPlane 4.5's own default where the model sets none), this vehic
 or its use needs it, and ``why`` says so.
 
 A set that is unknown, not finite, out of range or inconsistent (AIRSPEED_MIN <=
-AIRSPEED_CRUISE <= AIRSPEED_MAX, PTCH_LIM_MIN_DEG < PTCH_LIM_MAX_DEG) is refused and the value
+AIRSPEED_CRUISE <= AIRSPEED_MAX, PTCH_LIM_MIN_DEG < PTCH_LIM_MAX_DEG, THR_MIN <= THR_MAX) is refused and the value
 held stays.
 """
 
@@ -38,8 +38,9 @@ class ParamSpec:
     why: str = ""
 
 
-# The SRx_ stream groups of ArduPlane's SERIAL0 link, in REQUEST_DATA_STREAM's order.
-STREAMS = ("RAW_SENS", "EXT_STAT", "RC_CHAN", "RAW_CTRL", "POSITION", "EXTRA1", "EXTRA2", "EXTRA3", "PARAMS", "ADSB")
+# The SRx_ stream groups of ArduPlane's SERIAL0 link that carry messages here (RAW_CTRL,
+# PARAMS and ADSB would carry none, and are left out).
+STREAMS = ("RAW_SENS", "EXT_STAT", "RC_CHAN", "POSITION", "EXTRA1", "EXTRA2", "EXTRA3")
 _STREAM_DEFAULTS = {"EXT_STAT": 2, "RC_CHAN": 2, "POSITION": 10, "EXTRA1": 10, "EXTRA2": 4, "EXTRA3": 2}
 _STREAM_WHY = "the planner flies on 10 Hz position and attitude; ArduPlane's plane model streams 1 Hz until asked"
 
@@ -50,11 +51,16 @@ _SPECS = [
               ardupilot=0, why="a vehicle on a shared simulation network must not obey every sysid"),
     ParamSpec("ROLL_LIMIT_DEG", REAL32, 45, 5, 80, "deg", "bank limit of the roll loop: the turn limit the planner relies on",
               ardupilot=65, why="the airframe's limit when it air-starts; the SITL launcher sets the one the planner's turn limit needs"),
+    ParamSpec("RLL2SRV_TCONST", REAL32, 0.35, 0.1, 2.0, "s", "roll loop time constant: the bank error over it is the roll-rate demand",
+              ardupilot=0.5, why="the airframe's (set when it air-starts)"),
+    ParamSpec("RLL2SRV_RMAX", INT16, 45, 0, 180, "deg/s", "largest roll-rate demand; 0: no limit", ardupilot=0,
+              why="the airframe's (set when it air-starts): the bank closes on the limit without passing it"),
     ParamSpec("PTCH_LIM_MAX_DEG", REAL32, 20, 0, 90, "deg", "highest pitch demand of the altitude loop"),
     ParamSpec("PTCH_LIM_MIN_DEG", REAL32, -15, -90, 0, "deg", "lowest pitch demand of the altitude loop",
               ardupilot=-25, why="the airframe's descent at -25 deg overspeeds; -15 keeps it within AIRSPEED_MAX"),
     ParamSpec("WP_RADIUS", INT16, 60, 1, 32767, "m", "waypoint acceptance radius (reached within it, or on passing the finish line)",
               ardupilot=50, why="50 m is inside this airframe's turn radius at 25 m/s"),
+    ParamSpec("WP_MAX_RADIUS", INT16, 0, 0, 32767, "m", "when > 0, passing a waypoint's finish line counts only within this distance of it"),
     ParamSpec("WP_LOITER_RAD", INT16, 80, -32767, 32767, "m", "loiter radius (negative: counter-clockwise) of LOITER, GUIDED and loiter items",
               ardupilot=80, why="set to 1.5 turn radii of the airframe at cruise when it air-starts"),
     ParamSpec("RTL_RADIUS", INT16, 0, -32767, 32767, "m", "loiter radius over home in RTL; 0: WP_LOITER_RAD"),
@@ -66,6 +72,10 @@ _SPECS = [
     ParamSpec("AIRSPEED_MAX", INT16, 32, 5, 100, "m/s", "highest airspeed a command may set", ardupilot=22,
               why="the airframe's structural limit"),
     ParamSpec("MIN_GROUNDSPEED", INT32, 0, 0, 100, "m/s", "the airspeed demand rises (up to AIRSPEED_MAX) to keep at least this groundspeed; DO_CHANGE_SPEED type 1 sets it"),
+    ParamSpec("TRIM_THROTTLE", INT8, 20, 0, 100, "%", "cruise throttle, the airspeed loop's feed-forward; DO_CHANGE_SPEED's throttle sets it",
+              ardupilot=45, why="the airframe's (set when it air-starts)"),
+    ParamSpec("THR_MAX", INT8, 100, 0, 100, "%", "highest throttle"),
+    ParamSpec("THR_MIN", INT8, 0, 0, 100, "%", "lowest throttle (ArduPlane allows negative for reverse thrust; none here)"),
     ParamSpec("NAVL1_PERIOD", REAL32, 15, 1, 60, "s", "L1 guidance period", ardupilot=17, why="tuned on this airframe"),
     ParamSpec("NAVL1_DAMPING", REAL32, 0.75, 0.6, 1.0, "", "L1 guidance damping"),
     ParamSpec("FENCE_ENABLE", INT8, 0, 0, 1, "", "1: the fence of FENCE_TYPE is checked every step, and a breach acts as FENCE_ACTION"),
@@ -80,7 +90,7 @@ _SPECS = [
               why="the paper's search area is 50 km across"),
 ] + [
     ParamSpec(f"SR0_{s}", INT16, _STREAM_DEFAULTS.get(s, 1), 0, 50, "Hz", f"rate of the {s} stream group (REQUEST_DATA_STREAM sets it)",
-              ardupilot=1 if s not in ("PARAMS", "ADSB") else None, why=_STREAM_WHY if s in _STREAM_DEFAULTS else "")
+              ardupilot=1, why=_STREAM_WHY if s in _STREAM_DEFAULTS else "")
     for s in STREAMS
 ]
 PARAMS: dict[str, ParamSpec] = {p.name: p for p in _SPECS}
@@ -123,7 +133,7 @@ class Params:
         trial = {**self._values, name: value}
         if not trial["AIRSPEED_MIN"] <= trial["AIRSPEED_CRUISE"] <= trial["AIRSPEED_MAX"]:
             return False
-        if not trial["PTCH_LIM_MIN_DEG"] < trial["PTCH_LIM_MAX_DEG"]:
+        if not trial["PTCH_LIM_MIN_DEG"] < trial["PTCH_LIM_MAX_DEG"] or not trial["THR_MIN"] <= trial["THR_MAX"]:
             return False
         self._values = trial
         return True

@@ -100,7 +100,8 @@ class Vehicle:
                   rate_hz: float = 100.0) -> "Vehicle":
         fdm = Fdm(airframe, home_lat_deg, home_lon_deg, home_alt_m, heading_deg, alt_agl_m, rate_hz=rate_hz)
         af = fdm.airframe
-        p = Params({"SYSID_THISMAV": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg,
+        p = Params({"SYSID_THISMAV": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg, "RLL2SRV_TCONST": af.roll_tau_s,
+                    "RLL2SRV_RMAX": af.roll_rate_max_deg_s, "TRIM_THROTTLE": 100 * af.trim_throttle,
                     "AIRSPEED_CRUISE": af.cruise_airspeed_mps, "AIRSPEED_MIN": af.min_airspeed_mps,
                     "AIRSPEED_MAX": af.max_airspeed_mps, "RTL_ALTITUDE": alt_agl_m,
                     "WP_LOITER_RAD": round(1.5 * turn_radius_m(af.cruise_airspeed_mps, af.roll_limit_deg)),
@@ -279,7 +280,7 @@ class Vehicle:
         it = items[self.current_seq]
         nav, pos = self._nav, (s.north_m, s.east_m)
         if it.command == NAV.WAYPOINT:
-            if waypoint_reached(nav.prev_ne, nav.target_ne, pos, self.params["WP_RADIUS"]):
+            if waypoint_reached(nav.prev_ne, nav.target_ne, pos, self.params["WP_RADIUS"], self.params["WP_MAX_RADIUS"]):
                 self._advance()
             return
         if it.command in (NAV.LOITER_UNLIM, NAV.LOITER_TURNS, NAV.LOITER_TIME):
@@ -324,6 +325,9 @@ class Vehicle:
         ap = self.autopilot
         ap.roll_limit_deg = p["ROLL_LIMIT_DEG"]
         ap.pitch_limits_deg = (p["PTCH_LIM_MIN_DEG"], p["PTCH_LIM_MAX_DEG"])
+        ap.roll_tau_s, ap.roll_rate_max_deg_s = p["RLL2SRV_TCONST"], p["RLL2SRV_RMAX"]
+        ap.trim_throttle = p["TRIM_THROTTLE"] / 100.0
+        ap.throttle_limits = (p["THR_MIN"] / 100.0, p["THR_MAX"] / 100.0)
         ap.l1_period_s = p["NAVL1_PERIOD"]
         ap.l1_damping = p["NAVL1_DAMPING"]
         if p["FENCE_ENABLE"]:
