@@ -13,7 +13,10 @@ Configuration (flags or TOML) is loaded into :class:`RouterConfig`; a bad one ra
 from __future__ import annotations
 
 import dataclasses
+import errno
+import re
 import selectors
+import sys
 import socket
 import time
 import tomllib
@@ -31,7 +34,12 @@ from .linkmodel import LinkModel, LinkSettings
 from .router import SEND_ONLY, OutFilter, Router
 from .world import WORLD_LINK, camera_link
 
-__all__ = ["ConfigError", "Endpoint", "RouterConfig", "config_from_dict", "load_config", "RouterServer", "run_world"]
+__all__ = ["ConfigError", "Endpoint", "RouterConfig", "check_endpoints", "config_from_dict", "load_config", "RouterServer",
+           "run_world", "MAX_TCP_CLIENTS"]
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # names tlog files: never a path
+_NAME_RULE = "a name is 1-64 letters, digits, '_', '.' or '-', starting with a letter or digit"
+MAX_TCP_CLIENTS = 64  # per tcpin endpoint; one more is accepted and closed at once
 
 
 class ConfigError(ValueError):
@@ -101,6 +109,19 @@ def _out_filter(e: dict, where: str) -> OutFilter | None:
     return OutFilter(None if ids is None else frozenset(ids), bool(e.get("addressed_only")))
 
 
+def check_endpoints(eps: list[Endpoint], where: str = "endpoint") -> None:
+    """Names usable as file names (they name tlogs) and unique; owners UAV sysids (1..250)."""
+    seen = set()
+    for e in eps:
+        if not isinstance(e.name, str) or not _NAME.fullmatch(e.name):
+            raise ConfigError(f"{where} {e.name!r}: {_NAME_RULE}")
+        if e.name in seen:
+            raise ConfigError(f"{where} {e.name!r}: two endpoints share the name")
+        seen.add(e.name)
+        if e.kind == "onboard" and (isinstance(e.owner, bool) or not isinstance(e.owner, int) or not 1 <= e.owner <= 250):
+            raise ConfigError(f"{where} {e.name!r}: an onboard link needs the sysid (1..250) of its UAV, got {e.owner!r}")
+
+
 def load_config(path: str | Path) -> RouterConfig:
     """A router configuration from TOML: [uav], [ground], seed, tlog_dir, [[endpoint]]."""
     p = Path(path)
@@ -108,6 +129,10 @@ def load_config(path: str | Path) -> RouterConfig:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     try:
@@ -122,38 +147,49 @@ def config_from_dict(data: dict) -> RouterConfig:
         if k not in known:
             raise ConfigError(f"{k}: unknown field (known: {', '.join(sorted(known))})")
     eps = []
-    for i, e in enumerate(data.get("endpoint", [])):
+    endpoints = data.get("endpoint", [])
+    if not isinstance(endpoints, list):
+        raise ConfigError(f"endpoint: expected a list of [[endpoint]] tables, got {endpoints!r}")
+    for i, e in enumerate(endpoints):
         where = f"endpoint[{i}]"
         if not isinstance(e, dict) or "url" not in e or "name" not in e:
             raise ConfigError(f"{where}: needs name and url")
         unknown = sorted(set(e) - _ENDPOINT_KEYS)
         if unknown:
             raise ConfigError(f"{where}.{unknown[0]}: unknown field (known: {', '.join(sorted(_ENDPOINT_KEYS))})")
-        if not isinstance(e["name"], str) or not e["name"] or "/" in e["name"] or e["name"].startswith("."):
-            raise ConfigError(f"{where}.name: expected a plain name, got {e['name']!r}")
+        if not isinstance(e["name"], str) or not _NAME.fullmatch(e["name"]):
+            raise ConfigError(f"{where}.name: {_NAME_RULE}, not {e['name']!r}")
         _check_url(e["url"], f"{where}.url")
         kind = e.get("kind", "ground")
         if kind not in ("ground", "onboard"):
             raise ConfigError(f"{where}.kind: must be 'ground' or 'onboard', got {kind!r}")
         owner = e.get("owner")
-        if kind == "onboard" and not (isinstance(owner, int) and 1 <= owner <= 255):
-            raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..255) of its UAV")
+        if kind == "onboard" and (isinstance(owner, bool) or not isinstance(owner, int) or not 1 <= owner <= 250):
+            raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..250) of its UAV, got {owner!r}")
+        if kind == "ground" and owner is not None:
+            raise ConfigError(f"{where}.owner: only an onboard link has an owner")
         settings = _settings(e["settings"], f"{where}.settings") if "settings" in e else None
         eps.append(Endpoint(e["name"], e["url"], kind, owner, settings, _out_filter(e, where)))
-    names = [e.name for e in eps]
-    if len(set(names)) != len(names):
-        raise ConfigError("endpoint: two endpoints share a name")
+    check_endpoints(eps)
     seed = data.get("seed", 0)
-    if not isinstance(seed, int):
-        raise ConfigError(f"seed: expected an integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ConfigError(f"seed: expected an integer 0..2^63-1, got {seed!r}")
+    tlog_dir = data.get("tlog_dir")
+    if tlog_dir is not None and not (isinstance(tlog_dir, str) and tlog_dir):
+        raise ConfigError(f"tlog_dir: expected a folder name, got {tlog_dir!r}")
     return RouterConfig(tuple(eps), _settings(data.get("uav", {}), "uav"), _settings(data.get("ground", {}), "ground"),
-                        seed, data.get("tlog_dir"))
+                        seed, tlog_dir)
 
 
 @dataclass
 class _TcpClient:
     link: int
     sock: socket.socket
+    out: bytearray = dataclasses.field(default_factory=bytearray)  # what the socket has not taken yet
+    dropped: int = 0  # frames not queued while ``out`` was over its cap (a client that cannot keep up)
+
+
+_TCP_OUT_CAP = 256 * 1024
 
 
 class RouterServer:
@@ -183,7 +219,13 @@ class RouterServer:
         self._udp: dict[int, UdpLink] = {}
         self._streams: dict[int, object] = {}  # tcp clients of ours and serial ports
         self._tcp: dict[int, _TcpClient] = {}
+        self._tcp_endpoint: dict[int, str] = {}  # client link -> its tcpin endpoint
         self._listeners: list[tuple[socket.socket, Endpoint]] = []
+        self._clients_of: dict[str, int] = {}           # tcpin endpoint -> clients connected
+        self._paused: dict[socket.socket, float] = {}   # listeners out of descriptors: until when
+        self.refused_clients = 0                          # over MAX_TCP_CLIENTS, or out of descriptors
+        self._warned = 0
+        self.warn = lambda text: print(f"router: {text}", file=sys.stderr, flush=True)
         try:
             for ep in config.endpoints:
                 self._open(ep)
@@ -244,11 +286,23 @@ class RouterServer:
             ls = key.fileobj
             try:
                 conn, addr = ls.accept()
-            except OSError:  # nothing to accept after all, or out of descriptors: try later
+            except (BlockingIOError, InterruptedError, ConnectionAbortedError):
+                return  # nothing to accept after all
+            except OSError as exc:  # out of descriptors, or anything else: rest the listener a moment
+                if exc.errno in (errno.EMFILE, errno.ENFILE):
+                    self.refused_clients += 1
+                self._sel.unregister(ls)
+                self._paused[ls] = time.monotonic() + 0.2
+                return
+            if self._clients_of.get(ref.name, 0) >= MAX_TCP_CLIENTS:
+                self.refused_clients += 1
+                conn.close()
                 return
             conn.setblocking(False)
             link = self._add_link(f"{ref.name}-{addr[0]}:{addr[1]}", ref)
             self._tcp[link] = _TcpClient(link, conn)
+            self._clients_of[ref.name] = self._clients_of.get(ref.name, 0) + 1
+            self._tcp_endpoint[link] = ref.name
             self._sel.register(conn, selectors.EVENT_READ, ("tcp", link))
         else:
             client = self._tcp[ref]
@@ -259,11 +313,21 @@ class RouterServer:
             except OSError:
                 data = b""
             if not data:
-                self._sel.unregister(client.sock)
-                client.sock.close()
-                del self._tcp[ref]
+                self._drop_client(ref)
                 return
             self.router.receive(ref, data, now, datagram=False)
+
+    def _drop_client(self, link: int) -> None:
+        """A TCP client that left: its socket, its link, its tlog and its routes released."""
+        client = self._tcp.pop(link)
+        try:
+            self._sel.unregister(client.sock)
+        except (KeyError, ValueError):
+            pass
+        client.sock.close()
+        name = self._tcp_endpoint.pop(link)
+        self._clients_of[name] -= 1
+        self.router.remove_link(link)
 
     def _send(self, now):
         """Send what is due; frames for one endpoint share datagrams of up to
@@ -278,10 +342,24 @@ class RouterServer:
             elif link in self._streams:
                 self._streams[link].send(frames)
             elif link in self._tcp:
-                try:
-                    self._tcp[link].sock.sendall(b"".join(frames))
-                except OSError:
-                    pass
+                client = self._tcp[link]
+                for f in frames:  # whole frames only, so the stream stays in step
+                    if len(client.out) < _TCP_OUT_CAP:
+                        client.out += f
+                    else:
+                        client.dropped += 1
+                self._flush_client(client)
+
+    def _flush_client(self, client: _TcpClient) -> None:
+        if not client.out:
+            return
+        try:
+            sent = client.sock.send(client.out)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            return self._drop_client(client.link)
+        del client.out[:sent]
 
     def step(self, timeout_s: float = 0.01) -> None:
         now = self.now_s()
@@ -295,7 +373,18 @@ class RouterServer:
             for data in stream.recv_all():
                 self.router.receive(link, data, self.now_s(), datagram=False)
         self._send(self.now_s())
+        for client in [c for c in self._tcp.values() if c.out]:  # what a slow client's socket had no room for
+            self._flush_client(client)
         self.router.flush_tlogs(self.now_s())
+        while self._warned < len(self.router.warnings):
+            self.warn(self.router.warnings[self._warned])
+            self._warned += 1
+        if self._paused:
+            t = time.monotonic()
+            for ls, until in list(self._paused.items()):
+                if t >= until:
+                    del self._paused[ls]
+                    self._sel.register(ls, selectors.EVENT_READ, next(("listen", ep) for s_, ep in self._listeners if s_ is ls))
 
     @property
     def _speedup(self) -> float:

@@ -43,8 +43,11 @@ class LinkSettings:
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name}: must be in [0, 1], got {v}")
         for name in ("range_m", "latency_s", "jitter_s", "bandwidth_Bps", "max_queue_s"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+            v = getattr(self, name)
+            if not v >= 0:  # NaN too
+                raise ValueError(f"{name}: must be >= 0, got {v}")
+            if math.isinf(v) and name not in ("range_m", "bandwidth_Bps"):  # those two: inf is "no limit"
+                raise ValueError(f"{name}: must be finite, got {v}")
 
     @property
     def long_run_loss(self) -> float:
@@ -104,6 +107,12 @@ class LinkModel:
             raise ValueError("an onboard link needs the sysid of the UAV it belongs to")
         self._links[link] = _Endpoint(kind, owner, settings)
         self._perfect.clear()
+
+    def remove(self, link: int) -> None:
+        self._links.pop(link, None)
+        self._perfect.clear()
+        for key in [k for k in self._bad_state if link in k]:
+            del self._bad_state[key]
 
     def distance_m(self, a: int, b: int) -> float | None:
         pa, pb = self.positions.get(a), self.positions.get(b)

@@ -17,6 +17,15 @@ Rules, as mavlink-router has them:
 - Between links, the :class:`sim_bridge.linkmodel.LinkModel` decides what arrives and when;
   it learns each UAV's position from its GLOBAL_POSITION_INT.
 - Corrupt frames are dropped and counted per link; the framer finds the next frame.
+
+Trust, so that the world and the link model can believe the sysid a frame arrives with: an
+``onboard`` link may only originate its own UAV's sysid, and a ``ground`` link only sysids no
+UAV owns; anything else is dropped at the door and counted (``spoofed``). A link learns at most
+``MAX_SEEN_PER_LINK`` (sysid, compid) pairs (a flood of made-up systems is still forwarded as
+broadcast, but not learnt; ``unlearnt``), and a targeted frame finds its links in one lookup.
+A tlog that cannot be written is reported once in ``warnings`` and stops; routing goes on.
+Frames of ids the dialect does not know are forwarded but not logged (``not_logged``): pymavlink
+would lose the valid frame after one in a tlog.
 """
 
 from __future__ import annotations
@@ -30,7 +39,9 @@ from disomp_mav.mavlink.tlog import TlogWriter
 
 from .linkmodel import LinkModel, LinkSettings
 
-__all__ = ["Router", "LinkStats", "OutFilter", "SEND_ONLY"]
+__all__ = ["Router", "LinkStats", "OutFilter", "SEND_ONLY", "MAX_SEEN_PER_LINK"]
+
+MAX_SEEN_PER_LINK = 4096
 
 _GLOBAL_POSITION_INT = 33
 _LATLON = struct.Struct("<ii")
@@ -48,6 +59,9 @@ class LinkStats:
     dropped_range: int = 0
     dropped_bandwidth: int = 0
     unroutable: int = 0    # targeted at a system no link has seen
+    spoofed: int = 0       # a sysid this link may not originate (dropped)
+    unlearnt: int = 0      # from a (sysid, compid) beyond MAX_SEEN_PER_LINK: routed, not learnt
+    not_logged: int = 0    # ids the dialect does not know: forwarded, kept out of the tlogs
 
     @property
     def drops(self) -> int:
@@ -79,6 +93,8 @@ SEND_ONLY = OutFilter(frozenset())  # a sensor's link: nothing is routed to it
 @dataclass
 class _Link:
     name: str
+    kind: str = "ground"
+    owner: int | None = None
     out: OutFilter | None = None
     framer: Framer = field(default_factory=Framer)
     seen: set[tuple[int, int]] = field(default_factory=set)
@@ -94,9 +110,15 @@ class Router:
         self._links: dict[int, _Link] = {}
         self._queue: list[tuple[float, int, int, bytes]] = []  # (due, order, dst, raw)
         self._order = 0
+        self._next_link = 0
         self._now: list[tuple[int, bytes]] = []  # frames on perfect hops: out at the next poll
         self._routes: dict[int, dict[int, set[int]]] = {}  # sysid -> compid -> links that saw it
+        self._by_sys: dict[int, tuple[int, ...]] = {}        # sysid -> links that saw any of its compids
+        self._owners: dict[int, int] = {}                     # UAV sysid -> its onboard links
+        self.warnings: list[str] = []                         # each said once: a tlog that failed
         self.merged_tlog = merged_tlog
+        if merged_tlog is not None:
+            merged_tlog.on_error = self._tlog_failed
 
     # ------------------------------------------------------------------ links
 
@@ -104,10 +126,51 @@ class Router:
                  settings: LinkSettings | None = None, tlog: TlogWriter | None = None,
                  out: OutFilter | None = None) -> int:
         """A new link; ``out`` filters what is routed to it (default: everything)."""
-        link = len(self._links)
-        self._links[link] = _Link(name, out, tlog=tlog)
+        link = self._next_link
+        self._next_link += 1
         self.model.add(link, kind, owner, settings)
+        self._links[link] = _Link(name, kind, owner, out, tlog=tlog)
+        if kind == "onboard":
+            self._owners[owner] = self._owners.get(owner, 0) + 1
+        if tlog is not None:
+            tlog.on_error = self._tlog_failed
         return link
+
+    def remove_link(self, link: int) -> None:
+        """Forget a link (a TCP client gone): its routes, its tlog (closed), its stats."""
+        lk = self._links.pop(link)
+        for sysid, compid in lk.seen:
+            links = self._routes.get(sysid, {}).get(compid)
+            if links is not None:
+                links.discard(link)
+                if not links:
+                    del self._routes[sysid][compid]
+            self._refresh_sys(sysid)
+        if lk.kind == "onboard":
+            self._owners[lk.owner] -= 1
+            if not self._owners[lk.owner]:
+                del self._owners[lk.owner]
+        if lk.tlog is not None:
+            lk.tlog.close()
+        self.model.remove(link)
+        self._queue = [q for q in self._queue if q[2] != link]
+        heapq.heapify(self._queue)
+        self._now = [(d, raw) for d, raw in self._now if d != link]
+
+    def _tlog_failed(self, error: str) -> None:
+        self.warnings.append(f"tlog {error}; logging to it stopped, routing goes on")
+
+    def _refresh_sys(self, sysid: int) -> None:
+        by_comp = self._routes.get(sysid)
+        links = tuple(sorted(set().union(*by_comp.values()))) if by_comp else ()
+        if links:
+            self._by_sys[sysid] = links
+        else:
+            self._by_sys.pop(sysid, None)
+            self._routes.pop(sysid, None)
+
+    def seen_count(self, link: int) -> int:
+        return len(self._links[link].seen)
 
     def name_of(self, link: int) -> str:
         return self._links[link].name
@@ -125,12 +188,10 @@ class Router:
 
     def links_seeing(self, sysid: int, compid: int = 0) -> list[int]:
         """Links that have seen ``sysid`` (and ``compid``, unless 0), in link order."""
-        by_comp = self._routes.get(sysid)
-        if not by_comp:
-            return []
         if compid == 0:
-            return sorted(set().union(*by_comp.values()))
-        return sorted(by_comp.get(compid, ()))
+            return list(self._by_sys.get(sysid, ()))
+        by_comp = self._routes.get(sysid)
+        return sorted(by_comp.get(compid, ())) if by_comp else []
 
     # ------------------------------------------------------------------ traffic
 
@@ -145,16 +206,27 @@ class Router:
             self._route(link, lk, fr, now_s)
 
     def _route(self, link: int, lk: _Link, fr: Frame, now_s: float) -> None:
-        lk.stats.rx_msgs += 1
-        lk.stats.rx_bytes += len(fr.raw)
+        st = lk.stats
+        st.rx_msgs += 1
+        st.rx_bytes += len(fr.raw)
+        if (fr.sysid != lk.owner) if lk.kind == "onboard" else (fr.sysid in self._owners):
+            st.spoofed += 1
+            return
         key = (fr.sysid, fr.compid)
         if key not in lk.seen:
-            lk.seen.add(key)
-            self._routes.setdefault(fr.sysid, {}).setdefault(fr.compid, set()).add(link)
-        if lk.tlog is not None:
-            lk.tlog.write(now_s, fr.raw)
-        if self.merged_tlog is not None:
-            self.merged_tlog.write(now_s, fr.raw)
+            if len(lk.seen) < MAX_SEEN_PER_LINK:
+                lk.seen.add(key)
+                self._routes.setdefault(fr.sysid, {}).setdefault(fr.compid, set()).add(link)
+                self._refresh_sys(fr.sysid)
+            else:
+                st.unlearnt += 1
+        if not fr.known:
+            st.not_logged += 1
+        else:
+            if lk.tlog is not None:
+                lk.tlog.write(now_s, fr.raw)
+            if self.merged_tlog is not None:
+                self.merged_tlog.write(now_s, fr.raw)
         if self.tap is not None:
             self.tap(now_s, fr)
         if fr.msgid == _GLOBAL_POSITION_INT and fr.compid == 1 and len(fr.payload) >= 12:
@@ -166,7 +238,8 @@ class Router:
         if ts == 0:
             dests = [i for i, lk in links.items() if i != link and (lk.out is None or lk.out.accepts(mid))]
         else:
-            dests = [i for i in self.links_seeing(ts, tc) if i != link and (links[i].out is None or links[i].out.accepts(mid))]
+            seeing = self._by_sys.get(ts, ()) if tc == 0 else self.links_seeing(ts, tc)
+            dests = [i for i in seeing if i != link and (links[i].out is None or links[i].out.accepts(mid))]
             if not dests:
                 lk.stats.unroutable += 1
                 return

@@ -12,7 +12,8 @@ to its planner (target i, compid 191) a DISOMP_TARGET_REPORT for every live targ
 and a DISOMP_THREAT_REPORT for every threat within sensing range, at ``sensor_rate_hz``.
 
 A UAV strikes by claiming a target (DISOMP_TARGET_STATUS CLAIMED from its own planner: the
-claim's ``uav_sysid`` must be the sender's sysid). The world resolves the strike as soon as
+claim's ``uav_sysid`` must be the sender's sysid, and a UAV of the scenario; the router lets
+a sysid in only on that UAV's own links). The world resolves the strike as soon as
 that UAV is within R_A of the target while its claim is fresh, once, and tells the striker's
 planner (DISOMP_TARGET_STATUS DESTROYED from sysid 251, addressed to it); the planner tells
 the others, as in the kinematic simulator. Ground stations see the live targets as
@@ -86,6 +87,8 @@ class World:
         self._out: list[Outgoing] = []
         self._detected: set[tuple[int, int]] = set()
         self.bad_frames = 0
+        self.uav_ids = frozenset(u.id for u in sc.uav)
+        self.refused_frames = 0  # positions and claims from a sysid that is no UAV of the scenario
 
     # ------------------------------------------------------------------ input
 
@@ -99,6 +102,9 @@ class World:
         """Frames from the router on any of the world's links."""
         rx = self._enc(WORLD_SYSID, 0)
         for fr in self._framer.feed(data, datagram=datagram):
+            if fr.msgid in (_GLOBAL_POSITION_INT, self.D.MAVLINK_MSG_ID_DISOMP_TARGET_STATUS) and fr.sysid not in self.uav_ids:
+                self.refused_frames += 1  # only the scenario's UAVs are placed and strike (the router vouches for sysids)
+                continue
             if fr.msgid == _GLOBAL_POSITION_INT and fr.compid == AUTOPILOT_COMPID and len(fr.payload) >= 12:
                 lat, lon = np.frombuffer(fr.payload.ljust(12, b"\0")[4:12], dtype="<i4")
                 if lat == 0 and lon == 0:

@@ -132,3 +132,15 @@ def test_targets_meet_the_kinematic_positions_at_every_step_and_move_smoothly_be
         # halfway through a step a target is about half a step (10 m) from both ends
         step_m = sc.target_model.speed_mps * sc.uav_model.step_s
         assert np.all(np.hypot(mid.x - truth.x, mid.y - truth.y) <= 0.5 * step_m + 1e-6)
+
+
+def test_the_world_takes_positions_and_claims_only_from_its_uavs():
+    sc = _scenario(target=(Target(4, 10000.0, 10000.0, 20.0, 0.0),))
+    assert 99 not in {u.id for u in sc.uav}
+    w = World(sc)
+    w.receive(WORLD_LINK, _pos_frame(w, 99, 10000.0, 10000.0), 0.0)  # no UAV of the scenario
+    w.receive(WORLD_LINK, _claim(w, 99, 4), 0.0)
+    out = _decode(w, w.poll(0.1))
+    assert 99 not in w.positions and w.targets.alive.all()
+    assert not any(m.get_type() == "DISOMP_TARGET_REPORT" for _, m in out)  # nothing sensed for it
+    assert w.refused_frames == 2

@@ -8,6 +8,7 @@ import time
 from disomp_mav.scenario import Target, load_scenario
 from disomp_mav import dialect
 from sim_bridge.drivers import Endpoint, RouterConfig, RouterServer, run_world
+from sim_bridge.router import SEND_ONLY
 from sim_bridge.world import CAMERA_COMPID, World
 from disomp_mav.mavlink import UdpLink
 from vehicles.drivers import run_realtime
@@ -21,8 +22,10 @@ def test_the_planner_hears_its_camera_report_a_target_under_its_vehicle():
                              target_model=dataclasses.replace(sc.target_model, speed_mps=0.0))
     world = World(sc)
     home_lat, home_lon = world.frame.to_global(1000.0, 1000.0)
+    # UAV 1's camera reports go on an onboard link of UAV 1: the router takes sysid 1 from nowhere else
     server = RouterServer(RouterConfig((Endpoint("v1", "udpin:127.0.0.1:0", "onboard", 1),
                                         Endpoint("planner1", "udpin:127.0.0.1:0", "onboard", 1),
+                                        Endpoint("camera1", "udpin:127.0.0.1:0", "onboard", 1, out=SEND_ONLY),
                                         Endpoint("world", "udpin:127.0.0.1:0"))))
     vehicle = Vehicle.air_start(1, "disomp_uav", home_lat, home_lon, sc.area.origin_alt_m, heading_deg=0.0)
     face = VehicleMavlink(vehicle)
@@ -32,7 +35,8 @@ def test_the_planner_hears_its_camera_report_a_target_under_its_vehicle():
         threading.Thread(target=server.run, kwargs={"stop": stop.is_set, "seconds": 60}, daemon=True),
         threading.Thread(target=run_realtime, args=(vehicle, face, vlink, 1.0), kwargs={"stop": stop.is_set, "seconds": 60}, daemon=True),
         threading.Thread(target=run_world, args=(world, f"udpout:127.0.0.1:{server.port_of('world')}"),
-                         kwargs={"stop": stop.is_set, "seconds": 60}, daemon=True),
+                         kwargs={"stop": stop.is_set, "seconds": 60,
+                                 "uav_links": {1: f"udpout:127.0.0.1:{server.port_of('camera1')}"}}, daemon=True),
     ]
     for t in threads:
         t.start()

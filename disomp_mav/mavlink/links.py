@@ -56,7 +56,7 @@ class UdpLink:
 
     datagram = True
 
-    def __init__(self, url: str | Url, rcvbuf_bytes: int = 1 << 20, peers: str = "last"):
+    def __init__(self, url: str | Url, rcvbuf_bytes: int = 8 << 20, peers: str = "last"):
         u = parse_url(url) if isinstance(url, str) else url
         if u.kind not in ("udpin", "udpout"):
             raise LinkError(f"{u}: not a UDP address")
@@ -69,7 +69,7 @@ class UdpLink:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         try:
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf_bytes)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf_bytes)  # the kernel caps it (rmem_max)
         except OSError:
             pass  # the kernel's limit applies
         try:

@@ -23,10 +23,14 @@ _STAMP = struct.Struct(">Q")
 
 class TlogWriter:
     """Appends records (to a new file with ``truncate``); flushes to the OS at least every
-    ``flush_every_s`` of the times it is given, so a killed process loses at most that much."""
+    ``flush_every_s`` of the times it is given, so a killed process loses at most that much.
+
+    A write that fails (a full disk, a file gone away) never raises: the writer stops,
+    ``error`` says why ("PATH: reason"), and ``on_error(error)`` is called once, so the
+    program it logs for goes on."""
 
     def __init__(self, path: str | Path, epoch_us: int = VIRTUAL_EPOCH_US, flush_every_s: float = 0.5,
-                 truncate: bool = False):
+                 truncate: bool = False, on_error=None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = self.path.open("wb" if truncate else "ab")
@@ -34,21 +38,45 @@ class TlogWriter:
         self._flush_every_s = flush_every_s
         self._last_flush_s: float | None = None
         self.records = 0
+        self.error: str | None = None
+        self.on_error = on_error
+
+    def _failed(self, exc: OSError) -> None:
+        self.error = f"{self.path}: {exc.strerror or exc}"
+        try:
+            self._fh.close()
+        except OSError:
+            pass  # what the buffer held is lost with the disk that refused it
+        if self.on_error is not None:
+            self.on_error(self.error)
 
     def write(self, now_s: float, frame: bytes) -> None:
-        self._fh.write(_STAMP.pack(self._epoch_us + int(now_s * 1e6)) + frame)
+        if self.error is not None:
+            return
+        try:
+            self._fh.write(_STAMP.pack(self._epoch_us + int(now_s * 1e6)) + frame)
+        except OSError as exc:
+            return self._failed(exc)
         self.records += 1
         self.maybe_flush(now_s)
 
     def maybe_flush(self, now_s: float) -> None:
+        if self.error is not None:
+            return
         if self._last_flush_s is None or now_s - self._last_flush_s >= self._flush_every_s:
-            self._fh.flush()
+            try:
+                self._fh.flush()
+            except OSError as exc:
+                return self._failed(exc)
             self._last_flush_s = now_s
 
     def close(self) -> None:
-        if not self._fh.closed:
-            self._fh.flush()
-            self._fh.close()
+        if self.error is None and not self._fh.closed:
+            try:
+                self._fh.flush()
+                self._fh.close()
+            except OSError as exc:
+                self._failed(exc)
 
 
 def iter_tlog(path: str | Path) -> Iterator[tuple[int, Frame]]:

@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
 def main(args) -> int:
     import dataclasses
 
-    from ..drivers import ConfigError, Endpoint, RouterServer, config_from_dict, load_config
+    from ..drivers import ConfigError, Endpoint, RouterServer, check_endpoints, config_from_dict, load_config
 
     cfg = load_config(args.config) if args.config else config_from_dict({})
     eps = list(cfg.endpoints)
@@ -51,6 +51,7 @@ def main(args) -> int:
     missing = sorted(set(owners) - {e.name for e in eps})
     if missing:
         raise ConfigError(f"--onboard: no endpoint named {missing[0]!r}")
+    check_endpoints(eps, where="endpoint")
     if not args.no_gcs and not any(e.name == "gcs" for e in eps):
         eps.append(Endpoint("gcs", f"udpin:{args.gcs_host}:14550"))
     cfg = dataclasses.replace(cfg, endpoints=tuple(eps), seed=cfg.seed if args.seed is None else args.seed,
