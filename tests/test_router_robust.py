@@ -233,3 +233,16 @@ def test_tcp_clients_that_leave_are_released_and_a_cap_holds(tmp_path):
             c.close()
     finally:
         server.close()
+
+
+def test_a_corrupt_frame_whose_crc_happens_to_check_does_not_swallow_the_next():
+    # found by benchmarks/bench_router_robust.py: a position report cut short by a byte, whose
+    # CRC, completed by the next frame's start byte, checks (one chance in 65536)
+    data = bytes.fromhex("fd09000000e40100000000003c0600000103000003db31"
+                         "fd0c0000004e012100005ae5594f9c94eaeacccee8585c"
+                         "fd0c000000d20121000017aa9e8cc12feceacccee858fab4")
+    valid = data[-24:]
+    r = Router()
+    a, b = r.add_link("a"), r.add_link("b")
+    r.receive(a, data, 0.0, datagram=True)
+    assert valid in [raw for link, raw in r.poll(1.0) if link == b]

@@ -101,7 +101,66 @@ class Framer:
 
     def feed(self, data: bytes, datagram: bool = False) -> list[Frame]:
         """Frames completed by ``data``. With ``datagram`` (UDP), ``data`` holds whole frames:
-        whatever is left over is dropped with it instead of waiting for more bytes."""
+        whatever is left over is dropped with it instead of waiting for more bytes.
+
+        A datagram that does not parse cleanly front to back (a corrupt frame in it) is parsed
+        again as a whole: the frames kept are the most that fit without overlapping, then the
+        most bytes covered, then a last frame that ends the datagram, as senders pack them. So
+        a corrupt frame whose CRC happens to check (one in 65536) cannot swallow the start of
+        the valid frame after it."""
+        if datagram and not self._buf:
+            clean = Framer()
+            frames = clean._feed(data, True)
+            if clean.junk_bytes == 0 and clean.dropped == 0:
+                self.frames += len(frames)
+                return frames
+            frames, junk, dropped = self._best_split(memoryview(bytes(data)))
+            self.frames += len(frames)
+            self.junk_bytes += junk
+            self.dropped += dropped
+            return frames
+        return self._feed(data, datagram)
+
+    def _best_split(self, buf) -> tuple[list[Frame], int, int]:
+        """The best frames of one whole datagram (see :meth:`feed`), its junk bytes and its
+        corrupt frames (start bytes whose frame failed its CRC)."""
+        n = len(buf)
+        cand: dict[int, tuple[Frame, int]] = {}
+        failed: list[int] = []  # start bytes whose frame failed its CRC
+        for i in range(n):
+            if buf[i] in (STX_V1, STX_V2):
+                got = self._frame_at(buf, i, n, count=False)
+                if got is not None and got[0] is not None:
+                    cand[i] = got
+                elif got is not None:
+                    failed.append(i)
+        # best[i]: (frames, covered bytes, the last frame ends the datagram) from i on
+        best: list[tuple[int, int, bool]] = [(0, 0, False)] * (n + 1)
+        take = [False] * (n + 1)
+        for i in range(n - 1, -1, -1):
+            best[i] = best[i + 1]
+            if i in cand:
+                fr, total = cand[i]
+                rest = best[i + total]
+                # an unchecked frame (an id we do not know) counts less than any checked one
+                value = (rest[0] + (1 if fr.known else 0), rest[1] + total, rest[2] if rest[1] else i + total == n)
+                if value > best[i]:
+                    best[i] = value
+                    take[i] = True
+        frames, spans, i = [], [], 0
+        while i < n:
+            if take[i]:
+                fr, total = cand[i]
+                frames.append(fr)
+                spans.append((i, i + total))
+                i += total
+            else:
+                i += 1
+        covered = sum(b - a for a, b in spans)
+        dropped = sum(1 for j in failed if not any(a <= j < b for a, b in spans))
+        return frames, n - covered - dropped, dropped
+
+    def _feed(self, data: bytes, datagram: bool) -> list[Frame]:
         self._buf.extend(data)
         out = []
         buf = self._buf
