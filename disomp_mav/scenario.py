@@ -51,10 +51,18 @@ class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line: file, field, problem."""
 
 
-def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None):
-    """A dataclass field with its documentation and its admissible range."""
-    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
+def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, inf_ok=False):
+    """A dataclass field with its documentation and its admissible range; a number is
+    finite unless ``inf_ok`` (infinity then means "no limit")."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "inf_ok": inf_ok}
     return field(default=default, metadata=meta)
+
+
+# What the planners' grids may take: each UAV holds a pheromone grid (4 bytes a cell) and a
+# coverage grid (1 byte), the simulator one more coverage grid.
+GRID_MEMORY_BUDGET_BYTES = 2 * 2**30
+MAX_STEPS = 1_000_000  # a run's steps, in a scenario or on the command line (the paper flies 500-1000)
+_GRID_BYTES_PER_CELL_PER_UAV = 5
 
 
 @dataclass(frozen=True)
@@ -139,7 +147,7 @@ class CommParams:
     """The communication module: what one UAV hears of another."""
 
     interval_steps: int = _f(1, "steps between two state reports of a UAV", lo=1)
-    range_m: float = _f(math.inf, "largest distance over which a message arrives", lo=0.0)
+    range_m: float = _f(math.inf, "largest distance over which a message arrives (inf: no limit)", lo=0.0, inf_ok=True)
     loss_prob: float = _f(0.0, "probability that a message is lost, independently", lo=0.0, hi=1.0)
     delay_steps: int = _f(0, "steps a message takes to arrive", lo=0)
     latency_s: float = _f(0.0, "SITL: the link model's latency between two UAVs, on top of delay_steps; the kinematic simulator adds the whole steps it spans to the delay", lo=0.0)
@@ -192,7 +200,7 @@ class Scenario:
     """A whole mission: area, UAVs, targets, threats and planner parameters."""
 
     name: str = _f("custom", "name shown in outputs")
-    steps: int = _f(500, "default number of steps of a run", lo=1)
+    steps: int = _f(500, "default number of steps of a run", lo=1, hi=MAX_STEPS)
     area: Area = field(default_factory=Area, metadata={"doc": "the area"})
     uav_model: UavModel = field(default_factory=UavModel, metadata={"doc": "UAV performance"})
     aco: AcoParams = field(default_factory=AcoParams, metadata={"doc": "search parameters"})
@@ -246,6 +254,8 @@ def _convert(value, tp, where: str):
 def _check_range(value, meta, where: str) -> None:
     if value is None:
         return
+    if isinstance(value, float) and math.isinf(value) and not meta.get("inf_ok"):
+        raise ScenarioError(f"{where}: must be finite, got {value}")
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         raise ScenarioError(f"{where}: must be one of {', '.join(map(repr, choices))}, got {value!r}")
@@ -293,7 +303,7 @@ def _scenario_from_dict(data: dict) -> Scenario:
             kwargs[key] = _convert(data[key], str, key)
     if "steps" in data:
         kwargs["steps"] = _convert(data["steps"], int, "steps")
-        _check_range(kwargs["steps"], {"lo": 1}, "steps")
+        _check_range(kwargs["steps"], {"lo": 1, "hi": MAX_STEPS}, "steps")
     for key, cls in _TABLES.items():
         if key in data:
             kwargs[key] = _build(cls, data[key], key)
@@ -313,6 +323,12 @@ def _validate(sc: Scenario) -> None:
     if not sc.uav:
         raise ScenarioError("uav: a scenario needs at least one [[uav]]")
     w, h = sc.area.width_m, sc.area.height_m
+    cells = math.ceil(w / sc.area.cell_m) * math.ceil(h / sc.area.cell_m)
+    need = cells * (_GRID_BYTES_PER_CELL_PER_UAV * len(sc.uav) + 1)
+    if need > GRID_MEMORY_BUDGET_BYTES:
+        raise ScenarioError(f"area.cell_m: a {math.ceil(w / sc.area.cell_m):,} x {math.ceil(h / sc.area.cell_m):,} grid "
+                            f"for {len(sc.uav)} UAVs would need {_size(need)}, over the budget of "
+                            f"{_size(GRID_MEMORY_BUDGET_BYTES)}: use larger cells")
     for key in ("uav", "target", "threat"):
         ids = [item.id for item in getattr(sc, key)]
         dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -340,6 +356,24 @@ def _validate(sc: Scenario) -> None:
             limit = t.radius_m * sc.uav_model.threat_margin_ratio
             if math.hypot(u.x_m - t.x_m, u.y_m - t.y_m) < limit:
                 raise ScenarioError(f"uav[{i}].x_m: the start lies within lambda * R_T of threat {t.id}")
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} EiB"  # pragma: no cover
+
+
+def _range_text(meta) -> str:
+    if meta.get("choices"):
+        return ", ".join(map(repr, meta["choices"]))
+    lo, hi = meta.get("lo"), meta.get("hi")
+    low = "" if lo is None else (f"> {lo:g}" if meta.get("lo_open") else f">= {lo:g}")
+    high = "" if hi is None else f"<= {hi:g}"
+    text = " and ".join(t for t in (low, high) if t)
+    return text + ("; inf allowed" if meta.get("inf_ok") else "")
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -506,12 +540,12 @@ def scenario_to_toml(sc: Scenario) -> str:
 
 def fields_table() -> str:
     """A Markdown table of every scenario field: table, name, default, meaning."""
-    rows = ["| table | field | default | meaning |", "|---|---|---|---|"]
+    rows = ["| table | field | default | range | meaning |", "|---|---|---|---|---|"]
     for key, cls in [("", Scenario), *_TABLES.items(), *(( f"[[{k}]]", c) for k, c in _ARRAYS.items())]:
         for f in dataclasses.fields(cls):
             if key == "" and f.name in _TABLES | _ARRAYS:
                 continue
             default = f.default if f.default is not dataclasses.MISSING else ""
             shown = "absent" if default is None else (f"`{default!r}`" if isinstance(default, str) else f"`{default}`")
-            rows.append(f"| {key or '(top)'} | `{f.name}` | {shown} | {f.metadata['doc']} |")
+            rows.append(f"| {key or '(top)'} | `{f.name}` | {shown} | {_range_text(f.metadata)} | {f.metadata['doc']} |")
     return "\n".join(rows) + "\n"

@@ -126,3 +126,15 @@ def test_a_vehicle_on_a_taken_port_is_one_line_and_exit_2(kind, capsys):
         s.close()
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"disomp: error: {kind}:127.0.0.1:{port}: Address already in use"]
+
+
+def test_a_negative_home_is_taken_as_written(capsys):
+    assert main(["vehicle", "--home", "-35.36,149.16,584", "--connect", "udpin:127.0.0.1:0", "--duration-s", "0.5",
+                 "--speedup", "50"]) == 0
+    assert "air-started at -35.3600000,149.1600000" in capsys.readouterr().out
+
+
+def test_steps_beyond_the_limit_are_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--scenario", "paper", "--steps", "1000000000000", "--out", "x"])
+    assert exc.value.code == 2 and "must be <= 1,000,000" in capsys.readouterr().err

@@ -111,3 +111,32 @@ def test_missing_file_and_unknown_name(tmp_path):
 def test_every_field_is_documented_in_docs(pytestconfig):
     docs = (pytestconfig.rootpath / "docs" / "scenario.md").read_text()
     assert fields_table() in docs, "docs/scenario.md is out of date: paste `disomp scenario --fields`"
+
+
+@pytest.mark.parametrize("table, field", [("area", "width_m"), ("area", "cell_m"), ("uav_model", "detect_radius_m"),
+                                          ("aco", "local_radius_m"), ("uav_model", "speed_mps"), ("target_model", "speed_mps")])
+def test_an_infinite_field_is_refused_in_one_line(tmp_path, table, field):
+    p = tmp_path / "inf.toml"
+    p.write_text(f'base = "paper"\n[{table}]\n{field} = inf\n')
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(str(p))
+    msg = str(exc.value)
+    assert msg == f"{p}: {table}.{field}: must be finite, got inf"
+
+
+def test_a_grid_over_the_memory_budget_is_refused_before_it_is_built(tmp_path):
+    p = tmp_path / "big.toml"
+    p.write_text('base = "paper"\n[area]\ncell_m = 0.001\n')
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(str(p))
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: area.cell_m: a 20,000,000 x 20,000,000 grid for 2 UAVs would need") and "over the budget of 2 GiB" in msg
+    # the paper's grid is far within it, and an infinite comm range is still "no limit"
+    assert load_scenario("paper").comm.range_m == math.inf
+
+
+def test_steps_beyond_the_limit_are_refused(tmp_path):
+    p = tmp_path / "steps.toml"
+    p.write_text('base = "paper"\nsteps = 1e12\n')
+    with pytest.raises(ScenarioError, match=r"steps: must be <= 1e\+06, got 1e\+12"):
+        load_scenario(str(p))

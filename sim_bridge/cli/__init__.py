@@ -26,7 +26,27 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+# Options whose value may start with '-' (a southern latitude): argparse would take
+# "--home -35.36,149.16,584" for two options; written as "--home=-35.36,..." it is one.
+_SIGNED_VALUE_OPTIONS = ("--home",)
+
+
+def _join_signed_values(argv: list[str]) -> list[str]:
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if tok in _SIGNED_VALUE_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
+            out.append(f"{tok}={nxt}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = _join_signed_values(list(sys.argv[1:] if argv is None else argv))
     args = _parser().parse_args(argv)
     try:
         return args.func(args)

@@ -6,7 +6,7 @@ import json
 
 from disomp_mav.agent import PLANNERS
 
-from .common import (URL_HELP, UserError, add_clock_args, positive_int, seed_int, shared_pacer, speedup, stop_on_sigterm,
+from .common import (URL_HELP, UserError, add_clock_args, steps_int, seed_int, shared_pacer, speedup, stop_on_sigterm,
                      sysid, url)
 
 
@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
     p.add_argument("--scenario", default="paper")
     p.add_argument("--connect", type=url, required=True, help=f"the link to the router or the autopilot: {URL_HELP}")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=positive_int, default=None)
+    p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
     p.add_argument("--airspeed-mps", type=speedup, default=None, help="the airspeed to fly, instead of the airframe's")

@@ -7,7 +7,7 @@ import sys
 
 from disomp_mav.agent import PLANNERS
 
-from .common import UserError, positive_int
+from .common import UserError, positive_int, steps_int
 
 
 def _numbers(text: str, option: str = "--seeds") -> list[int]:
@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("--family", default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
                    help="generated missions random-N, each flown once per planner on seed N: A-B or A,B,C, or 'none' "
                    "(default: missions no tuning used)")
-    p.add_argument("--steps", type=positive_int, default=500)
+    p.add_argument("--steps", type=steps_int, default=500)
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--against", default=None, help="the planner the table compares with each other one "
                    "(default: disomp+ when it runs, else the first of --planners)")

@@ -7,7 +7,7 @@ import sys
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
 
-from .common import UserError, positive_int
+from .common import UserError, positive_int, steps_int
 
 
 def add_parser(sub) -> None:
@@ -15,7 +15,7 @@ def add_parser(sub) -> None:
     p.add_argument("--scenario", default="paper")
     p.add_argument("--planners", default="disomp,scan")
     p.add_argument("--runs", type=positive_int, default=20)
-    p.add_argument("--steps", type=positive_int, default=None)
+    p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--out", default="runs/campaign")
     p.set_defaults(func=main)

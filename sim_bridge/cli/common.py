@@ -6,23 +6,30 @@ import argparse
 import math
 
 from disomp_mav.mavlink.url import URL_HELP, UrlError, parse_url
-from disomp_mav.scenario import ScenarioError
+from disomp_mav.scenario import MAX_STEPS, ScenarioError
 
-__all__ = ["UserError", "positive_int", "seed_int", "speedup", "url", "sysid", "add_clock_args"]
+__all__ = ["UserError", "positive_int", "steps_int", "seed_int", "speedup", "url", "sysid", "add_clock_args"]
 
 
 class UserError(ScenarioError):
     """Bad input from the command line: printed as one line, exit status 2."""
 
 
-def _whole(text: str, lo: int) -> int:
+def _whole(text: str, lo: int, hi: int | None = None) -> int:
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if v < lo:
         raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise argparse.ArgumentTypeError(f"must be <= {hi:,}, got {v:,}")
     return v
+
+
+def steps_int(text: str) -> int:
+    """A run's steps: 1..MAX_STEPS."""
+    return _whole(text, 1, MAX_STEPS)
 
 
 def positive_int(text: str) -> int:

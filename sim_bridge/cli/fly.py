@@ -7,7 +7,7 @@ import sys
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
 
-from .common import URL_HELP, UserError, positive_int, seed_int, speedup, stop_on_sigterm, url
+from .common import URL_HELP, UserError, steps_int, seed_int, speedup, stop_on_sigterm, url
 
 
 def add_parser(sub) -> None:
@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
     p.add_argument("--connect", action="append", default=[], metavar="SYSID=URL", required=True,
                    help=f"UAV SYSID's autopilot: {URL_HELP} (ArduPilot SITL: tcp:127.0.0.1:5760 + 10 x instance)")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=positive_int, default=None)
+    p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="whose cruise airspeed sets the step, unless --airspeed-mps")
     p.add_argument("--airspeed-mps", type=speedup, default=None, help="the airspeed the aircraft fly (DO_CHANGE_SPEED)")

@@ -8,14 +8,14 @@ import time
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import positive_int, seed_int
+from .common import steps_int, seed_int
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="fly one mission in the kinematic simulator")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=positive_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--out", default="runs/latest", help="output folder")
     p.add_argument("--no-plot", action="store_true", help="skip mission.png")

@@ -8,14 +8,14 @@ import time
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import URL_HELP, add_clock_args, positive_int, seed_int, url
+from .common import URL_HELP, add_clock_args, steps_int, seed_int, url
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sitl", help="fly the scenario with planner agents over MAVLink on JSBSim vehicles")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=positive_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
     p.add_argument("--out", default="runs/sitl", help="output folder")

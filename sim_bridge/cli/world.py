@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import URL_HELP, UserError, add_clock_args, positive_int, seed_int, shared_pacer, speedup, stop_on_sigterm, url
+from .common import URL_HELP, UserError, add_clock_args, steps_int, seed_int, shared_pacer, speedup, stop_on_sigterm, url
 
 
 def add_parser(sub) -> None:
@@ -14,7 +14,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
     p.add_argument("--airspeed-mps", type=speedup, default=None, help="the UAVs' airspeed, instead of the airframe's")
-    p.add_argument("--steps", type=positive_int, default=None)
+    p.add_argument("--steps", type=steps_int, default=None)
     add_clock_args(p)
     p.add_argument("--duration-s", type=speedup, default=None)
     p.set_defaults(func=main)
