@@ -247,7 +247,7 @@ class RouterServer:
             except OSError:
                 ls.close()
                 raise
-            ls.listen(8)
+            ls.listen(64)
             ls.setblocking(False)
             self._listeners.append((ls, ep))
             self._sel.register(ls, selectors.EVENT_READ, ("listen", ep))
@@ -283,29 +283,13 @@ class RouterServer:
             for data in self._udp[ref].recv_all():
                 self.router.receive(ref, data, now, datagram=True)
         elif kind == "listen":
-            ls = key.fileobj
-            try:
-                conn, addr = ls.accept()
-            except (BlockingIOError, InterruptedError, ConnectionAbortedError):
-                return  # nothing to accept after all
-            except OSError as exc:  # out of descriptors, or anything else: rest the listener a moment
-                if exc.errno in (errno.EMFILE, errno.ENFILE):
-                    self.refused_clients += 1
-                self._sel.unregister(ls)
-                self._paused[ls] = time.monotonic() + 0.2
-                return
-            if self._clients_of.get(ref.name, 0) >= MAX_TCP_CLIENTS:
-                self.refused_clients += 1
-                conn.close()
-                return
-            conn.setblocking(False)
-            link = self._add_link(f"{ref.name}-{addr[0]}:{addr[1]}", ref)
-            self._tcp[link] = _TcpClient(link, conn)
-            self._clients_of[ref.name] = self._clients_of.get(ref.name, 0) + 1
-            self._tcp_endpoint[link] = ref.name
-            self._sel.register(conn, selectors.EVENT_READ, ("tcp", link))
+            for _ in range(64):  # drain the backlog: a burst of clients is taken in one wake-up
+                if not self._accept(key.fileobj, ref):
+                    break
         else:
-            client = self._tcp[ref]
+            client = self._tcp.get(ref)
+            if client is None:  # let go earlier in this same wake-up
+                return
             try:
                 data = client.sock.recv(65536)
             except (BlockingIOError, InterruptedError):
@@ -316,6 +300,32 @@ class RouterServer:
                 self._drop_client(ref)
                 return
             self.router.receive(ref, data, now, datagram=False)
+
+    def _accept(self, ls: socket.socket, ep: Endpoint) -> bool:
+        """Take one waiting client; False when there is none (or the listener must rest)."""
+        try:
+            conn, addr = ls.accept()
+        except (BlockingIOError, InterruptedError):
+            return False  # nothing (more) to accept
+        except ConnectionAbortedError:
+            return True   # that one gave up before it was taken: the next may be there
+        except OSError as exc:  # out of descriptors, or anything else: rest the listener a moment
+            if exc.errno in (errno.EMFILE, errno.ENFILE):
+                self.refused_clients += 1
+            self._sel.unregister(ls)
+            self._paused[ls] = time.monotonic() + 0.2
+            return False
+        if self._clients_of.get(ep.name, 0) >= MAX_TCP_CLIENTS:
+            self.refused_clients += 1
+            conn.close()
+            return True
+        conn.setblocking(False)
+        link = self._add_link(f"{ep.name}-{addr[0]}:{addr[1]}", ep)
+        self._tcp[link] = _TcpClient(link, conn)
+        self._clients_of[ep.name] = self._clients_of.get(ep.name, 0) + 1
+        self._tcp_endpoint[link] = ep.name
+        self._sel.register(conn, selectors.EVENT_READ, ("tcp", link))
+        return True
 
     def _drop_client(self, link: int) -> None:
         """A TCP client that left: its socket, its link, its tlog and its routes released."""
