@@ -87,7 +87,7 @@ _SPECS = [
     ParamSpec("FENCE_ALT_MIN", REAL32, 20, -100, 1000, "m", "min altitude fence, above home", ardupilot=-10,
               why="a vehicle that cannot land is only ever below this by falling"),
     ParamSpec("FENCE_RADIUS", REAL32, 30000, 30, 100000, "m", "circle fence radius around home", ardupilot=300,
-              why="the paper's search area is 50 km across"),
+              why="a 20 km square search area, the paper's, fits inside it from any start in it"),
 ] + [
     ParamSpec(f"SR0_{s}", INT16, _STREAM_DEFAULTS.get(s, 1), 0, 50, "Hz", f"rate of the {s} stream group (REQUEST_DATA_STREAM sets it)",
               ardupilot=1, why=_STREAM_WHY if s in _STREAM_DEFAULTS else "")

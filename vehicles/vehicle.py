@@ -3,7 +3,9 @@
 No MAVLink here and no clock: :meth:`Vehicle.step` advances one flight-model step and the
 MAVLink face (:mod:`vehicles.mavlink_face`) reads and commands the vehicle through its
 methods. Positions on the interface are WGS84 (degrees, altitude AMSL in metres), as MAVLink
-has them; internally the autopilot flies in metres north/east of home.
+has them; internally the autopilot flies in metres north/east of where it air-started
+(home, until DO_SET_HOME moves home). Parameters are ArduPlane's (:mod:`vehicles.params`);
+the geofence is :mod:`vehicles.fence`.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .fence import fence_breach
 from .modes import Mode, can_enter
 from .params import PARAM_DEFAULTS, Params
 
-__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]  # Params: vehicles.params
+__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
 
 MISSION, FENCE, RALLY = 0, 1, 2  # MAV_MISSION_TYPE
 
