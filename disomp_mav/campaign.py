@@ -13,7 +13,12 @@ from .kinematic import simulate
 from .outputs import write_json
 from .scenario import Scenario
 
-__all__ = ["run_campaign", "write_campaign", "statistics", "plot_campaign"]
+__all__ = ["run_campaign", "write_campaign", "statistics", "plot_campaign", "worker_count"]
+
+
+def worker_count(requested: int | None, jobs: int) -> int:
+    """Processes for ``jobs`` runs: as asked (default: the cores), never more than the runs."""
+    return max(1, min(requested or os.cpu_count() or 1, jobs))
 
 
 def _one(job: tuple[Scenario, str, int, int]) -> dict:
@@ -48,7 +53,7 @@ def run_campaign(
 ) -> dict:
     """Seeds 0..runs-1 of every planner; returns the campaign.json content."""
     jobs = [(scenario, p, steps, seed) for p in planners for seed in range(runs)]
-    workers = workers or os.cpu_count() or 1
+    workers = worker_count(workers, len(jobs))
     if workers == 1:
         summaries = [_one(j) for j in jobs]
     else:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .kinematic import RunResult
 
-__all__ = ["write_run", "write_trajectory", "plot_run", "write_json"]
+__all__ = ["write_run", "write_trajectory", "plot_run", "write_json", "prepare_out", "RUN_FILES"]
 
 TRAJECTORY_COLUMNS = ["step", "t_s", "uav", "x_m", "y_m", "heading_deg"]
 
@@ -19,6 +19,26 @@ def write_json(path: Path, data: dict) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n", encoding="utf-8")
     os.replace(tmp, path)
+
+
+# Files a run of ours writes in its folder; a new run removes those it will not write itself,
+# so no other run's file is left beside its own.
+RUN_FILES = ("summary.json", "trajectory.csv", "decisions.csv", "mission.png", "sitl.log", "campaign.json")
+
+
+def prepare_out(out_dir: str | Path, writes: tuple[str, ...]) -> Path:
+    """Make ``out_dir`` ready before the work: created, writable (checked by writing a file),
+    and without the files of an earlier run that this one will not write (``writes``).
+    Raises OSError naming the folder when it cannot be used."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / f".write-test-{os.getpid()}"
+    probe.write_bytes(b"")
+    probe.unlink()
+    for name in RUN_FILES:
+        if name not in writes and (out / name).is_file():
+            (out / name).unlink()
+    return out
 
 
 def write_run(result: RunResult, out_dir: str | Path, plot: bool = True) -> Path:

@@ -138,3 +138,33 @@ def test_steps_beyond_the_limit_are_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "--scenario", "paper", "--steps", "1000000000000", "--out", "x"])
     assert exc.value.code == 2 and "must be <= 1,000,000" in capsys.readouterr().err
+
+
+def test_a_run_leaves_no_earlier_runs_file_beside_its_own(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "--scenario", "paper", "--steps", "5", "--out", str(out), "--quiet"]) == 0
+    assert (out / "mission.png").exists()
+    (out / "notes.txt").write_text("mine")  # not a file of ours: kept
+    assert main(["run", "--scenario", "paper", "--steps", "5", "--out", str(out), "--quiet", "--no-plot"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "summary.json", "trajectory.csv"]
+
+
+def test_an_unusable_out_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
+    import disomp_mav.kinematic
+
+    def no_run(*a, **k):
+        raise AssertionError("the simulation ran before --out was checked")
+
+    monkeypatch.setattr(disomp_mav.kinematic, "simulate", no_run)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", "--scenario", "paper", "--steps", "1000", "--out", str(blocker / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(blocker) in err[0]
+
+
+def test_a_campaign_never_starts_more_processes_than_runs():
+    from disomp_mav.campaign import worker_count
+
+    assert worker_count(10000, 1) == 1 and worker_count(10000, 6) == 6
+    assert 1 <= worker_count(None, 3) <= 3

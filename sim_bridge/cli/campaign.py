@@ -29,6 +29,9 @@ def main(args) -> int:
     bad = [p for p in planners if p not in PLANNERS]
     if bad or not planners:
         raise UserError(f"--planners: unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
+    from disomp_mav.outputs import prepare_out
+
+    prepare_out(args.out, ("campaign.json",))
     result = run_campaign(sc, planners, args.runs, args.steps or sc.steps, args.workers, progress=sys.stderr.isatty())
     out = write_campaign(result, args.out)
     for p, data in result["planners"].items():
