@@ -215,6 +215,15 @@ def test_a_non_finite_parameter_value_is_refused(gcs):
         assert pv.param_value == v.params["WP_RADIUS"] and math.isfinite(pv.param_value)
 
 
+def test_rtl_altitude_is_minus_one_or_a_target_altitude(gcs):
+    v = gcs.face.vehicle
+    for value, kept in ((0.0, False), (5.0, False), (-1.0, True), (MIN_TARGET_ALT_REL_M, True), (150.0, True)):
+        before = v.params["RTL_ALTITUDE"]
+        gcs.send(gcs.mav.param_set_encode(7, 1, b"RTL_ALTITUDE", value, M.MAV_PARAM_TYPE_REAL32))
+        errors = [m for m in gcs.poll() if m.get_type() == "PARAM_ERROR"]
+        assert v.params["RTL_ALTITUDE"] == (value if kept else before) and bool(errors) != kept
+
+
 def test_a_handler_that_raises_is_logged_with_its_frame_counted_and_the_vehicle_flies_on(gcs, monkeypatch, caplog):
     v = gcs.face.vehicle
 

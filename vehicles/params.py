@@ -11,7 +11,8 @@ model has, or ArduPlane 4.5's own default where the model sets none), this vehic
 or its use needs it, and ``why`` says so.
 
 A set that is unknown, not finite, out of range or inconsistent (AIRSPEED_MIN <=
-AIRSPEED_CRUISE <= AIRSPEED_MAX, PTCH_LIM_MIN_DEG < PTCH_LIM_MAX_DEG, THR_MIN <= THR_MAX) is refused and the value
+AIRSPEED_CRUISE <= AIRSPEED_MAX, PTCH_LIM_MIN_DEG < PTCH_LIM_MAX_DEG, THR_MIN <= THR_MAX, RTL_ALTITUDE -1 or
+at least 10 m) is refused and the value
 held stays.
 """
 
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from .limits import MIN_TARGET_ALT_REL_M
 
 __all__ = ["ParamSpec", "PARAMS", "PARAM_DEFAULTS", "Params", "INT8", "INT16", "INT32", "REAL32", "STREAMS"]
 
@@ -64,7 +67,7 @@ _SPECS = [
     ParamSpec("WP_LOITER_RAD", INT16, 80, -32767, 32767, "m", "loiter radius (negative: counter-clockwise) of LOITER, GUIDED and loiter items",
               ardupilot=80, why="set to 1.5 turn radii of the airframe at cruise when it air-starts"),
     ParamSpec("RTL_RADIUS", INT16, 0, -32767, 32767, "m", "loiter radius over home in RTL; 0: WP_LOITER_RAD"),
-    ParamSpec("RTL_ALTITUDE", REAL32, 100, -1, 5000, "m", "altitude above home RTL flies at; -1: the current altitude"),
+    ParamSpec("RTL_ALTITUDE", REAL32, 100, -1, 5000, "m", "altitude above home RTL flies at, -1 or at least 10 (the lowest target altitude); -1: the current altitude"),
     ParamSpec("AIRSPEED_CRUISE", REAL32, 25, 5, 100, "m/s", "airspeed flown unless a command sets another",
               ardupilot=22, why="the airframe's cruise speed (the plane model's 22 m/s)"),
     ParamSpec("AIRSPEED_MIN", INT16, 16, 5, 100, "m/s", "lowest airspeed a command may set", ardupilot=9,
@@ -135,5 +138,7 @@ class Params:
             return False
         if not trial["PTCH_LIM_MIN_DEG"] < trial["PTCH_LIM_MAX_DEG"] or not trial["THR_MIN"] <= trial["THR_MAX"]:
             return False
+        if trial["RTL_ALTITUDE"] != -1 and trial["RTL_ALTITUDE"] < MIN_TARGET_ALT_REL_M:
+            return False  # RTL at 0 m would fly home into the ground
         self._values = trial
         return True
