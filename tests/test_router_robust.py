@@ -23,15 +23,17 @@ def test_an_onboard_link_may_only_originate_its_own_uavs_sysid():
     r = Router()
     gcs, v1, v2 = r.add_link("gcs"), r.add_link("v1", "onboard", owner=1), r.add_link("v2", "onboard", owner=2)
     r.receive(v2, hb(2), 0.0)
+    r.receive(v2, pos(2, 100.0), 0.0)
     r.receive(v1, hb(1), 0.0)
     _out(r)
+    where = r.model.positions[2]
     # UAV 1's link pretends to be UAV 2: to the ground, to take its commands, to move it in the link model
     r.receive(v1, hb(2), 0.0)
     r.receive(v1, pos(2, 5000.0), 0.0)
     assert _out(r) == {}
     assert r.stats()["v1"].spoofed == 2
     assert r.links_seeing(2) == [v2]          # not learnt: commands for 2 still go to 2 alone
-    assert 2 not in r.model.positions or r.model.positions[2] != pytest.approx((0.0, 0.0))
+    assert r.model.positions[2] == where      # UAV 2 stays where its own link put it
     r.receive(gcs, cmd(255, 2), 0.0)
     assert list(_out(r)) == [v2]
 

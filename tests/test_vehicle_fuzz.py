@@ -102,19 +102,28 @@ def assert_sane(v: Vehicle) -> None:
     assert isinstance(v.armed, bool)
     nav = v._nav
     assert nav is not None and all(math.isfinite(c) for c in (*nav.prev_ne, *nav.target_ne, nav.alt_m, nav.radius_m))
-    rel = nav.alt_m - v.home[2]
-    held = abs(nav.alt_m - v.state.alt_m) < 1.0  # "keep the altitude" targets
-    assert held or MIN_TARGET_ALT_REL_M <= rel <= max(MAX_TARGET_ALT_REL_M, v.params["RTL_ALTITUDE"]), rel
+    if v.home == v.fdm.home:  # (a DO_SET_HOME moves the frame the targets were set in: see _start)
+        # every target, and "keep the altitude" ones (the aircraft's own, 100 m up), within the limits
+        rel = nav.alt_m - v.home[2]
+        assert MIN_TARGET_ALT_REL_M - 1.0 <= rel <= MAX_TARGET_ALT_REL_M, rel
     assert v.params["AIRSPEED_MIN"] <= v.airspeed_cmd_mps <= v.params["AIRSPEED_MAX"]
     for name, (_, lo, hi) in PARAM_DEFAULTS.items():
         assert lo <= v.params[name] <= hi, name
     items = v.missions[MISSION]
-    assert 0 <= v.current_seq <= max(0, len(items) - 1) or v.current_seq == 0
+    assert 0 <= v.current_seq <= max(0, len(items) - 1)
     for it in items[1:]:
         assert all(math.isfinite(p) for p in (it.param1, it.param2, it.param3, it.z)), it
     for rate in FACE._rates.values():
         assert math.isfinite(rate) and rate >= 0.0
     assert FACE._rates[M.MAVLINK_MSG_ID_HEARTBEAT] > 0.0
+
+
+def _start() -> None:
+    """Each example flies on from the last one's state, except a home an earlier example moved:
+    that one is put back (with a fresh loiter), so the altitude limits are checked against it."""
+    if VEHICLE.home != VEHICLE.fdm.home:
+        VEHICLE._home = None
+        VEHICLE.set_mode(Mode.LOITER)
 
 
 FUZZ = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -123,6 +132,7 @@ FUZZ = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCh
 @FUZZ
 @given(st.lists(hostile_message(), min_size=1, max_size=8))
 def test_hostile_messages_raise_nothing_and_leave_the_vehicle_sane(frames):
+    _start()
     for raw in frames:
         FACE.receive(raw, VEHICLE.state.t_s)
     FACE.poll(VEHICLE.state.t_s)
@@ -134,6 +144,7 @@ def test_hostile_messages_raise_nothing_and_leave_the_vehicle_sane(frames):
 @FUZZ
 @given(st.lists(mutated_frames(), min_size=1, max_size=8), st.booleans())
 def test_mutated_frames_raise_nothing_and_leave_the_vehicle_sane(frames, as_stream):
+    _start()
     data = b"".join(frames)
     FACE.receive(data, VEHICLE.state.t_s, datagram=not as_stream)
     FACE.poll(VEHICLE.state.t_s)
