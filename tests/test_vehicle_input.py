@@ -12,30 +12,14 @@ from vehicles.mavlink_face import VehicleMavlink
 from vehicles.modes import Mode
 from vehicles.vehicle import MISSION, Vehicle
 
-HOME = (-35.363261, 149.165230, 584.0)
+from test_vehicle_mavlink import HOME
+from test_vehicle_mavlink import Gcs as MemoryGcs
 NAN, INF = float("nan"), float("inf")
 
 
-class Gcs:
-    def __init__(self, face):
-        self.face = face
-        self.mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.rx = M.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.now = 0.0
-
-    def send(self, msg):
-        # pymavlink packs NaN and inf as IEEE floats, as any client can put them on the wire
-        self.face.receive(msg.pack(self.mav), self.now)
-
-    def poll(self, dt=0.0):
-        self.now += dt
-        out = []
-        for frame in self.face.poll(self.now):
-            out += self.rx.parse_buffer(frame) or []
-        return out
-
-    def replies(self, kind, dt=0.0):
-        return [m for m in self.poll(dt) if m.get_type() == kind]
+class Gcs(MemoryGcs):
+    """The in-memory ground station of test_vehicle_mavlink, with commands that may carry NaN
+    and inf (pymavlink packs them as IEEE floats, as any client can put them on the wire)."""
 
     def command(self, command, *p, use_int=False, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
         p = list(p) + [0.0] * (7 - len(p))

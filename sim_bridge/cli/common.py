@@ -8,7 +8,7 @@ import math
 from disomp_mav.mavlink.url import URL_HELP, UrlError, parse_url
 from disomp_mav.scenario import MAX_STEPS, ScenarioError
 
-__all__ = ["UserError", "positive_int", "steps_int", "seed_int", "speedup", "url", "sysid", "add_clock_args"]
+__all__ = ["UserError", "positive_int", "steps_int", "seed_int", "speedup", "url", "sysid", "gcs_sysid", "add_clock_args"]
 
 
 class UserError(ScenarioError):
@@ -50,14 +50,24 @@ def speedup(text: str) -> float:
     return v
 
 
-def sysid(text: str) -> int:
+def _system_id(text: str, hi: int) -> int:
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a system id, got {text!r}") from None
-    if not 1 <= v <= 250:
-        raise argparse.ArgumentTypeError(f"must be 1..250, got {v}")
+    if not 1 <= v <= hi:
+        raise argparse.ArgumentTypeError(f"must be 1..{hi}, got {v}")
     return v
+
+
+def sysid(text: str) -> int:
+    """A UAV's system id: 1..250."""
+    return _system_id(text, 250)
+
+
+def gcs_sysid(text: str) -> int:
+    """A ground station's system id: 1..255."""
+    return _system_id(text, 255)
 
 
 def url(text: str) -> str:

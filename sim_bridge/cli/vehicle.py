@@ -6,7 +6,7 @@ import argparse
 import math
 import time
 
-from .common import URL_HELP, UserError, add_clock_args, shared_pacer, speedup, stop_on_sigterm, sysid, url
+from .common import URL_HELP, UserError, add_clock_args, gcs_sysid, shared_pacer, speedup, stop_on_sigterm, sysid, url
 
 __all__ = ["add_parser", "main", "parse_params"]
 
@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--heading-deg", type=float, default=0.0, help="start heading, compass degrees")
     p.add_argument("--alt-agl-m", type=float, default=100.0, help="start altitude above home")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
-    p.add_argument("--gcs-sysid", type=sysid_or_gcs, default=None,
+    p.add_argument("--gcs-sysid", type=gcs_sysid, default=None,
                    help="the ground station's sysid (SYSID_MYGCS, default 255; MAVSDK's is 245): with SYSID_ENFORCE "
                         "(on by default) only it and the vehicle's own system may command")
     p.add_argument("--signing-key", default=None, metavar="FILE",
@@ -31,17 +31,6 @@ def add_parser(sub) -> None:
     p.add_argument("--start-s", type=float, default=0.0, help=argparse.SUPPRESS)  # its mission start time
     p.add_argument("--duration-s", type=speedup, default=None, help="stop after this much flight time")
     p.set_defaults(func=main)
-
-
-def sysid_or_gcs(text: str) -> int:
-    """A ground station's sysid: 1..255."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a sysid 1..255, got {text!r}") from None
-    if not 1 <= v <= 255:
-        raise argparse.ArgumentTypeError(f"expected a sysid 1..255, got {v}")
-    return v
 
 
 def parse_params(specs: list[str]) -> dict[str, float]:
