@@ -15,13 +15,16 @@ from .grid import Grid
 __all__ = ["local_kernel", "PheromoneMap", "transition_scores", "choose_candidate"]
 
 
-def local_kernel(radius_cells: float, attenuation: float) -> np.ndarray:
+def local_kernel(radius_cells: float, attenuation: float, reach: int | None = None) -> np.ndarray:
     """Eq. 16 on a (2R+1)^2 patch: ``attenuation * (R^4 - d^4) / R^4`` for d <= R, else 0.
 
-    ``d`` is the distance in cells from the patch centre. float32, like the map.
+    ``d`` is the distance in cells from the patch centre. float32, like the map. ``reach``
+    crops the patch to that half-width, as :func:`~disomp_mav.grid.disk_mask` does.
     """
     r = int(np.floor(radius_cells))
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1].astype(np.float64)
+    if reach is not None:
+        r = min(r, reach)
+    yy, xx = (a.astype(np.float64) for a in np.ogrid[-r : r + 1, -r : r + 1])
     d4 = (xx * xx + yy * yy) ** 2
     r4 = float(radius_cells) ** 4
     k = np.where(d4 <= r4, attenuation * (r4 - d4) / r4, 0.0)
@@ -66,8 +69,19 @@ class PheromoneMap:
 
 
 def transition_scores(tau: np.ndarray, eta: np.ndarray, alpha: float, beta: float) -> np.ndarray:
-    """The quantity Eq. 18 maximises: tau^alpha * eta^beta, per candidate."""
-    return np.power(tau, alpha) * np.power(eta, beta)
+    """The quantity Eq. 18 maximises: tau^alpha * eta^beta, per candidate.
+
+    Where the powers would overflow (a large pheromone to a large alpha) the scores are
+    taken in float64 logarithms and scaled so the best is 1: the ranking and the shares are
+    the same, and no score is inf or NaN.
+    """
+    with np.errstate(over="ignore", under="ignore"):
+        s = np.power(tau, alpha) * np.power(eta, beta)
+    if np.all(np.isfinite(s)):
+        return s
+    with np.errstate(divide="ignore"):
+        logs = alpha * np.log(np.asarray(tau, np.float64)) + beta * np.log(np.asarray(eta, np.float64))
+    return np.exp(logs - logs.max())
 
 
 def choose_candidate(

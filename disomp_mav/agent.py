@@ -616,7 +616,7 @@ class DisompAgent(Agent):
         aco = scenario.aco
         self.tau = PheromoneMap(grid, aco.initial_pheromone)
         self.coverage = CoverageMap(grid, scenario.uav_model.detect_radius_m)
-        self._kernel = local_kernel(aco.local_radius_m / grid.cell_m, aco.local_attenuation)
+        self._kernel = local_kernel(aco.local_radius_m / grid.cell_m, aco.local_attenuation, max(grid.nx, grid.ny))
         self._stalled_steps = 0
         self._last_step: int | None = None
 

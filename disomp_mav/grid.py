@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Grid", "disk_mask", "CoverageMap"]
+__all__ = ["Grid", "disk_mask", "disk_cells", "CoverageMap"]
 
 
 @dataclass(frozen=True)
@@ -46,11 +46,33 @@ class Grid:
         )
 
 
-def disk_mask(radius_cells: float) -> np.ndarray:
-    """Boolean (2r+1)^2 mask of the cells whose centres lie within ``radius_cells``."""
+def disk_mask(radius_cells: float, reach: int | None = None) -> np.ndarray:
+    """Boolean (2r+1)^2 mask of the cells whose centres lie within ``radius_cells``.
+
+    ``reach`` crops it to a half-width of that many cells: a disk wider than the grid
+    touches no cell beyond ``max(nx, ny)`` from its centre, so cropping there changes no
+    update while bounding the mask by the grid's size.
+    """
     r = int(math.floor(radius_cells))
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    if reach is not None:
+        r = min(r, reach)
+    yy, xx = np.ogrid[-r : r + 1, -r : r + 1]
     return (xx * xx + yy * yy) <= radius_cells * radius_cells
+
+
+def disk_cells(radius_cells: float) -> int:
+    """How many cell centres lie within ``radius_cells`` of a centre (the uncropped mask's count)."""
+    r = int(math.floor(radius_cells))
+    r2 = radius_cells * radius_cells
+    total = 0
+    for y in range(-r, r + 1):
+        w = math.isqrt(max(0, int(r2 - y * y)))
+        while (w + 1) ** 2 + y * y <= r2:
+            w += 1
+        while w > 0 and w * w + y * y > r2:
+            w -= 1
+        total += 2 * w + 1 if w * w + y * y <= r2 else 0
+    return total
 
 
 class CoverageMap:
@@ -60,8 +82,11 @@ class CoverageMap:
         self.grid = grid
         self.covered = np.zeros((grid.ny, grid.nx), dtype=bool)
         self.count = 0
-        self._mask = disk_mask(radius_m / grid.cell_m)
+        reach = max(grid.nx, grid.ny)
+        self._mask = disk_mask(radius_m / grid.cell_m, reach)
         self._r = self._mask.shape[0] // 2
+        # the whole footprint's size, also when the mask is cropped to the grid
+        self._total = disk_cells(radius_m / grid.cell_m) if self._r == reach else int(np.count_nonzero(self._mask))
 
     @property
     def fraction(self) -> float:
@@ -84,7 +109,7 @@ class CoverageMap:
         """For each cell, the share of its whole footprint that is inside the area and not yet
         searched: a footprint half off the map is worth half as much as a whole one."""
         out = np.empty(len(cells))
-        total = np.count_nonzero(self._mask)
+        total = self._total
         for k, (ix, iy) in enumerate(cells):
             rows, cols, krows, kcols = self.grid.patch(ix, iy, self._r)
             mask = self._mask[krows, kcols]

@@ -16,6 +16,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
+import reprlib
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -23,6 +25,8 @@ from importlib import resources
 from pathlib import Path
 
 import tomli_w
+
+from .geodesy import EARTH_RADIUS_M
 
 __all__ = [
     "Area",
@@ -44,6 +48,11 @@ __all__ = [
     "scenario_to_dict",
     "scenario_to_toml",
     "fields_table",
+    "show",
+    "key_name",
+    "spec_field",
+    "check_field",
+    "field_rows",
 ]
 
 
@@ -51,16 +60,21 @@ class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line: file, field, problem."""
 
 
-def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, inf_ok=False):
+def spec_field(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, inf_ok=False):
     """A dataclass field with its documentation and its admissible range; a number is
-    finite unless ``inf_ok`` (infinity then means "no limit")."""
+    finite unless ``inf_ok`` (infinity then means "no limit"). :func:`check_field` checks a
+    value against it, :func:`field_rows` documents it."""
     meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "inf_ok": inf_ok}
     return field(default=default, metadata=meta)
+
+
+_f = spec_field
 
 
 # What the planners' grids may take: each UAV holds a pheromone grid (4 bytes a cell) and a
 # coverage grid (1 byte), the simulator one more coverage grid.
 GRID_MEMORY_BUDGET_BYTES = 2 * 2**30
+MAX_AREA_M = 1_000_000.0  # the flat-earth frame's reach: an area up to 1000 km on a side
 MAX_STEPS = 1_000_000  # a run's steps, in a scenario or on the command line (the paper flies 500-1000)
 _GRID_BYTES_PER_CELL_PER_UAV = 5
 
@@ -69,12 +83,12 @@ _GRID_BYTES_PER_CELL_PER_UAV = 5
 class Area:
     """The rectangular mission area and its grid."""
 
-    width_m: float = _f(20000.0, "east-west extent of the area", lo=0.0, lo_open=True)
-    height_m: float = _f(20000.0, "north-south extent of the area", lo=0.0, lo_open=True)
-    cell_m: float = _f(20.0, "side of one grid cell (paper: 20 km / 1000 cells)", lo=0.0, lo_open=True)
-    origin_lat_deg: float = _f(-35.363261, "WGS84 latitude of the south-west corner (ArduPilot SITL home)", lo=-90.0, hi=90.0)
+    width_m: float = _f(20000.0, "east-west extent of the area", lo=0.0, hi=MAX_AREA_M, lo_open=True)
+    height_m: float = _f(20000.0, "north-south extent of the area", lo=0.0, hi=MAX_AREA_M, lo_open=True)
+    cell_m: float = _f(20.0, "side of one grid cell (paper: 20 km / 1000 cells)", lo=1.0, hi=100_000.0)
+    origin_lat_deg: float = _f(-35.363261, "WGS84 latitude of the south-west corner (ArduPilot SITL home); the flat-earth frame stops short of the poles", lo=-85.0, hi=85.0)
     origin_lon_deg: float = _f(149.165230, "WGS84 longitude of the south-west corner", lo=-180.0, hi=180.0)
-    origin_alt_m: float = _f(584.0, "ground altitude AMSL at the origin")
+    origin_alt_m: float = _f(584.0, "ground altitude AMSL at the origin", lo=-500.0, hi=9000.0)
 
     @property
     def nx(self) -> int:
@@ -91,16 +105,16 @@ class Area:
 class UavModel:
     """Performance shared by every UAV (the paper's UAVs are homogeneous)."""
 
-    speed_mps: float = _f(200.0, "ground speed V_u (paper: 200 m/s, 10 cells per step)", lo=0.0, lo_open=True)
-    step_s: float = _f(1.0, "duration of one decision step (paper: targets move 1 cell = 20 m per step at 20 m/s)", lo=0.0, lo_open=True)
-    max_turn_deg: float = _f(45.0, "largest heading change per step, phi_max", lo=0.0, hi=180.0, lo_open=True)
-    detect_radius_m: float = _f(600.0, "sensor radius R_S projected on the ground (paper: 30 cells)", lo=0.0, lo_open=True)
-    attack_radius_m: float = _f(150.0, "strike range R_A: more than half a step, so a UAV cannot step over a target it flies at", lo=0.0, lo_open=True)
-    min_separation_m: float = _f(100.0, "safe distance d_min between two UAVs, half a step", lo=0.0)
-    threat_sense_m: float = _f(1000.0, "a threat is sensed within this distance of its margin circle (more than two turning diameters plus a step)", lo=0.0)
-    threat_margin_ratio: float = _f(1.1, "lambda: a UAV keeps out of lambda * R_T from a threat centre", lo=1.0)
-    track_margin_m: float = _f(0.0, "room the planner leaves for the aircraft's tracking error: its steps and turn circles stay this far inside the area and outside keep-outs (SITL sets it; 0 in the kinematic simulator, whose UAVs fly their steps exactly)", lo=0.0)
-    cruise_alt_m: float = _f(100.0, "flight altitude above the origin, for waypoint export and SITL", lo=0.0, lo_open=True)
+    speed_mps: float = _f(200.0, "ground speed V_u (paper: 200 m/s, 10 cells per step)", lo=1.0, hi=1000.0)
+    step_s: float = _f(1.0, "duration of one decision step (paper: targets move 1 cell = 20 m per step at 20 m/s)", lo=0.01, hi=3600.0)
+    max_turn_deg: float = _f(45.0, "largest heading change per step, phi_max", lo=0.1, hi=180.0)
+    detect_radius_m: float = _f(600.0, "sensor radius R_S projected on the ground (paper: 30 cells)", lo=1.0, hi=MAX_AREA_M)
+    attack_radius_m: float = _f(150.0, "strike range R_A: more than half a step, so a UAV cannot step over a target it flies at", lo=1.0, hi=MAX_AREA_M)
+    min_separation_m: float = _f(100.0, "safe distance d_min between two UAVs, half a step", lo=0.0, hi=MAX_AREA_M)
+    threat_sense_m: float = _f(1000.0, "a threat is sensed within this distance of its margin circle (more than two turning diameters plus a step)", lo=0.0, hi=MAX_AREA_M)
+    threat_margin_ratio: float = _f(1.1, "lambda: a UAV keeps out of lambda * R_T from a threat centre", lo=1.0, hi=10.0)
+    track_margin_m: float = _f(0.0, "room the planner leaves for the aircraft's tracking error: its steps and turn circles stay this far inside the area and outside keep-outs (SITL sets it; 0 in the kinematic simulator, whose UAVs fly their steps exactly)", lo=0.0, hi=MAX_AREA_M)
+    cruise_alt_m: float = _f(100.0, "flight altitude above the origin, for waypoint export and SITL (the vehicle takes targets 10-5000 m above home)", lo=10.0, hi=5000.0)
 
     @property
     def step_m(self) -> float:
@@ -118,48 +132,48 @@ class UavStart:
     """One UAV: where it starts and when it is in the mission."""
 
     id: int = _f(1, "MAVLink system id of the UAV", lo=1, hi=250)
-    x_m: float = _f(0.0, "start position, east of the origin")
-    y_m: float = _f(0.0, "start position, north of the origin")
+    x_m: float = _f(0.0, "start position, east of the origin, within the area")
+    y_m: float = _f(0.0, "start position, north of the origin, within the area")
     heading_deg: float | None = _f(None, "start heading; absent: drawn from the run's seed", lo=-360.0, hi=360.0)
-    join_step: int = _f(0, "step at which the UAV enters the mission", lo=0)
+    join_step: int = _f(0, "step at which the UAV enters the mission", lo=0, hi=MAX_STEPS)
 
 
 @dataclass(frozen=True)
 class AcoParams:
     """Ant-colony search parameters (paper Table 2, and what the paper leaves open)."""
 
-    local_attenuation: float = _f(2.0, "Delta tau_l0 of Eq. 16, pheromone removed at a UAV's own cell per step", lo=0.0)
-    global_update: float = _f(10.0, "Delta tau_g0 of Eq. 17", lo=0.0)
-    alpha: float = _f(2.0, "weight of pheromone in Eq. 18", lo=0.0)
-    beta: float = _f(5.0, "weight of the heuristic in Eq. 18", lo=0.0)
+    local_attenuation: float = _f(2.0, "Delta tau_l0 of Eq. 16, pheromone removed at a UAV's own cell per step", lo=0.0, hi=1e6)
+    global_update: float = _f(10.0, "Delta tau_g0 of Eq. 17", lo=0.0, hi=1e6)
+    alpha: float = _f(2.0, "weight of pheromone in Eq. 18", lo=0.0, hi=20.0)
+    beta: float = _f(5.0, "weight of the heuristic in Eq. 18", lo=0.0, hi=20.0)
     uncertainty_f: float = _f(0.022, "F of Eq. 17", lo=0.0, hi=1.0)
-    stall_steps: int = _f(50, "I_t: steps without coverage growth before escaping to the nearest unsearched cell", lo=1)
-    initial_pheromone: float = _f(10.0, "tau at every cell at the start; one pass of a UAV removes about 7", lo=0.0, lo_open=True)
-    global_interval_steps: int = _f(10, "steps between two global updates (Eq. 17)", lo=1)
-    local_radius_m: float = _f(600.0, "R of Eq. 16; the sensor radius, so pheromone falls where the UAV has looked", lo=0.0, lo_open=True)
-    candidate_headings: int = _f(9, "candidate headings spread evenly over [-phi_max, +phi_max]", lo=2)
+    stall_steps: int = _f(50, "I_t: steps without coverage growth before escaping to the nearest unsearched cell", lo=1, hi=MAX_STEPS)
+    initial_pheromone: float = _f(10.0, "tau at every cell at the start; one pass of a UAV removes about 7", lo=0.0, hi=1e6, lo_open=True)
+    global_interval_steps: int = _f(10, "steps between two global updates (Eq. 17)", lo=1, hi=MAX_STEPS)
+    local_radius_m: float = _f(600.0, "R of Eq. 16; the sensor radius, so pheromone falls where the UAV has looked", lo=1.0, hi=MAX_AREA_M)
+    candidate_headings: int = _f(9, "candidate headings spread evenly over [-phi_max, +phi_max]", lo=2, hi=361)
     exploration_prob: float = _f(0.1, "probability of drawing the candidate in proportion to Eq. 18's score instead of the argmax (ACS rule); the seed's only effect on a straight-target run", lo=0.0, hi=1.0)
-    heuristic_floor: float = _f(0.02, "added to eta, the share of unsearched cells in a candidate's footprint, so pheromone still ranks fully searched candidates", lo=0.0, lo_open=True)
+    heuristic_floor: float = _f(0.02, "added to eta, the share of unsearched cells in a candidate's footprint, so pheromone still ranks fully searched candidates", lo=1e-6, hi=1.0)
 
 
 @dataclass(frozen=True)
 class CommParams:
     """The communication module: what one UAV hears of another."""
 
-    interval_steps: int = _f(1, "steps between two state reports of a UAV", lo=1)
+    interval_steps: int = _f(1, "steps between two state reports of a UAV", lo=1, hi=MAX_STEPS)
     range_m: float = _f(math.inf, "largest distance over which a message arrives (inf: no limit)", lo=0.0, inf_ok=True)
     loss_prob: float = _f(0.0, "probability that a message is lost, independently", lo=0.0, hi=1.0)
-    delay_steps: int = _f(0, "steps a message takes to arrive", lo=0)
-    latency_s: float = _f(0.0, "SITL: the link model's latency between two UAVs, on top of delay_steps; the kinematic simulator adds the whole steps it spans to the delay", lo=0.0)
-    jitter_s: float = _f(0.0, "SITL: a uniform extra delay in [0, jitter_s] per frame (the kinematic simulator has none)", lo=0.0)
-    neighbour_timeout_steps: int = _f(30, "a neighbour unheard for this long is no longer predicted (Eq. 14)", lo=1)
+    delay_steps: int = _f(0, "steps a message takes to arrive", lo=0, hi=MAX_STEPS)
+    latency_s: float = _f(0.0, "SITL: the link model's latency between two UAVs, on top of delay_steps; the kinematic simulator adds the whole steps it spans to the delay", lo=0.0, hi=3600.0)
+    jitter_s: float = _f(0.0, "SITL: a uniform extra delay in [0, jitter_s] per frame (the kinematic simulator has none)", lo=0.0, hi=3600.0)
+    neighbour_timeout_steps: int = _f(30, "a neighbour unheard for this long is no longer predicted (Eq. 14)", lo=1, hi=MAX_STEPS)
 
 
 @dataclass(frozen=True)
 class TargetModel:
     """How targets move."""
 
-    speed_mps: float = _f(20.0, "target speed V_T (paper: 1 cell per step)", lo=0.0)
+    speed_mps: float = _f(20.0, "target speed V_T (paper: 1 cell per step)", lo=0.0, hi=1000.0)
     border: str = _f("reflect", "at the area's edge a target 'reflect's like a billiard ball or 'stop's", choices=("reflect", "stop"))
     random_turn_deg: float = _f(30.0, "a randomly moving target turns by a uniform draw in +-this each step", lo=0.0, hi=180.0)
 
@@ -168,10 +182,10 @@ class TargetModel:
 class Target:
     """One ground target (paper Table 1)."""
 
-    id: int = _f(1, "target label", lo=0)
-    x_m: float = _f(0.0, "start position, east of the origin")
-    y_m: float = _f(0.0, "start position, north of the origin")
-    value: float = _f(10.0, "attack value (Eq. 5)", lo=0.0)
+    id: int = _f(1, "target label", lo=0, hi=65535)
+    x_m: float = _f(0.0, "start position, east of the origin, within the area")
+    y_m: float = _f(0.0, "start position, north of the origin, within the area")
+    value: float = _f(10.0, "attack value (Eq. 5)", lo=0.0, hi=1e6)
     heading_deg: float = _f(0.0, "initial direction of motion", lo=-360.0, hi=360.0)
     motion: str = _f("straight", "'straight' or 'random'", choices=("straight", "random"))
 
@@ -180,17 +194,17 @@ class Target:
 class Threat:
     """A circular threat zone."""
 
-    id: int = _f(1, "threat label", lo=0)
-    x_m: float = _f(0.0, "centre, east of the origin")
-    y_m: float = _f(0.0, "centre, north of the origin")
-    radius_m: float = _f(1000.0, "radius R_T; no UAV may be inside", lo=0.0, lo_open=True)
+    id: int = _f(1, "threat label", lo=0, hi=65535)
+    x_m: float = _f(0.0, "centre, east of the origin", lo=-MAX_AREA_M, hi=2 * MAX_AREA_M)
+    y_m: float = _f(0.0, "centre, north of the origin", lo=-MAX_AREA_M, hi=2 * MAX_AREA_M)
+    radius_m: float = _f(1000.0, "radius R_T; no UAV may be inside", lo=1.0, hi=MAX_AREA_M)
 
 
 @dataclass(frozen=True)
 class Event:
     """Something that happens to a UAV at a step."""
 
-    step: int = _f(0, "step at which it happens", lo=0)
+    step: int = _f(0, "step at which it happens", lo=0, hi=MAX_STEPS)
     uav: int = _f(1, "the UAV's id", lo=1, hi=250)
     kind: str = _f("lost", "'lost': the UAV stops flying and reporting (in SITL its vehicle and planner stop)", choices=("lost",))
 
@@ -199,7 +213,7 @@ class Event:
 class Scenario:
     """A whole mission: area, UAVs, targets, threats and planner parameters."""
 
-    name: str = _f("custom", "name shown in outputs")
+    name: str = _f("custom", "name shown in outputs: one line of at most 100 printable characters")
     steps: int = _f(500, "default number of steps of a run", lo=1, hi=MAX_STEPS)
     area: Area = field(default_factory=Area, metadata={"doc": "the area"})
     uav_model: UavModel = field(default_factory=UavModel, metadata={"doc": "UAV performance"})
@@ -222,6 +236,22 @@ _TABLES = {"area": Area, "uav_model": UavModel, "aco": AcoParams, "comm": CommPa
 _ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat, "event": Event}
 
 
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]{1,64}")
+_SHOW = reprlib.Repr()
+_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 40, 40, 4, 4
+
+
+def show(value) -> str:
+    """A value as an error message quotes it: one short line whatever it holds."""
+    return _SHOW.repr(value)
+
+
+def key_name(key: str) -> str:
+    """A TOML key as an error message names it: as written when bare, quoted otherwise
+    (so a key holding a newline or a very long one still gives one short line)."""
+    return key if isinstance(key, str) and _BARE_KEY.fullmatch(key) else show(key)
+
+
 def _base_type(tp):
     """float | None -> (float, True); int -> (int, False)."""
     args = typing.get_args(tp)
@@ -234,7 +264,7 @@ def _convert(value, tp, where: str):
     base, _ = _base_type(tp)
     if base is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{where}: expected a number, got {value!r}")
+            raise ScenarioError(f"{where}: expected a number, got {show(value)}")
         if math.isnan(value):
             raise ScenarioError(f"{where}: expected a number, got nan")
         return float(value)
@@ -242,23 +272,26 @@ def _convert(value, tp, where: str):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where}: expected an integer, got {value!r}")
+            raise ScenarioError(f"{where}: expected an integer, got {show(value)}")
         return value
     if base is str:
         if not isinstance(value, str):
-            raise ScenarioError(f"{where}: expected a string, got {value!r}")
+            raise ScenarioError(f"{where}: expected a string, got {show(value)}")
         return value
     raise ScenarioError(f"{where}: unsupported field type")  # pragma: no cover - schema bug
 
 
-def _check_range(value, meta, where: str) -> None:
+def check_field(value, meta, where: str) -> None:
+    """ScenarioError ``where: problem`` unless ``value`` is within its field's range."""
     if value is None:
         return
+    if isinstance(value, float) and math.isnan(value):
+        raise ScenarioError(f"{where}: expected a number, got nan")
     if isinstance(value, float) and math.isinf(value) and not meta.get("inf_ok"):
         raise ScenarioError(f"{where}: must be finite, got {value}")
     choices = meta.get("choices")
     if choices is not None and value not in choices:
-        raise ScenarioError(f"{where}: must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        raise ScenarioError(f"{where}: must be one of {', '.join(map(repr, choices))}, got {show(value)}")
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
         op = ">" if meta.get("lo_open") else ">="
@@ -269,17 +302,17 @@ def _check_range(value, meta, where: str) -> None:
 
 def _build(cls, data, where: str):
     if not isinstance(data, dict):
-        raise ScenarioError(f"{where}: expected a table, got {data!r}")
+        raise ScenarioError(f"{where}: expected a table, got {show(data)}")
     hints = typing.get_type_hints(cls)
     names = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(names))
     if unknown:
-        raise ScenarioError(f"{where}.{unknown[0]}: unknown field (known: {', '.join(names)})")
+        raise ScenarioError(f"{where}.{key_name(unknown[0])}: unknown field (known: {', '.join(names)})")
     kwargs = {}
     for key, value in data.items():
         fw = f"{where}.{key}"
         value = _convert(value, hints[key], fw)
-        _check_range(value, names[key].metadata, fw)
+        check_field(value, names[key].metadata, fw)
         kwargs[key] = value
     return cls(**kwargs)
 
@@ -296,14 +329,14 @@ def _scenario_from_dict(data: dict) -> Scenario:
     known = {"name", "steps", "base", *_TABLES, *_ARRAYS}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ScenarioError(f"{unknown[0]}: unknown field (known: {', '.join(sorted(known - {'base'}))})")
+        raise ScenarioError(f"{key_name(unknown[0])}: unknown field (known: {', '.join(sorted(known - {'base'}))})")
     kwargs = {}
     for key in ("name",):
         if key in data:
             kwargs[key] = _convert(data[key], str, key)
     if "steps" in data:
         kwargs["steps"] = _convert(data["steps"], int, "steps")
-        _check_range(kwargs["steps"], {"lo": 1, "hi": MAX_STEPS}, "steps")
+        check_field(kwargs["steps"], {"lo": 1, "hi": MAX_STEPS}, "steps")
     for key, cls in _TABLES.items():
         if key in data:
             kwargs[key] = _build(cls, data[key], key)
@@ -311,7 +344,7 @@ def _scenario_from_dict(data: dict) -> Scenario:
         if key in data:
             items = data[key]
             if not isinstance(items, list):
-                raise ScenarioError(f"{key}: expected an array of tables ([[{key}]]), got {items!r}")
+                raise ScenarioError(f"{key}: expected an array of tables ([[{key}]]), got {show(items)}")
             kwargs[key] = tuple(_build(cls, item, f"{key}[{i}]") for i, item in enumerate(items))
     sc = Scenario(**kwargs)
     _validate(sc)
@@ -322,6 +355,11 @@ def _validate(sc: Scenario) -> None:
     """Checks that span fields; each names the field that breaks it."""
     if not sc.uav:
         raise ScenarioError("uav: a scenario needs at least one [[uav]]")
+    if len(sc.name) > 100 or not sc.name.isprintable():
+        raise ScenarioError(f"name: one line of at most 100 printable characters, got {show(sc.name)}")
+    north = sc.area.origin_lat_deg + math.degrees(sc.area.height_m / EARTH_RADIUS_M)
+    if abs(north) > 89.0:
+        raise ScenarioError(f"area.height_m: the area's north edge would lie at latitude {north:.1f}, beyond +-89")
     w, h = sc.area.width_m, sc.area.height_m
     cells = math.ceil(w / sc.area.cell_m) * math.ceil(h / sc.area.cell_m)
     need = cells * (_GRID_BYTES_PER_CELL_PER_UAV * len(sc.uav) + 1)
@@ -329,6 +367,18 @@ def _validate(sc: Scenario) -> None:
         raise ScenarioError(f"area.cell_m: a {math.ceil(w / sc.area.cell_m):,} x {math.ceil(h / sc.area.cell_m):,} grid "
                             f"for {len(sc.uav)} UAVs would need {_size(need)}, over the budget of "
                             f"{_size(GRID_MEMORY_BUDGET_BYTES)}: use larger cells")
+    # the footprints: each UAV's sensor disk (1 byte a cell) and pheromone kernel (4 bytes),
+    # cropped to the grid, and the float64 arrays that build them
+    reach = max(round(w / sc.area.cell_m), round(h / sc.area.cell_m), 1)
+    n = len(sc.uav)
+    for name, radius, per_uav in (("uav_model.detect_radius_m", sc.uav_model.detect_radius_m, 1),
+                                  ("aco.local_radius_m", sc.aco.local_radius_m, 4)):
+        side = 2 * min(math.floor(radius / sc.area.cell_m), reach) + 1
+        need += side * side * (per_uav * (n + 1) + 24)
+        if need > GRID_MEMORY_BUDGET_BYTES:
+            raise ScenarioError(f"{name}: a footprint of {side:,} x {side:,} cells with the grid would need "
+                                f"{_size(need)}, over the budget of {_size(GRID_MEMORY_BUDGET_BYTES)}: "
+                                "use a smaller radius or larger cells")
     for key in ("uav", "target", "threat"):
         ids = [item.id for item in getattr(sc, key)]
         dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -497,7 +547,7 @@ def _builtin_dict(name: str) -> dict:
 def is_builtin(name: str) -> bool:
     """A name of a built-in scenario: one of BUILTIN_NAMES, or random-N for a whole N >= 0."""
     tail = name[len(GENERATED_PREFIX):] if name.startswith(GENERATED_PREFIX) else None
-    return name in _BUILTINS or (tail is not None and tail.isdigit() and len(tail) <= 9)
+    return name in _BUILTINS or (tail is not None and tail.isascii() and tail.isdigit() and len(tail) <= 9)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -513,7 +563,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     base = data.pop("base", None)
     if base is not None:
         if not isinstance(base, str) or not is_builtin(base):
-            raise ScenarioError(f"{path}: base: unknown built-in {base!r} (built-in: {', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N)")
+            raise ScenarioError(f"{path}: base: unknown built-in {show(base)} (built-in: {', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N)")
         data = _merge(_builtin_dict(base), data)
     return scenario_from_dict(data, str(path))
 
@@ -538,14 +588,22 @@ def scenario_to_toml(sc: Scenario) -> str:
     return tomli_w.dumps(scenario_to_dict(sc))
 
 
+def field_rows(cls, table: str, skip=()) -> list[str]:
+    """Markdown rows ``| table | field | default | range | meaning |`` of a dataclass whose
+    fields were made by :func:`spec_field`."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else ""
+        shown = "absent" if default is None else (f"`{default!r}`" if isinstance(default, str) else f"`{default}`")
+        rows.append(f"| {table} | `{f.name}` | {shown} | {_range_text(f.metadata)} | {f.metadata['doc']} |")
+    return rows
+
+
 def fields_table() -> str:
     """A Markdown table of every scenario field: table, name, default, meaning."""
     rows = ["| table | field | default | range | meaning |", "|---|---|---|---|---|"]
     for key, cls in [("", Scenario), *_TABLES.items(), *(( f"[[{k}]]", c) for k, c in _ARRAYS.items())]:
-        for f in dataclasses.fields(cls):
-            if key == "" and f.name in _TABLES | _ARRAYS:
-                continue
-            default = f.default if f.default is not dataclasses.MISSING else ""
-            shown = "absent" if default is None else (f"`{default!r}`" if isinstance(default, str) else f"`{default}`")
-            rows.append(f"| {key or '(top)'} | `{f.name}` | {shown} | {_range_text(f.metadata)} | {f.metadata['doc']} |")
+        rows += field_rows(cls, key or "(top)", skip=(_TABLES | _ARRAYS) if key == "" else ())
     return "\n".join(rows) + "\n"

@@ -126,11 +126,11 @@ def test_an_infinite_field_is_refused_in_one_line(tmp_path, table, field):
 
 def test_a_grid_over_the_memory_budget_is_refused_before_it_is_built(tmp_path):
     p = tmp_path / "big.toml"
-    p.write_text('base = "paper"\n[area]\ncell_m = 0.001\n')
+    p.write_text('base = "paper"\n[area]\nwidth_m = 1e6\nheight_m = 1e6\ncell_m = 5.0\n')
     with pytest.raises(ScenarioError) as exc:
         load_scenario(str(p))
     msg = str(exc.value)
-    assert msg.startswith(f"{p}: area.cell_m: a 20,000,000 x 20,000,000 grid for 2 UAVs would need") and "over the budget of 2 GiB" in msg
+    assert msg.startswith(f"{p}: area.cell_m: a 200,000 x 200,000 grid for 2 UAVs would need") and "over the budget of 2 GiB" in msg
     # the paper's grid is far within it, and an infinite comm range is still "no limit"
     assert load_scenario("paper").comm.range_m == math.inf
 
