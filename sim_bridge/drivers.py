@@ -29,6 +29,7 @@ from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.links import LinkError, UdpLink, open_link
 from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.mavlink.url import UrlError, parse_url
+from disomp_mav.scenario import key_name, show
 
 from .linkmodel import LinkModel, LinkSettings
 from .router import SEND_ONLY, OutFilter, Router
@@ -67,7 +68,7 @@ class RouterConfig:
 
 def _check_url(url, where: str) -> None:
     if not isinstance(url, str):
-        raise ConfigError(f"{where}: expected an address string, got {url!r}")
+        raise ConfigError(f"{where}: expected an address string, got {show(url)}")
     try:
         parse_url(url)
     except UrlError as exc:
@@ -80,10 +81,10 @@ def _settings(data, where: str) -> LinkSettings:
     names = {f.name: f for f in dataclasses.fields(LinkSettings)}
     for k, v in data.items():
         if k not in names:
-            raise ConfigError(f"{where}.{k}: unknown field (known: {', '.join(names)})")
+            raise ConfigError(f"{where}.{key_name(k)}: unknown field (known: {', '.join(names)})")
         want = bool if names[k].type in ("bool", bool) else float
         if want is bool and not isinstance(v, bool) or want is float and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise ConfigError(f"{where}.{k}: expected {'true or false' if want is bool else 'a number'}, got {v!r}")
+            raise ConfigError(f"{where}.{k}: expected {'true or false' if want is bool else 'a number'}, got {show(v)}")
     try:
         return LinkSettings(**{k: (v if isinstance(v, bool) else float(v)) for k, v in data.items()})
     except ValueError as exc:
@@ -97,11 +98,11 @@ def _out_filter(e: dict, where: str) -> OutFilter | None:
     """An endpoint's outbound filter: ``send_only``, ``allow_msgids_out``, ``addressed_only``."""
     for key in ("send_only", "addressed_only"):
         if not isinstance(e.get(key, False), bool):
-            raise ConfigError(f"{where}.{key}: expected true or false, got {e[key]!r}")
+            raise ConfigError(f"{where}.{key}: expected true or false, got {show(e[key])}")
     ids = e.get("allow_msgids_out")
     if ids is not None and not (isinstance(ids, list) and all(isinstance(i, int) and not isinstance(i, bool)
                                                                and 0 <= i < 1 << 24 for i in ids)):
-        raise ConfigError(f"{where}.allow_msgids_out: expected a list of message ids, got {ids!r}")
+        raise ConfigError(f"{where}.allow_msgids_out: expected a list of message ids, got {show(ids)}")
     if e.get("send_only"):
         return SEND_ONLY
     if ids is None and not e.get("addressed_only"):
@@ -114,12 +115,12 @@ def check_endpoints(eps: list[Endpoint], where: str = "endpoint") -> None:
     seen = set()
     for e in eps:
         if not isinstance(e.name, str) or not _NAME.fullmatch(e.name):
-            raise ConfigError(f"{where} {e.name!r}: {_NAME_RULE}")
+            raise ConfigError(f"{where} {show(e.name)}: {_NAME_RULE}")
         if e.name in seen:
-            raise ConfigError(f"{where} {e.name!r}: two endpoints share the name")
+            raise ConfigError(f"{where} {show(e.name)}: two endpoints share the name")
         seen.add(e.name)
         if e.kind == "onboard" and (isinstance(e.owner, bool) or not isinstance(e.owner, int) or not 1 <= e.owner <= 250):
-            raise ConfigError(f"{where} {e.name!r}: an onboard link needs the sysid (1..250) of its UAV, got {e.owner!r}")
+            raise ConfigError(f"{where} {show(e.name)}: an onboard link needs the sysid (1..250) of its UAV, got {show(e.owner)}")
 
 
 def load_config(path: str | Path) -> RouterConfig:
@@ -145,27 +146,27 @@ def config_from_dict(data: dict) -> RouterConfig:
     known = {"endpoint", "uav", "ground", "seed", "tlog_dir"}
     for k in data:
         if k not in known:
-            raise ConfigError(f"{k}: unknown field (known: {', '.join(sorted(known))})")
+            raise ConfigError(f"{key_name(k)}: unknown field (known: {', '.join(sorted(known))})")
     eps = []
     endpoints = data.get("endpoint", [])
     if not isinstance(endpoints, list):
-        raise ConfigError(f"endpoint: expected a list of [[endpoint]] tables, got {endpoints!r}")
+        raise ConfigError(f"endpoint: expected a list of [[endpoint]] tables, got {show(endpoints)}")
     for i, e in enumerate(endpoints):
         where = f"endpoint[{i}]"
         if not isinstance(e, dict) or "url" not in e or "name" not in e:
             raise ConfigError(f"{where}: needs name and url")
         unknown = sorted(set(e) - _ENDPOINT_KEYS)
         if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown field (known: {', '.join(sorted(_ENDPOINT_KEYS))})")
+            raise ConfigError(f"{where}.{key_name(unknown[0])}: unknown field (known: {', '.join(sorted(_ENDPOINT_KEYS))})")
         if not isinstance(e["name"], str) or not _NAME.fullmatch(e["name"]):
-            raise ConfigError(f"{where}.name: {_NAME_RULE}, not {e['name']!r}")
+            raise ConfigError(f"{where}.name: {_NAME_RULE}, not {show(e['name'])}")
         _check_url(e["url"], f"{where}.url")
         kind = e.get("kind", "ground")
         if kind not in ("ground", "onboard"):
-            raise ConfigError(f"{where}.kind: must be 'ground' or 'onboard', got {kind!r}")
+            raise ConfigError(f"{where}.kind: must be 'ground' or 'onboard', got {show(kind)}")
         owner = e.get("owner")
         if kind == "onboard" and (isinstance(owner, bool) or not isinstance(owner, int) or not 1 <= owner <= 250):
-            raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..250) of its UAV, got {owner!r}")
+            raise ConfigError(f"{where}.owner: an onboard link needs the sysid (1..250) of its UAV, got {show(owner)}")
         if kind == "ground" and owner is not None:
             raise ConfigError(f"{where}.owner: only an onboard link has an owner")
         settings = _settings(e["settings"], f"{where}.settings") if "settings" in e else None
@@ -173,10 +174,10 @@ def config_from_dict(data: dict) -> RouterConfig:
     check_endpoints(eps)
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise ConfigError(f"seed: expected an integer 0..2^63-1, got {seed!r}")
+        raise ConfigError(f"seed: expected an integer 0..2^63-1, got {show(seed)}")
     tlog_dir = data.get("tlog_dir")
-    if tlog_dir is not None and not (isinstance(tlog_dir, str) and tlog_dir):
-        raise ConfigError(f"tlog_dir: expected a folder name, got {tlog_dir!r}")
+    if tlog_dir is not None and not (isinstance(tlog_dir, str) and tlog_dir and "\x00" not in tlog_dir):
+        raise ConfigError(f"tlog_dir: expected a folder name, got {show(tlog_dir)}")
     return RouterConfig(tuple(eps), _settings(data.get("uav", {}), "uav"), _settings(data.get("ground", {}), "ground"),
                         seed, tlog_dir)
 

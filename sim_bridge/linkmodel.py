@@ -11,43 +11,55 @@ taken in a fixed order, so a lockstep run is reproducible.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 from dataclasses import dataclass, field
 
 from disomp_mav.geodesy import EARTH_RADIUS_M
+from disomp_mav.scenario import check_field, field_rows, show, spec_field
 
-__all__ = ["LinkSettings", "LinkModel", "Verdict", "PERFECT"]
+__all__ = ["LinkSettings", "LinkModel", "Verdict", "PERFECT", "settings_table"]
 
+
+
+_P = {"lo": 0.0, "hi": 1.0}  # a probability
+MAX_DELAY_S = 3600.0  # latency, jitter and queueing: an hour is more than any link holds a frame
 
 
 @dataclass(frozen=True)
 class LinkSettings:
-    """How one kind of hop behaves. Probabilities in [0, 1], times in seconds."""
+    """How one kind of hop behaves: the ``[uav]``, ``[ground]`` and per-endpoint
+    ``settings`` tables of a router config (``docs/router.md`` has their table)."""
 
-    range_m: float = math.inf
-    loss_prob: float = 0.0                 # independent loss
-    burst: bool = False                    # Gilbert-Elliott instead of independent loss
-    ge_good_to_bad_prob: float = 0.01      # per frame, good -> bad
-    ge_bad_to_good_prob: float = 0.25      # per frame, bad -> good
-    ge_loss_good_prob: float = 0.0
-    ge_loss_bad_prob: float = 1.0
-    latency_s: float = 0.0
-    jitter_s: float = 0.0                  # uniform in [0, jitter_s] on top of the latency
-    bandwidth_Bps: float = math.inf        # bytes per second into the receiving link
-    max_queue_s: float = 1.0               # frames that would wait longer are dropped
+    range_m: float = spec_field(math.inf, "largest UAV-to-UAV distance a frame crosses (inf: no limit)", lo=0.0, inf_ok=True)
+    loss_prob: float = spec_field(0.0, "probability that a frame is lost, independently", **_P)
+    burst: bool = spec_field(False, "Gilbert-Elliott bursts (the ge_ fields) instead of independent loss")
+    ge_good_to_bad_prob: float = spec_field(0.01, "per frame, the chance the channel turns bad", **_P)
+    ge_bad_to_good_prob: float = spec_field(0.25, "per frame, the chance the channel turns good again", **_P)
+    ge_loss_good_prob: float = spec_field(0.0, "loss probability while good", **_P)
+    ge_loss_bad_prob: float = spec_field(1.0, "loss probability while bad", **_P)
+    latency_s: float = spec_field(0.0, "delay of every frame", lo=0.0, hi=MAX_DELAY_S)
+    jitter_s: float = spec_field(0.0, "a uniform extra delay in [0, jitter_s] per frame", lo=0.0, hi=MAX_DELAY_S)
+    bandwidth_Bps: float = spec_field(math.inf, "bytes per second into the receiving link (inf: no cap)", lo=0.0,
+                                      lo_open=True, inf_ok=True)
+    max_queue_s: float = spec_field(1.0, "a frame that would wait longer than this behind the bandwidth cap is dropped",
+                                    lo=0.0, hi=MAX_DELAY_S)
 
     def __post_init__(self):
-        for name in ("loss_prob", "ge_good_to_bad_prob", "ge_bad_to_good_prob", "ge_loss_good_prob", "ge_loss_bad_prob"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name}: must be in [0, 1], got {v}")
-        for name in ("range_m", "latency_s", "jitter_s", "bandwidth_Bps", "max_queue_s"):
-            v = getattr(self, name)
-            if not v >= 0:  # NaN too
-                raise ValueError(f"{name}: must be >= 0, got {v}")
-            if math.isinf(v) and name not in ("range_m", "bandwidth_Bps"):  # those two: inf is "no limit"
-                raise ValueError(f"{name}: must be finite, got {v}")
+        """ValueError ``field: problem`` for a value outside its range (NaN included)."""
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("bool", bool):
+                if not isinstance(v, bool):
+                    raise ValueError(f"{f.name}: expected true or false, got {show(v)}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"{f.name}: expected a number, got {show(v)}")
+            check_field(float(v), f.metadata, f.name)
+        if self.burst and self.ge_good_to_bad_prob + self.ge_bad_to_good_prob == 0.0:
+            raise ValueError("ge_bad_to_good_prob: with burst, the channel must be able to change state "
+                             "(ge_good_to_bad_prob + ge_bad_to_good_prob > 0)")
 
     @property
     def long_run_loss(self) -> float:
@@ -59,6 +71,12 @@ class LinkSettings:
 
 
 PERFECT = LinkSettings()
+
+
+def settings_table() -> str:
+    """The Markdown table of the link settings, as ``docs/router.md`` shows it."""
+    rows = ["| table | field | default | range | meaning |", "|---|---|---|---|---|"]
+    return "\n".join(rows + field_rows(LinkSettings, "[uav], [ground], settings")) + "\n"
 
 
 @dataclass(frozen=True)

@@ -259,10 +259,20 @@ def test_the_readme_router_config_loads(pytestconfig, tmp_path):
     assert [(e.name, e.kind, e.owner) for e in cfg.endpoints] == [("uav1", "onboard", 1), ("gcs", "ground", None)]
 
 
+def test_every_router_config_field_is_documented_in_docs(pytestconfig):
+    from sim_bridge.drivers import _ENDPOINT_KEYS
+    from sim_bridge.linkmodel import settings_table
+
+    docs = (pytestconfig.rootpath / "docs" / "router.md").read_text()
+    assert settings_table() in docs, "docs/router.md is out of date: paste sim_bridge.linkmodel.settings_table()"
+    for key in sorted(_ENDPOINT_KEYS) + ["seed", "tlog_dir"]:
+        assert f"| `{key}` |" in docs, key
+
+
 def test_bad_router_configs_are_one_line(tmp_path):
     from sim_bridge.drivers import ConfigError, load_config
 
-    for text, expected in (("[uav]\nloss_prob = 1.5\n", "uav.loss_prob: must be in [0, 1]"),
+    for text, expected in (("[uav]\nloss_prob = 1.5\n", "uav.loss_prob: must be <= 1, got 1.5"),
                            ("[uav]\nrange = 3\n", "uav.range: unknown field"),
                            ("[[endpoint]]\nname = 'a'\nurl = 'serial:/dev/x:1'\n", "endpoint[0].url"),
                            ("[[endpoint]]\nname = 'a'\nurl = 'udpin:1.2.3.4:5'\nkind = 'onboard'\n", "endpoint[0].owner"),

@@ -147,7 +147,7 @@ def test_a_tlog_holds_only_frames_pymavlink_reads_so_it_loses_none(tmp_path):
      "two endpoints share the name"),
     ("[[endpoint]]\nname = 'a'\nurl = 'udpin:127.0.0.1:0'\nkind = 'onboard'\nowner = true\n", "endpoint[0].owner"),
     ("[[endpoint]]\nname = 'a'\nurl = 'udpin:127.0.0.1:0'\nkind = 'onboard'\nowner = 999\n", "(1..250)"),
-    ("[uav]\nlatency_s = nan\n", "uav.latency_s: must be >= 0, got nan"),
+    ("[uav]\nlatency_s = nan\n", "uav.latency_s: expected a number, got nan"),
     ("[uav]\njitter_s = inf\n", "uav.jitter_s: must be finite"),
     ("endpoint = 5\n", "endpoint: expected a list"),
     ("[[endpoint]]\nname = 'a'\nurl = 5\n", "endpoint[0].url: expected an address string"),
@@ -177,8 +177,8 @@ def test_a_router_config_that_is_not_utf8_is_one_line(tmp_path):
 @pytest.mark.parametrize("argv, says", [
     (["router", "--no-gcs", "--udpin", "../../x=127.0.0.1:0"], "endpoint '../../x': a name is"),
     (["router", "--no-gcs", "--udpin", "a=127.0.0.1:0", "--udpout", "a=127.0.0.1:9"], "two endpoints share the name"),
-    (["router", "--no-gcs", "--udpin", "a=127.0.0.1:0", "--onboard", "a=0"], "SYSID 1..250"),
-    (["router", "--no-gcs", "--udpin", "a=127.0.0.1:0", "--onboard", "a=999"], "SYSID 1..250"),
+    (["router", "--no-gcs", "--udpin", "a=127.0.0.1:0", "--onboard", "a=0"], "must be 1..250, got 0"),
+    (["router", "--no-gcs", "--udpin", "a=127.0.0.1:0", "--onboard", "a=999"], "must be 1..250, got 999"),
 ])
 def test_bad_router_flags_are_one_line(argv, says, capsys):
     from sim_bridge.cli import main

@@ -54,7 +54,7 @@ class Url:
 def _serial(text: str, device: str, baud: str | None) -> Url:
     if baud is None or baud == "":
         return Url("serial", device=device, baud=_DEFAULT_BAUD)
-    if not baud.isdigit() or int(baud) <= 0:
+    if not (baud.isascii() and baud.isdigit()) or int(baud) <= 0:
         raise UrlError(f"{text}: baud rate {baud!r} is not a positive integer")
     return Url("serial", device=device, baud=int(baud))
 
@@ -64,6 +64,8 @@ def parse_url(text: str) -> Url:
     if not isinstance(text, str) or not text.strip():
         raise UrlError(f"{text!r}: empty address (expected {URL_HELP})")
     raw = text.strip()
+    if not raw.isprintable():
+        raise UrlError(f"{text!r}: an address holds no control characters (expected {URL_HELP})")
     s = raw
     if s.startswith("serial://"):
         s = s[len("serial://"):]
@@ -84,7 +86,7 @@ def parse_url(text: str) -> Url:
     if kind not in _NET_KINDS:
         raise UrlError(f"{raw}: unknown link type {kind!r} (expected {URL_HELP})")
     kind = _NET_KINDS[kind]
-    if not port.isdigit():
+    if not (port.isascii() and port.isdigit()):
         raise UrlError(f"{raw}: port {port!r} is not a number")
     port_n = int(port)
     if port_n > 65535 or (port_n == 0 and kind not in _LISTENING):
