@@ -182,6 +182,7 @@ def test_benchmark_command_writes_json_and_table(tmp_path, capsys):
     (["--seeds", "a-b"], "--seeds: expected"),
     (["--family", "9-3"], "--family: 9-3 is empty"),
     (["--family", "all"], "--family: expected"),
+    (["--seeds", "0-99999999999"], "at most 100,000 numbers"),
     (["--scenarios", "", "--family", "none"], "nothing to run"),
     (["--planners", "disomp,ants"], "unknown planner 'ants'"),
     (["--scenarios", "nowhere"], "nowhere: unknown scenario"),

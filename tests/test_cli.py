@@ -85,7 +85,7 @@ def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
     (["agent", "--sysid", "9", "--connect", "udpout:127.0.0.1:14551"], "scenario paper has no UAV 9"),
     (["fly", "--connect", "3=udpout:127.0.0.1:14551"], "scenario paper has no UAV 3"),
     (["fly", "--connect", "1=udpout:127.0.0.1:14551", "--connect", "1=udpout:127.0.0.1:14552"], "UAV 1 given twice"),
-    (["vehicle", "--home=-35.36,149.16,nan"], "--home: -35.36,149.16,nan is not a WGS84 position"),
+    (["vehicle", "--home=-35.36,149.16,nan"], "--home: '-35.36,149.16,nan' is not a WGS84 position"),
     (["vehicle", "--param", "ROLL_LIMIT_DEG=500"], "ROLL_LIMIT_DEG=500 refused"),
     (["vehicle", "--param", "WARP_DRIVE=1"], "unknown parameter 'WARP_DRIVE'"),
     (["vehicle", "--alt-agl-m", "-5"], "--alt-agl-m: must be a positive number"),
@@ -103,12 +103,10 @@ def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
     ["sitl", "--steps", "0"], ["vehicle", "--connect", "udpin:127.0.0.1"], ["world", "--duration-s", "nan"],
     ["vehicle", "--gcs-sysid", "0"], ["vehicle", "--gcs-sysid", "x"],
 ])
-def test_bad_arguments_are_refused_by_the_parser(argv, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert "error:" in err and "Traceback" not in err
+def test_bad_arguments_are_refused_by_the_parser_in_one_line(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"disomp {argv[0]}: error: argument {argv[1]}")
 
 
 @pytest.mark.parametrize("kind", ["udpin", "tcpin"])
@@ -135,9 +133,8 @@ def test_a_negative_home_is_taken_as_written(capsys):
 
 
 def test_steps_beyond_the_limit_are_refused_by_the_parser(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["run", "--scenario", "paper", "--steps", "1000000000000", "--out", "x"])
-    assert exc.value.code == 2 and "must be <= 1,000,000" in capsys.readouterr().err
+    assert main(["run", "--scenario", "paper", "--steps", "1000000000000", "--out", "x"]) == 2
+    assert "must be <= 1,000,000" in capsys.readouterr().err
 
 
 def test_a_run_leaves_no_earlier_runs_file_beside_its_own(tmp_path, capsys):

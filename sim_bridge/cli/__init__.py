@@ -11,15 +11,16 @@ from disomp_mav.mavlink.url import UrlError
 from disomp_mav.scenario import ScenarioError
 
 from ..drivers import ConfigError
+from .common import OneLineParser
 from . import agent, benchmark, campaign, fly, router, run, scenario, sitl, vehicle, world
 
-__all__ = ["main"]
+__all__ = ["main", "parse_args"]
 
 _COMMANDS = (run, campaign, benchmark, sitl, fly, agent, vehicle, router, world, scenario)
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="disomp", description="DISOMP cooperative search-and-attack planning for fixed-wing UAVs.")
+    ap = OneLineParser(prog="disomp", description="DISOMP cooperative search-and-attack planning for fixed-wing UAVs.")
     sub = ap.add_subparsers(dest="command", required=True)
     for mod in _COMMANDS:
         mod.add_parser(sub)
@@ -45,9 +46,17 @@ def _join_signed_values(argv: list[str]) -> list[str]:
     return out
 
 
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The command line as the commands get it: every value typed and checked, or SystemExit
+    (2 after one line on stderr; 0 after --help)."""
+    return _parser().parse_args(_join_signed_values(list(argv)))
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = _join_signed_values(list(sys.argv[1:] if argv is None else argv))
-    args = _parser().parse_args(argv)
+    try:
+        args = parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exc:  # --help (0), or a refusal already said in one line (2)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return args.func(args)
     except (ScenarioError, ConfigError, UrlError, LinkError) as exc:

@@ -6,7 +6,7 @@ import json
 
 from disomp_mav.agent import PLANNERS
 
-from .common import (URL_HELP, UserError, add_clock_args, steps_int, seed_int, shared_pacer, speedup, stop_on_sigterm,
+from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int, stop_on_sigterm,
                      sysid, url)
 
 
@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
-    p.add_argument("--airspeed-mps", type=speedup, default=None, help="the airspeed to fly, instead of the airframe's")
+    p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the airspeed to fly, instead of the airframe's")
     p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition",
                    help="guided waypoints as COMMAND_INT DO_REPOSITION (ArduPlane) or MISSION_ITEM_INT current=2")
     p.add_argument("--at-end", choices=("loiter", "rtl", "none"), default="loiter",

@@ -3,24 +3,43 @@ family of generated missions no tuning used, with a test for each pair."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from disomp_mav.agent import PLANNERS
 
-from .common import UserError, positive_int, steps_int
+from .common import UserError, planner_list, positive_int, steps_int
 
 
-def _numbers(text: str, option: str = "--seeds") -> list[int]:
-    out = []
+MAX_RUNS_LISTED = 100_000  # seeds or missions one option may list
+
+
+def number_list(text: str) -> list[int]:
+    """A-B or A,B,C (whole numbers 0..2^63-1, at most MAX_RUNS_LISTED of them)."""
+    out: list[int] = []
     for part in text.split(","):
         a, sep, b = part.partition("-")
-        if not a.strip().isdigit() or (sep and not b.strip().isdigit()):
-            raise UserError(f"{option}: expected A-B or A,B,C (whole numbers), got {text!r}")
+        a, b = a.strip(), b.strip()
+        if not (a.isascii() and a.isdigit()) or (sep and not (b.isascii() and b.isdigit())):
+            raise argparse.ArgumentTypeError(f"expected A-B or A,B,C (whole numbers), got {text!r}")
         lo, hi = int(a), int(b) if sep else int(a)
         if hi < lo:
-            raise UserError(f"{option}: {part} is empty")
+            raise argparse.ArgumentTypeError(f"{part.strip()} is empty")
+        if hi >= 2**63 or len(out) + hi - lo + 1 > MAX_RUNS_LISTED:
+            raise argparse.ArgumentTypeError(f"{text!r}: at most {MAX_RUNS_LISTED:,} numbers, each below 2^63")
         out += range(lo, hi + 1)
     return out
+
+
+number_list.admits = f"at most {MAX_RUNS_LISTED:,} whole numbers, each below 2^63"
+
+
+def family_list(text: str) -> list[int]:
+    """Like :func:`number_list`, or 'none'."""
+    return [] if text.strip().lower() == "none" else number_list(text)
+
+
+family_list.admits = number_list.admits + ", or none"
 
 
 def add_parser(sub) -> None:
@@ -28,9 +47,9 @@ def add_parser(sub) -> None:
 
     p = sub.add_parser("benchmark", help="every planner on the paper's cases and on generated random-N missions, with a test per pair")
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help="comma-separated names or files")
-    p.add_argument("--planners", default=",".join(PLANNERS))
-    p.add_argument("--seeds", default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
-    p.add_argument("--family", default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
+    p.add_argument("--planners", type=planner_list, default=",".join(PLANNERS))
+    p.add_argument("--seeds", type=number_list, default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
+    p.add_argument("--family", type=family_list, default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
                    help="generated missions random-N, each flown once per planner on seed N: A-B or A,B,C, or 'none' "
                    "(default: missions no tuning used)")
     p.add_argument("--steps", type=steps_int, default=500)
@@ -51,15 +70,11 @@ def main(args) -> int:
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     for s in scenarios:
         load_scenario(s)  # a bad name or file stops here, before any run
-    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
-    bad = [p for p in planners if p not in PLANNERS]
-    if bad or not planners:
-        raise UserError(f"--planners: unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
+    planners = args.planners
     against = args.against or ("disomp+" if "disomp+" in planners else planners[0])
     if against not in planners:
         raise UserError(f"--against: {against!r} is not one of --planners ({', '.join(planners)})")
-    seeds = _numbers(args.seeds)
-    family = [] if args.family.strip().lower() == "none" else _numbers(args.family, "--family")
+    seeds, family = args.seeds, args.family
     if not scenarios and not family:
         raise UserError("nothing to run: no --scenarios and --family none")
     result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=sys.stderr.isatty(),

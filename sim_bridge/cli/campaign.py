@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import sys
 
-from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
 
-from .common import UserError, positive_int, steps_int
+from .common import planner_list, positive_int, steps_int
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("campaign", help="seeds 0..N-1 of several planners, on all cores")
     p.add_argument("--scenario", default="paper")
-    p.add_argument("--planners", default="disomp,scan")
+    p.add_argument("--planners", type=planner_list, default="disomp,scan")
     p.add_argument("--runs", type=positive_int, default=20)
     p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
@@ -25,10 +24,7 @@ def main(args) -> int:
     from disomp_mav.campaign import run_campaign, write_campaign
 
     sc = load_scenario(args.scenario)
-    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
-    bad = [p for p in planners if p not in PLANNERS]
-    if bad or not planners:
-        raise UserError(f"--planners: unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
+    planners = args.planners
     from disomp_mav.outputs import prepare_out
 
     prepare_out(args.out, ("campaign.json",))

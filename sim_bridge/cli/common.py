@@ -8,11 +8,29 @@ import math
 from disomp_mav.mavlink.url import URL_HELP, UrlError, parse_url
 from disomp_mav.scenario import MAX_STEPS, ScenarioError
 
-__all__ = ["UserError", "positive_int", "steps_int", "seed_int", "speedup", "url", "sysid", "gcs_sysid", "add_clock_args"]
+__all__ = ["UserError", "OneLineParser", "positive_int", "steps_int", "seed_int", "speedup", "positive_float",
+           "finite_float", "nonnegative_float", "home", "url", "sysid", "gcs_sysid", "sysid_url", "name_address",
+           "name_sysid", "name_value", "planner_list", "add_clock_args"]
 
 
 class UserError(ScenarioError):
     """Bad input from the command line: printed as one line, exit status 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line on stderr, exit status 2, as the
+    command's other errors are (argparse's own prints the whole usage first); each option's
+    help ends with what its type admits (the type's ``admits`` text)."""
+
+    def add_argument(self, *args, **kwargs):
+        admits = getattr(kwargs.get("type"), "admits", None)
+        if admits and kwargs.get("help") is not argparse.SUPPRESS:
+            kwargs["help"] = f"{kwargs['help']} [{admits}]" if kwargs.get("help") else f"[{admits}]"
+        return super().add_argument(*args, **kwargs)
+
+    def error(self, message: str):
+        text = " ".join(message.split())  # a value quoted in the message never breaks the line
+        self.exit(2, f"{self.prog}: error: {text} (--help for usage)\n")
 
 
 def _whole(text: str, lo: int, hi: int | None = None) -> int:
@@ -40,14 +58,48 @@ def seed_int(text: str) -> int:
     return _whole(text, 0)
 
 
-def speedup(text: str) -> float:
+def finite_float(text: str) -> float:
+    """A finite number (NaN and inf refused)."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return v
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    v = finite_float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number >= 0."""
+    v = finite_float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+speedup = positive_float  # virtual seconds per wall second
+
+
+def home(text: str) -> tuple[float, float, float]:
+    """LAT,LON,ALT_M: a WGS84 position, the altitude AMSL in metres (-500..9000)."""
+    parts = text.split(",")
+    try:
+        lat, lon, alt = (float(v) for v in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON,ALT_M, got {text!r}") from None
+    if not (all(math.isfinite(v) for v in (lat, lon, alt)) and -90 <= lat <= 90 and -180 <= lon <= 180
+            and -500 <= alt <= 9000):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a WGS84 position (latitude -90..90, longitude "
+                                         "-180..180, altitude -500..9000 m)")
+    return lat, lon, alt
 
 
 def _system_id(text: str, hi: int) -> int:
@@ -78,11 +130,71 @@ def url(text: str) -> str:
     return text
 
 
+def sysid_url(text: str) -> tuple[int, str]:
+    """SYSID=URL: a UAV's system id and a link address."""
+    sid, sep, addr = text.partition("=")
+    if not sep or not addr:
+        raise argparse.ArgumentTypeError(f"expected SYSID=URL, got {text!r}")
+    return sysid(sid), url(addr)
+
+
+def name_address(text: str) -> tuple[str, str]:
+    """NAME=HOST:PORT: an endpoint's name and where it is (the router checks the name)."""
+    name, sep, addr = text.partition("=")
+    if not sep or not name or not addr:
+        raise argparse.ArgumentTypeError(f"expected NAME=HOST:PORT, got {text!r}")
+    return name, addr
+
+
+def name_sysid(text: str) -> tuple[str, int]:
+    """NAME=SYSID: an endpoint and the UAV it is onboard."""
+    name, sep, sid = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=SYSID, got {text!r}")
+    return name, sysid(sid)
+
+
+def name_value(text: str) -> tuple[str, float]:
+    """NAME=VALUE with a finite number: a parameter at start (the name upper-cased)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        v = finite_float(value)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with a finite number, got {text!r}") from None
+    return name.strip().upper(), v
+
+
+def planner_list(text: str) -> list[str]:
+    """Comma-separated planner names, each known."""
+    from disomp_mav.agent import PLANNERS
+
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    bad = [p for p in names if p not in PLANNERS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
+    return names
+
+
+def _admits(fn, text: str):
+    fn.admits = text
+    return fn
+
+
+for _fn, _text in ((steps_int, f"1..{MAX_STEPS:,}"), (positive_int, ">= 1"), (seed_int, ">= 0"),
+                   (finite_float, "a finite number"), (positive_float, "a finite number > 0"),
+                   (nonnegative_float, "a finite number >= 0"), (home, "latitude -90..90, longitude -180..180, altitude -500..9000 m"),
+                   (sysid, "1..250"), (gcs_sysid, "1..255"), (sysid_url, "SYSID 1..250"), (name_sysid, "SYSID 1..250"),
+                   (name_value, "a finite VALUE")):
+    _admits(_fn, _text)
+
+
 def add_clock_args(p: argparse.ArgumentParser) -> None:
     """--speedup, and how a launcher hands its processes one clock: a fixed origin, or a file
     that will hold it once every process has said it is ready (by creating its ready file)."""
     p.add_argument("--speedup", type=speedup, default=1.0, help="virtual seconds per wall second")
-    p.add_argument("--wall-origin", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--wall-origin", type=finite_float, default=None, help=argparse.SUPPRESS)
     p.add_argument("--wall-origin-file", default=None, help=argparse.SUPPRESS)
     p.add_argument("--ready-file", default=None, help=argparse.SUPPRESS)
 

@@ -7,19 +7,19 @@ import sys
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
 
-from .common import URL_HELP, UserError, steps_int, seed_int, speedup, stop_on_sigterm, url
+from .common import URL_HELP, UserError, positive_float, seed_int, speedup, steps_int, stop_on_sigterm, sysid_url, url
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("fly", help="run the agents and the world against autopilots that are already flying")
     p.add_argument("--scenario", default="paper")
-    p.add_argument("--connect", action="append", default=[], metavar="SYSID=URL", required=True,
+    p.add_argument("--connect", action="append", type=sysid_url, default=[], metavar="SYSID=URL", required=True,
                    help=f"UAV SYSID's autopilot: {URL_HELP} (ArduPilot SITL: tcp:127.0.0.1:5760 + 10 x instance)")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
     p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="whose cruise airspeed sets the step, unless --airspeed-mps")
-    p.add_argument("--airspeed-mps", type=speedup, default=None, help="the airspeed the aircraft fly (DO_CHANGE_SPEED)")
+    p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the airspeed the aircraft fly (DO_CHANGE_SPEED)")
     p.add_argument("--speedup", type=speedup, default=1.0, help="the autopilots' simulation speed-up (1 for real aircraft)")
     p.add_argument("--gcs", type=url, default=None, help="also route everything to a ground station here")
     p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition")
@@ -36,13 +36,10 @@ def main(args) -> int:
 
     sc = load_scenario(args.scenario)
     connects = {}
-    for spec in args.connect:
-        sid, _, addr = spec.partition("=")
-        if not sid.isdigit() or not 1 <= int(sid) <= 250 or not addr:
-            raise UserError(f"--connect: expected SYSID=URL, got {spec!r}")
-        if int(sid) in connects:
+    for sid, addr in args.connect:
+        if sid in connects:
             raise UserError(f"--connect: UAV {sid} given twice")
-        connects[int(sid)] = url(addr)
+        connects[sid] = addr
     plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
                      airspeed_mps=args.airspeed_mps)
     print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s "

@@ -7,21 +7,21 @@ import os
 import signal
 from pathlib import Path
 
-from .common import add_clock_args, shared_pacer, speedup, stop_on_sigterm
+from .common import add_clock_args, name_address, name_sysid, positive_float, seed_int, shared_pacer, stop_on_sigterm
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("router", help="route MAVLink between vehicles, planners and ground stations, with a link model")
     p.add_argument("--config", help="TOML file: [uav], [ground], seed, tlog_dir, [[endpoint]]")
-    p.add_argument("--udpin", action="append", default=[], metavar="NAME=HOST:PORT", help="wait for a client on its own port")
-    p.add_argument("--udpout", action="append", default=[], metavar="NAME=HOST:PORT", help="send to a fixed address")
-    p.add_argument("--tcp", action="append", default=[], metavar="NAME=HOST:PORT", help="TCP server; each client is a link")
-    p.add_argument("--onboard", action="append", default=[], metavar="NAME=SYSID", help="mark endpoint NAME as onboard UAV SYSID")
+    p.add_argument("--udpin", action="append", type=name_address, default=[], metavar="NAME=HOST:PORT", help="wait for a client on its own port")
+    p.add_argument("--udpout", action="append", type=name_address, default=[], metavar="NAME=HOST:PORT", help="send to a fixed address")
+    p.add_argument("--tcp", action="append", type=name_address, default=[], metavar="NAME=HOST:PORT", help="TCP server; each client is a link")
+    p.add_argument("--onboard", action="append", type=name_sysid, default=[], metavar="NAME=SYSID", help="mark endpoint NAME as onboard UAV SYSID")
     p.add_argument("--gcs-host", default="0.0.0.0", help="address of the ground station port 14550")
     p.add_argument("--no-gcs", action="store_true", help="no ground station port")
     p.add_argument("--tlog-dir", help="write one tlog per link and a merged one here")
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--duration-s", type=speedup, default=None)
+    p.add_argument("--seed", type=seed_int, default=None)
+    p.add_argument("--duration-s", type=positive_float, default=None)
     p.add_argument("--ports-file", help="once bound, write each endpoint's local port here (JSON)")
     p.add_argument("--stats-file", help="at exit, write each link's statistics here (JSON)")
     add_clock_args(p)
@@ -35,17 +35,11 @@ def main(args) -> int:
 
     cfg = load_config(args.config) if args.config else config_from_dict({})
     eps = list(cfg.endpoints)
-    owners = {}
-    for spec in args.onboard:
-        name, _, sid = spec.partition("=")
-        if not sid.isdigit() or not 1 <= int(sid) <= 250:
-            raise ConfigError(f"--onboard: expected NAME=SYSID with SYSID 1..250, got {spec!r}")
-        owners[name] = int(sid)
+    owners = dict(args.onboard)
+    if len(owners) < len(args.onboard):
+        raise ConfigError("--onboard: an endpoint given twice")
     for flag, mode in (("udpin", "udpin"), ("udpout", "udpout"), ("tcp", "tcpin")):
-        for spec in getattr(args, flag):
-            name, _, addr = spec.partition("=")
-            if not name or not addr:
-                raise ConfigError(f"--{flag}: expected NAME=HOST:PORT, got {spec!r}")
+        for name, addr in getattr(args, flag):
             kind = "onboard" if name in owners else "ground"
             eps.append(Endpoint(name, f"{mode}:{addr}", kind, owners.get(name)))
     missing = sorted(set(owners) - {e.name for e in eps})

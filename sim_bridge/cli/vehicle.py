@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
-from .common import URL_HELP, UserError, add_clock_args, gcs_sysid, shared_pacer, speedup, stop_on_sigterm, sysid, url
+from .common import (URL_HELP, UserError, add_clock_args, finite_float, gcs_sysid, home, name_value, nonnegative_float,
+                     positive_float, shared_pacer, stop_on_sigterm, sysid, url)
 
-__all__ = ["add_parser", "main", "parse_params"]
+__all__ = ["add_parser", "main"]
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("vehicle", help="fly one simulated ArduPlane-like vehicle (JSBSim) over MAVLink")
     p.add_argument("--sysid", type=sysid, default=1)
     p.add_argument("--airframe", default="disomp_uav")
-    p.add_argument("--home", default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
-    p.add_argument("--heading-deg", type=float, default=0.0, help="start heading, compass degrees")
-    p.add_argument("--alt-agl-m", type=float, default=100.0, help="start altitude above home")
+    p.add_argument("--home", type=home, default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
+    p.add_argument("--heading-deg", type=finite_float, default=0.0, help="start heading, compass degrees")
+    p.add_argument("--alt-agl-m", type=positive_float, default=100.0, help="start altitude above home")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
     p.add_argument("--gcs-sysid", type=gcs_sysid, default=None,
                    help="the ground station's sysid (SYSID_MYGCS, default 255; MAVSDK's is 245): with SYSID_ENFORCE "
@@ -25,27 +25,12 @@ def add_parser(sub) -> None:
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing with this secret key (32 bytes, or 64 hex digits): frames sent are signed, "
                         "and only rightly signed ones are heard (SETUP_SIGNING from the ground station changes the key)")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+    p.add_argument("--param", action="append", type=name_value, default=[], metavar="NAME=VALUE",
                    help="set an ArduPlane parameter at start (e.g. ROLL_LIMIT_DEG=12.3), as a SITL defaults file does")
     add_clock_args(p)
-    p.add_argument("--start-s", type=float, default=0.0, help=argparse.SUPPRESS)  # its mission start time
-    p.add_argument("--duration-s", type=speedup, default=None, help="stop after this much flight time")
+    p.add_argument("--start-s", type=nonnegative_float, default=0.0, help=argparse.SUPPRESS)  # its mission start time
+    p.add_argument("--duration-s", type=positive_float, default=None, help="stop after this much flight time")
     p.set_defaults(func=main)
-
-
-def parse_params(specs: list[str]) -> dict[str, float]:
-    """NAME=VALUE pairs; a bad one is a one-line error."""
-    out = {}
-    for spec in specs:
-        name, sep, value = spec.partition("=")
-        try:
-            v = float(value)
-        except ValueError:
-            v = math.nan
-        if not sep or not name or not math.isfinite(v):
-            raise UserError(f"--param: expected NAME=VALUE with a number, got {spec!r}")
-        out[name.strip().upper()] = v
-    return out
 
 
 def main(args) -> int:
@@ -59,17 +44,8 @@ def main(args) -> int:
 
     if args.airframe not in AIRFRAMES:
         raise UserError(f"--airframe: unknown airframe {args.airframe!r} (known: {', '.join(AIRFRAMES)})")
-    try:
-        lat, lon, alt = (float(v) for v in args.home.split(","))
-    except ValueError:
-        raise UserError(f"--home: expected LAT,LON,ALT_M, got {args.home!r}") from None
-    if not all(math.isfinite(v) for v in (lat, lon, alt)) or not (-90 <= lat <= 90 and -180 <= lon <= 180):
-        raise UserError(f"--home: {args.home} is not a WGS84 position")
-    if not math.isfinite(args.heading_deg):
-        raise UserError(f"--heading-deg: expected a number, got {args.heading_deg}")
-    if not (math.isfinite(args.alt_agl_m) and args.alt_agl_m > 0):
-        raise UserError(f"--alt-agl-m: must be a positive number of metres, got {args.alt_agl_m}")
-    params = parse_params(args.param)
+    lat, lon, alt = args.home
+    params = dict(args.param)
     if args.gcs_sysid is not None:
         params["SYSID_MYGCS"] = args.gcs_sysid
     for name in params:

@@ -2,21 +2,22 @@
 
 from __future__ import annotations
 
-from .common import URL_HELP, UserError, add_clock_args, steps_int, seed_int, shared_pacer, speedup, stop_on_sigterm, url
+from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int, stop_on_sigterm,
+                     sysid_url, url)
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("world", help="the ground truth: targets, threats, sensing, strikes, ADSB_VEHICLE")
     p.add_argument("--scenario", default="paper")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14560", help=f"the world's link to the router: {URL_HELP}")
-    p.add_argument("--uav-link", action="append", default=[], metavar="SYSID=URL",
+    p.add_argument("--uav-link", action="append", type=sysid_url, default=[], metavar="SYSID=URL",
                    help="send UAV SYSID's camera reports on a link of its own")
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
-    p.add_argument("--airspeed-mps", type=speedup, default=None, help="the UAVs' airspeed, instead of the airframe's")
+    p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the UAVs' airspeed, instead of the airframe's")
     p.add_argument("--steps", type=steps_int, default=None)
     add_clock_args(p)
-    p.add_argument("--duration-s", type=speedup, default=None)
+    p.add_argument("--duration-s", type=positive_float, default=None)
     p.set_defaults(func=main)
 
 
@@ -28,12 +29,9 @@ def main(args) -> int:
     from ..world import World
 
     sc = load_scenario(args.scenario)
-    uav_links = {}
-    for spec in args.uav_link:
-        sysid, _, addr = spec.partition("=")
-        if not sysid.isdigit() or not addr:
-            raise UserError(f"--uav-link: expected SYSID=URL, got {spec!r}")
-        uav_links[int(sysid)] = url(addr)
+    uav_links = dict(args.uav_link)
+    if len(uav_links) < len(args.uav_link):
+        raise UserError("--uav-link: a UAV given twice")
     plan = plan_sitl(sc, steps=args.steps, seed=args.seed, airframe=args.airframe, airspeed_mps=args.airspeed_mps)
     world = World(plan.flown, seed=args.seed, clock=plan.clock)
 
