@@ -201,6 +201,7 @@ class SitlResult:
     notes: list[tuple[float, str]]
     truth_max_bank_deg: dict[int, float] = field(default_factory=dict)
     agents: dict[int, AgentLink] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # the router's, e.g. a tlog that could not be written
 
 
 def target_history(plan: SitlPlan, destroyed: dict[int, int]):
@@ -399,6 +400,8 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     hub.router.flush_tlogs(end_t)
     comm = comm_stats(hub.router)
     hub.close()
+    warnings = list(hub.router.warnings)
+    notes += [(end_t, f"router: {w}") for w in warnings]
 
     decisions = []
     for i, node in sorted(nodes.items()):
@@ -408,7 +411,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra={"mode": "lockstep"})
     return SitlResult(run, plan, recorder, decisions, notes, {i: n.max_bank_deg for i, n in nodes.items()},
-                      {i: n.agent for i, n in nodes.items()})
+                      {i: n.agent for i, n in nodes.items()}, warnings)
 
 
 def write_sitl(result: SitlResult, out_dir: str | Path, plot: bool = True) -> Path:

@@ -110,6 +110,23 @@ def test_the_same_seed_gives_the_same_summary():
     assert _strip(a) != _strip(c)
 
 
+def test_a_tlog_that_cannot_be_written_is_said_once_and_the_run_flies_on(tmp_path, capsys):
+    from sim_bridge.cli import main
+
+    out = tmp_path / "run"
+    (out / "tlogs").mkdir(parents=True)
+    (out / "tlogs" / "vehicle1.tlog").symlink_to("/dev/full")  # every write: No space left on device
+    assert main(["sitl", "--scenario", "paper", "--steps", "20", "--seed", "4", "--out", str(out), "--no-plot"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("disomp sitl: warning: tlog ") and "vehicle1.tlog" in err[0], err
+    assert "No space left on device" in err[0]
+    said = (out / "sitl.log").read_text()
+    assert said.count("vehicle1.tlog") == 1
+    flown = json.loads((out / "summary.json").read_text())
+    clean = run_lockstep(plan_sitl(load_scenario("paper"), steps=20, seed=4)).run.summary
+    assert (flown["coverage"], flown["targets_destroyed"], flown["comm"]) == (clean["coverage"], clean["targets_destroyed"], clean["comm"])
+
+
 def test_a_third_uav_joins_at_step_172():
     plan = plan_sitl(load_scenario("paper-case2"), steps=200, seed=0)
     result = run_lockstep(plan)

@@ -48,6 +48,8 @@ def main(args) -> int:
     else:
         result = run_lockstep(plan, args.out, progress=progress)
     out = write_sitl(result, args.out, plot=not args.no_plot)
+    for w in result.warnings:
+        print(f"disomp sitl: warning: {w}", file=sys.stderr)
     s = result.run.summary
     if not args.quiet:
         wall = time.perf_counter() - t0
