@@ -12,7 +12,8 @@ Parts (``--part`` to run one):
 - ``tcp``: 10,000 TCP connects and disconnects to a router process whose file limit is 256;
   printed: whether it still routes afterwards, and its open descriptors.
 - ``spoof``: targeted frames per second to one vehicle, normally and after 100,000 spoofed
-  systems were heard on a ground link; printed: the ratio (goal: within 2x).
+  systems were heard on a ground link, the best of five alternating rounds each; printed: the
+  ratio (goal: within 2x).
 
 Run: python benchmarks/bench_router_robust.py [--part fuzz|udp|disk|tcp|spoof]
 """
@@ -28,6 +29,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import tracemalloc
 from collections import Counter
@@ -154,44 +156,55 @@ def _stop(proc) -> str:
 
 
 def part_udp(rate: float = 20_000.0, seconds: float = 5.0) -> bool:
+    """The datagrams are built first, so the sender does nothing but paced ``sendto``; a thread
+    only collects what comes out, and the frames are counted after the run."""
+    rng = random.Random(2)
+    plan = list(_datagrams(rng, int(rate * seconds)))
     proc, ports = _start_router(["--udpin", "src=127.0.0.1:0", "--udpin", "dst=127.0.0.1:0"])
     try:
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
         rx.bind(("127.0.0.1", 0))
-        rx.setblocking(False)
+        rx.settimeout(0.2)
         rx.sendto(_valid(random.Random(0)), ("127.0.0.1", ports["dst"]))  # the router learns where dst is
         time.sleep(0.3)
-        rng = random.Random(2)
-        sent = Counter()
-        got = Counter()
-        frames = 0
-        t0 = time.perf_counter()
-        for data, valid, count in _datagrams(rng, int(rate * seconds)):
-            tx.sendto(data, ("127.0.0.1", ports["src"]))
-            sent.update(valid)
-            frames += count
+        received: list[bytes] = []
+        done = threading.Event()
+
+        def collect():
+            quiet_since = None
             while True:
                 try:
-                    got.update(_split(rx.recv(65535)))
-                except BlockingIOError:
-                    break
+                    received.append(rx.recv(65535))
+                    quiet_since = None
+                except socket.timeout:
+                    if done.is_set():
+                        quiet_since = quiet_since or time.monotonic()
+                        if time.monotonic() - quiet_since > 1.0:
+                            return
+
+        reader = threading.Thread(target=collect, daemon=True)
+        reader.start()
+        frames = 0
+        t0 = time.perf_counter()
+        dst = ("127.0.0.1", ports["src"])
+        for data, _, count in plan:
+            tx.sendto(data, dst)
+            frames += count
             ahead = frames / rate - (time.perf_counter() - t0)
-            if ahead > 0:
+            if ahead > 0.001:
                 time.sleep(ahead)
-        t_end = time.monotonic() + 2.0
-        while time.monotonic() < t_end:
-            try:
-                got.update(_split(rx.recv(65535)))
-            except BlockingIOError:
-                time.sleep(0.01)
+        wall = time.perf_counter() - t0
+        done.set()
+        reader.join(timeout=10)
+        sent = Counter(f for _, valid, _ in plan for f in valid)
+        got = Counter(f for data in received for f in _split(data))
         lost = sum(max(0, n - got[f]) for f, n in sent.items())
         total = sum(sent.values())
-        wall = time.perf_counter() - t0
-        print(f"udp: {total:,} valid frames (of {frames:,}) at {frames / wall:,.0f} frames/s; "
-              f"lost {lost:,} ({100 * lost / total:.2f}%)")
-        return True
+        print(f"udp: {total:,} valid frames (of {frames:,}) sent at {frames / wall:,.0f} frames/s "
+              f"in {len(plan):,} datagrams; lost {lost:,} ({100 * lost / total:.2f}%)")
+        return lost == 0
     finally:
         _stop(proc)
 
@@ -275,8 +288,7 @@ def part_spoof(n_systems: int = 100_000, n_frames: int = 100_000) -> bool:
         r.poll(1.0)
         return r, gcs, flood
 
-    r, gcs, _ = fresh()
-    normal = targeted_rate(r, gcs, cmds)
+    r0, gcs0, _ = fresh()
     r, gcs, flood = fresh()
     for k in range(n_systems):
         m = _mav(3 + k % 240, (k // 240) % 256)
@@ -284,7 +296,13 @@ def part_spoof(n_systems: int = 100_000, n_frames: int = 100_000) -> bool:
         if k % 1000 == 0:
             r.poll(1.0)
     r.poll(1.0)
-    spoofed = targeted_rate(r, gcs, cmds)
+    # alternate the two, five rounds each, and keep each one's best: a warm-up or a busy
+    # moment of the machine then weighs on neither
+    normal = spoofed = 0.0
+    for part in range(5):
+        chunk = cmds[part::5]
+        normal = max(normal, targeted_rate(r0, gcs0, chunk))
+        spoofed = max(spoofed, targeted_rate(r, gcs, chunk))
     print(f"spoof: targeted frames {normal:,.0f}/s normally, {spoofed:,.0f}/s after {n_systems:,} spoofed systems "
           f"(ratio {normal / spoofed:.2f}; seen on the flooding link {r.seen_count(flood)}, not learnt "
           f"{r.stats()['flood'].unlearnt:,})")
