@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 from pathlib import Path
@@ -31,6 +32,8 @@ def prepare_out(out_dir: str | Path, writes: tuple[str, ...]) -> Path:
     and without the files of an earlier run that this one will not write (``writes``).
     Raises OSError naming the folder when it cannot be used."""
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, "exists and is not a folder", str(out))
     out.mkdir(parents=True, exist_ok=True)
     probe = out / f".write-test-{os.getpid()}"
     probe.write_bytes(b"")

@@ -27,6 +27,7 @@ from pathlib import Path
 import tomli_w
 
 from .geodesy import EARTH_RADIUS_M
+from .inputs import InputError, read_toml
 
 __all__ = [
     "Area",
@@ -438,15 +439,9 @@ def _merge(base: dict, over: dict) -> dict:
 
 def _read_toml(path: Path) -> dict:
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        return read_toml(path)
+    except InputError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------- built-ins

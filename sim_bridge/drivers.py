@@ -19,7 +19,6 @@ import selectors
 import sys
 import socket
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.links import LinkError, UdpLink, open_link
 from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.mavlink.url import UrlError, parse_url
+from disomp_mav.inputs import InputError, read_toml
 from disomp_mav.scenario import key_name, show
 
 from .linkmodel import LinkModel, LinkSettings
@@ -127,15 +127,9 @@ def load_config(path: str | Path) -> RouterConfig:
     """A router configuration from TOML: [uav], [ground], seed, tlog_dir, [[endpoint]]."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        data = read_toml(p)
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     try:
         return config_from_dict(data)
     except ConfigError as exc:

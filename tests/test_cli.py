@@ -89,8 +89,14 @@ def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
     (["vehicle", "--param", "ROLL_LIMIT_DEG=500"], "ROLL_LIMIT_DEG=500 refused"),
     (["vehicle", "--param", "WARP_DRIVE=1"], "unknown parameter 'WARP_DRIVE'"),
     (["vehicle", "--alt-agl-m", "-5"], "--alt-agl-m: must be a positive number"),
-    (["vehicle", "--signing-key", "/nonexistent/signing.key"], "--signing-key: /nonexistent/signing.key: No such file"),
+    (["vehicle", "--signing-key", "/nonexistent/signing.key"], "--signing-key: /nonexistent/signing.key: no such file"),
     (["router", "--onboard", "ghost=3"], "--onboard: no endpoint named 'ghost'"),
+    # a device that never ends is refused after a bounded read, not read until memory runs out
+    (["run", "--scenario", "/dev/zero", "--out", "/nonexistent/never"], "/dev/zero: larger than 16,777,216 bytes"),
+    (["router", "--config", "/dev/zero"], "/dev/zero: larger than 16,777,216 bytes"),
+    (["vehicle", "--signing-key", "/dev/zero"], "--signing-key: /dev/zero: larger than 4,096 bytes"),
+    (["run", "--scenario", "/"], "/: Is a directory"),
+    (["run", "--steps", "1", "--out", "/dev/null"], "/dev/null: exists and is not a folder"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
     assert main(argv) == 2

@@ -23,6 +23,8 @@ import hmac
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..inputs import read_bounded
+
 __all__ = ["SigningState", "SIGNING_EPOCH_US", "KEY_BYTES", "SIGNATURE_BYTES", "timestamp_at", "read_key", "Verdict"]
 
 SIGNING_EPOCH_US = 1_420_070_400_000_000
@@ -39,10 +41,7 @@ def timestamp_at(unix_us: float) -> int:
 def read_key(path: str | Path) -> bytes:
     """A 32-byte secret key from a file: 32 raw bytes, or 64 hexadecimal digits on one line.
     Raises ValueError with one line naming the file and what is wrong."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{path}: {exc.strerror or exc}") from None
+    data = read_bounded(path, 4096)  # InputError (a ValueError) naming the file
     if len(data) == KEY_BYTES:
         return data
     text = data.strip()
