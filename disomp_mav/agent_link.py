@@ -57,7 +57,7 @@ from .mavlink.core import Outgoing
 from .mavlink.framing import Framer
 from .mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
 from .physical import MissionClock
-from .scenario import Scenario
+from .scenario import MAX_AREA_M, Scenario
 
 __all__ = ["AgentLink", "AgentConfig", "ControlState", "ControlEvent", "TRANSITIONS", "LINK", "predict_pose"]
 
@@ -72,6 +72,15 @@ _ID_HEARTBEAT, _ID_SYSTEM_TIME, _ID_GPI, _ID_COMMAND_ACK, _ID_MISSION_ACK = 0, 2
 # its DO_REPOSITION selects.
 _ARDUPILOT, _PX4 = 3, 12
 _GUIDED_MODE = {_ARDUPILOT: 15, _PX4: (4 << 16) | (3 << 24)}
+_MAX_SPEED_MPS = 1000.0  # a target faster than the scenario allows is no sighting
+_MAX_VALUE = 1e6
+_finite = math.isfinite
+
+
+def _real_place(lat_e7: int, lon_e7: int) -> bool:
+    """A WGS84 position in degE7 (a hostile frame may hold any int32)."""
+    return abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
+
 _MODE_FLAG_CUSTOM, _MODE_FLAG_ARMED = 1, 128
 
 
@@ -142,6 +151,7 @@ class LinkStats:
     commands_sent: int = 0
     commands_failed: int = 0
     retries: int = 0
+    refused: int = 0  # frames from no UAV of the scenario, or holding no real place or number
 
 
 def predict_pose(x_m: float, y_m: float, heading_deg: float, speed_mps: float, dt_s: float,
@@ -184,6 +194,7 @@ class AgentLink:
         self._rx = self.D.MAVLink(None)
         self._framer = Framer()
         self.frame = LocalFrame(scenario.area.origin_lat_deg, scenario.area.origin_lon_deg)
+        self.peers = frozenset(u.id for u in scenario.uav) - {self.sysid}  # who may be a neighbour
         m = scenario.uav_model
         self.step_s = clock.step_s
         self.lead_s = config.lead_steps * self.step_s
@@ -300,22 +311,37 @@ class AgentLink:
                 continue
             kind = msg.get_type()
             if kind == "DISOMP_TARGET_REPORT" and src == me and comp == CAMERA_COMPID and msg.target_system == me:
+                if not (_real_place(msg.lat, msg.lon) and _finite(msg.course_deg) and 0.0 <= msg.speed_mps <= _MAX_SPEED_MPS
+                        and 0.0 <= msg.value <= _MAX_VALUE):
+                    self.stats.refused += 1
+                    continue
                 lx, ly = self.frame.to_local(msg.lat / 1e7, msg.lon / 1e7)
                 self._targets[msg.target_id] = (now_s, TargetSighting(msg.target_id, lx, ly, 90.0 - msg.course_deg,
                                                                        msg.speed_mps, msg.value))
             elif kind == "DISOMP_THREAT_REPORT" and src == me and comp == CAMERA_COMPID and msg.target_system == me:
+                if not (_real_place(msg.lat, msg.lon) and 0.0 < msg.radius_m <= MAX_AREA_M):
+                    self.stats.refused += 1
+                    continue
                 lx, ly = self.frame.to_local(msg.lat / 1e7, msg.lon / 1e7)
                 self._threats[msg.threat_id] = ThreatSighting(msg.threat_id, lx, ly, msg.radius_m)
             elif kind == "DISOMP_TARGET_STATUS":
                 if src == WORLD_SYSID:
                     if msg.state == D.DISOMP_TARGET_STATE_DESTROYED and msg.uav_sysid == me and msg.target_system == me:
                         self._destroyed_mine.append(msg.target_id)
-                elif comp == PLANNER_COMPID and src != me and msg.uav_sysid == src:
+                elif comp == PLANNER_COMPID and src in self.peers and msg.uav_sysid == src:
                     if msg.state == D.DISOMP_TARGET_STATE_CLAIMED:
+                        if not 0.0 <= msg.cost_m < math.inf:
+                            self.stats.refused += 1
+                            continue
                         self._claims.append(TargetClaim(src, msg.step, msg.target_id, msg.cost_m))
                     elif msg.state == D.DISOMP_TARGET_STATE_DESTROYED:
                         self._claims.append(TargetDestroyed(src, msg.step, msg.target_id))
+                elif src not in self.peers and src != me:
+                    self.stats.refused += 1
             elif kind == "DISOMP_STEP_INTENT" and comp == PLANNER_COMPID and src != me:
+                if src not in self.peers or not (_real_place(msg.lat, msg.lon) and _finite(msg.course_deg)):
+                    self.stats.refused += 1
+                    continue
                 lx, ly = self.frame.to_local(msg.lat / 1e7, msg.lon / 1e7)
                 self._intents.append(StepIntent(src, msg.step, lx, ly, 90.0 - msg.course_deg))
 
@@ -323,12 +349,18 @@ class AgentLink:
         boot_ms, lat, lon, _, _, vx, vy, _, _ = _GPI.unpack(fr.payload.ljust(_GPI.size, b"\0"))
         if lat == 0 and lon == 0:
             return  # no fix yet: not a place
+        if not _real_place(lat, lon):
+            self.stats.refused += 1
+            return
         x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
         vn, ve = vx / 100.0, vy / 100.0
         speed = math.hypot(vn, ve)
         if fr.sysid == self.sysid:
             heading = math.degrees(math.atan2(vn, ve)) if speed > 0.5 else (self._own.heading_deg if self._own else 0.0)
             self._own = _Sample(now_s, x, y, heading, speed)
+            return
+        if fr.sysid not in self.peers:
+            self.stats.refused += 1  # no UAV of the scenario: not a neighbour
             return
         heading = math.degrees(math.atan2(vn, ve))
         self._neighbours[fr.sysid] = _Sample(self._mission_time(fr.sysid, boot_ms, now_s), x, y, heading, speed)
