@@ -10,7 +10,8 @@ from pathlib import Path
 
 from .kinematic import RunResult
 
-__all__ = ["write_run", "write_trajectory", "plot_run", "write_json", "prepare_out", "RUN_FILES"]
+__all__ = ["write_run", "write_record", "write_trajectory", "plot_run", "write_json", "prepare_out", "RUN_FILES",
+           "RECORD_FILES"]
 
 TRAJECTORY_COLUMNS = ["step", "t_s", "uav", "x_m", "y_m", "heading_deg"]
 
@@ -24,7 +25,9 @@ def write_json(path: Path, data: dict) -> None:
 
 # Files a run of ours writes in its folder; a new run removes those it will not write itself,
 # so no other run's file is left beside its own.
-RUN_FILES = ("summary.json", "trajectory.csv", "decisions.csv", "mission.png", "sitl.log", "campaign.json")
+RUN_FILES = ("summary.json", "trajectory.csv", "targets.csv", "scenario.toml", "decisions.csv", "mission.png", "sitl.log",
+             "campaign.json")
+RECORD_FILES = ("summary.json", "trajectory.csv", "targets.csv", "scenario.toml")  # what every run writes
 
 
 def prepare_out(out_dir: str | Path, writes: tuple[str, ...]) -> Path:
@@ -45,14 +48,36 @@ def prepare_out(out_dir: str | Path, writes: tuple[str, ...]) -> Path:
 
 
 def write_run(result: RunResult, out_dir: str | Path, plot: bool = True) -> Path:
-    """Write summary.json, trajectory.csv and (unless ``plot`` is False) mission.png."""
+    """Write summary.json, trajectory.csv, targets.csv, scenario.toml and (unless ``plot``
+    is False) mission.png."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "summary.json", result.summary)
-    write_trajectory(out / "trajectory.csv", result.trajectory)
+    write_record(result, out)
     if plot:
         plot_run(result, out / "mission.png")
     return out
+
+
+def write_record(result: RunResult, out: Path) -> None:
+    """What every run writes, kinematic or SITL: summary.json, trajectory.csv, targets.csv
+    (each target's position at each step it was alive) and scenario.toml (the scenario flown,
+    whole, so that the run can be read back and exported without its source file)."""
+    from .scenario import scenario_to_toml
+
+    write_json(out / "summary.json", result.summary)
+    write_trajectory(out / "trajectory.csv", result.trajectory)
+    step_s = result.scenario.uav_model.step_s
+    tmp = out / "targets.csv.tmp"
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["step", "t_s", "target", "x_m", "y_m"])
+        for tid, path in sorted(result.target_paths.items()):
+            for k, (x, y) in enumerate(path):
+                w.writerow([k, f"{k * step_s:.3f}", tid, f"{x:.3f}", f"{y:.3f}"])
+    os.replace(tmp, out / "targets.csv")
+    tmp = out / "scenario.toml.tmp"
+    tmp.write_text(scenario_to_toml(result.scenario), encoding="utf-8")
+    os.replace(tmp, out / "scenario.toml")
 
 
 def write_trajectory(path: Path, rows) -> None:

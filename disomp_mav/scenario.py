@@ -39,6 +39,7 @@ __all__ = [
     "Target",
     "Threat",
     "Event",
+    "Rally",
     "Scenario",
     "ScenarioError",
     "BUILTIN_NAMES",
@@ -202,6 +203,17 @@ class Threat:
 
 
 @dataclass(frozen=True)
+class Rally:
+    """A rally point: where an aircraft may go home to instead of its launch point (exported
+    with the missions; the planner does not use it)."""
+
+    id: int = _f(1, "rally point label", lo=0, hi=65535)
+    x_m: float = _f(0.0, "east of the origin, within the area")
+    y_m: float = _f(0.0, "north of the origin, within the area")
+    alt_m: float | None = _f(None, "altitude above home; absent: the cruise altitude", lo=10.0, hi=5000.0)
+
+
+@dataclass(frozen=True)
 class Event:
     """Something that happens to a UAV at a step."""
 
@@ -225,6 +237,7 @@ class Scenario:
     target: tuple[Target, ...] = field(default=(), metadata={"doc": "the targets"})
     threat: tuple[Threat, ...] = field(default=(), metadata={"doc": "the threats"})
     event: tuple[Event, ...] = field(default=(), metadata={"doc": "what happens to UAVs during the mission"})
+    rally: tuple[Rally, ...] = field(default=(), metadata={"doc": "rally points, for the exported missions"})
 
     def lost_step(self, uav_id: int) -> int | None:
         """The step at which UAV ``uav_id`` is lost, or None."""
@@ -234,7 +247,7 @@ class Scenario:
 # ---------------------------------------------------------------------------- loading
 
 _TABLES = {"area": Area, "uav_model": UavModel, "aco": AcoParams, "comm": CommParams, "target_model": TargetModel}
-_ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat, "event": Event}
+_ARRAYS = {"uav": UavStart, "target": Target, "threat": Threat, "event": Event, "rally": Rally}
 
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]{1,64}")
@@ -380,12 +393,12 @@ def _validate(sc: Scenario) -> None:
             raise ScenarioError(f"{name}: a footprint of {side:,} x {side:,} cells with the grid would need "
                                 f"{_size(need)}, over the budget of {_size(GRID_MEMORY_BUDGET_BYTES)}: "
                                 "use a smaller radius or larger cells")
-    for key in ("uav", "target", "threat"):
+    for key in ("uav", "target", "threat", "rally"):
         ids = [item.id for item in getattr(sc, key)]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
             raise ScenarioError(f"{key}[{ids.index(dup[0], ids.index(dup[0]) + 1)}].id: duplicate id {dup[0]}")
-    for key in ("uav", "target"):
+    for key in ("uav", "target", "rally"):
         for i, item in enumerate(getattr(sc, key)):
             for coord, top in (("x_m", w), ("y_m", h)):
                 v = getattr(item, coord)

@@ -415,15 +415,15 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
 
 
 def write_sitl(result: SitlResult, out_dir: str | Path, plot: bool = True) -> Path:
-    """summary.json, trajectory.csv, decisions.csv, mission.png and sitl.log in ``out_dir``."""
+    """The run's record (summary.json, trajectory.csv, targets.csv, scenario.toml), decisions.csv,
+    mission.png and sitl.log in ``out_dir``."""
     import csv
 
-    from disomp_mav.outputs import plot_run, write_json, write_trajectory
+    from disomp_mav.outputs import plot_run, write_record
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "summary.json", result.run.summary)
-    write_trajectory(out / "trajectory.csv", result.run.trajectory)
+    write_record(result.run, out)
     cols = ["uav", "step", "t_s", "pose_t_s", "x_m", "y_m", "heading_deg", "to_x_m", "to_y_m", "to_heading_deg",
             "phase", "target", "decision_ms", "neighbours", "prediction_error_m"]
     tmp = out / "decisions.csv.tmp"

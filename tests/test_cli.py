@@ -149,7 +149,7 @@ def test_a_run_leaves_no_earlier_runs_file_beside_its_own(tmp_path, capsys):
     assert (out / "mission.png").exists()
     (out / "notes.txt").write_text("mine")  # not a file of ours: kept
     assert main(["run", "--scenario", "paper", "--steps", "5", "--out", str(out), "--quiet", "--no-plot"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "summary.json", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "scenario.toml", "summary.json", "targets.csv", "trajectory.csv"]
 
 
 def test_an_unusable_out_is_refused_before_the_work(tmp_path, capsys, monkeypatch):

@@ -70,6 +70,7 @@ SMALL = {
                {"id": 2, "x_m": 3000.0, "y_m": 800.0, "motion": "random", "heading_deg": 90.0}],
     "threat": [{"id": 1, "x_m": 2000.0, "y_m": 2000.0, "radius_m": 500.0}],
     "event": [{"step": 10, "uav": 2, "kind": "lost"}],
+    "rally": [{"id": 1, "x_m": 100.0, "y_m": 100.0}],
 }
 TABLE_FIELDS = [(t, f) for t, c in S._TABLES.items() for f in dataclasses.fields(c)]
 ARRAY_FIELDS = [(t, f) for t, c in S._ARRAYS.items() for f in dataclasses.fields(c)]

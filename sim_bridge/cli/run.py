@@ -25,10 +25,10 @@ def add_parser(sub) -> None:
 
 def main(args) -> int:
     from disomp_mav.kinematic import simulate
-    from disomp_mav.outputs import prepare_out, write_run
+    from disomp_mav.outputs import RECORD_FILES, prepare_out, write_run
 
     sc = load_scenario(args.scenario)
-    prepare_out(args.out, ("summary.json", "trajectory.csv") + (() if args.no_plot else ("mission.png",)))
+    prepare_out(args.out, RECORD_FILES + (() if args.no_plot else ("mission.png",)))
     t0 = time.perf_counter()
     result = simulate(sc, args.planner, args.steps, args.seed, progress=sys.stderr.isatty() and not args.quiet)
     out = write_run(result, args.out, plot=not args.no_plot)

@@ -32,10 +32,10 @@ def add_parser(sub) -> None:
 def main(args) -> int:
     from ..sitl import plan_sitl, run_lockstep, write_sitl
 
-    from disomp_mav.outputs import prepare_out
+    from disomp_mav.outputs import RECORD_FILES, prepare_out
 
     sc = load_scenario(args.scenario)
-    prepare_out(args.out, ("summary.json", "trajectory.csv", "decisions.csv", "sitl.log")
+    prepare_out(args.out, RECORD_FILES + ("decisions.csv", "sitl.log")
                 + (() if args.no_plot else ("mission.png",)))
     plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe)
     progress = sys.stderr.isatty() and not args.quiet
