@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from disomp_mav.mavlink.mission import FENCE, MISSION, RALLY, MissionItem
+
 from .autopilot import Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
 from .fence import fence_breach
@@ -21,7 +23,6 @@ from .params import PARAM_DEFAULTS, Params
 
 __all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
 
-MISSION, FENCE, RALLY = 0, 1, 2  # MAV_MISSION_TYPE
 
 
 class NAV:
@@ -41,25 +42,6 @@ _ITEM_NAMES = {NAV.WAYPOINT: "WP", NAV.LOITER_UNLIM: "LoitUnlim", NAV.LOITER_TUR
                NAV.LOITER_TIME: "LoitTime", NAV.RETURN_TO_LAUNCH: "RTL", NAV.DO_CHANGE_SPEED: "ChangeSpeed"}
 
 _RELATIVE_FRAMES = {3, 6, 10, 11}  # GLOBAL_RELATIVE_ALT(_INT), GLOBAL_TERRAIN_ALT(_INT)
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One item as MISSION_ITEM_INT carries it: x, y in degE7 for global frames."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = MISSION
 
 
 @dataclass
