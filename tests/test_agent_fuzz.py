@@ -8,7 +8,7 @@ import math
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from test_agent_link import GUIDED, LOITER, D, _decode, _feed, _setup
+from test_agent_link import GUIDED, LOITER, _decode, _feed, _setup
 
 FLOATS = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -1.0, 1e30, -1e30, 3.4e38, 600.0]),
                    st.floats(width=32, allow_nan=True, allow_infinity=True))
