@@ -139,6 +139,36 @@ def test_mission_raw_upload_downloads_back_as_ardupilot_stores_it_and_is_flown_i
     assert prog.current >= 5
 
 
+def test_a_plan_we_export_imports_in_mavsdk_and_its_mission_fence_and_rally_upload(sim, tmp_path):
+    """MAVSDK's own QGroundControl importer reads the .plan, and what it makes of it uploads."""
+    from disomp_mav.export.mission import CMD, ExportOptions, uav_mission, write_plan
+    from disomp_mav.export.run_dir import load_run
+    from disomp_mav.kinematic import simulate
+    from disomp_mav.outputs import write_run
+    from disomp_mav.scenario import load_scenario
+    from vehicles.vehicle import FENCE, RALLY
+
+    vehicle, _, system = sim
+    (tmp_path / "s.toml").write_text('base = "paper-case4"\n[[rally]]\nx_m = 2000.0\ny_m = 2000.0\n')
+    write_run(simulate(load_scenario(tmp_path / "s.toml"), "disomp", steps=80, seed=0), tmp_path / "run", plot=False)
+    mission, _, _ = uav_mission(load_run(tmp_path / "run"), 1, ExportOptions(speed_mps=25.0))
+    plan = write_plan(mission, tmp_path / "m.plan")
+    mr = MissionRaw(system)
+    data = mr.import_qgroundcontrol_mission(str(plan))
+    assert len(data.mission_items) == len(mission.items) + 1  # MAVSDK adds the planned home for ArduPilot
+    assert [i.command for i in data.geofence_items] == [CMD.FENCE_CIRCLE_EXCLUSION] * 3
+    assert [i.command for i in data.rally_items] == [CMD.RALLY_POINT]
+    mr.upload_mission(data.mission_items)
+    mr.upload_geofence(data.geofence_items)
+    mr.upload_rally_points(data.rally_items)
+    stored = vehicle.missions
+    assert [i.command for i in stored[MISSION][1:]] == [i.command for i in mission.items]
+    assert [(i.command, i.param1) for i in stored[FENCE]] == [(f.command, pytest.approx(f.param1)) for f in mission.fence]
+    assert [(i.command, i.x, i.y) for i in stored[RALLY]] == [(CMD.RALLY_POINT, round(r.lat_deg * 1e7), round(r.lon_deg * 1e7))
+                                                             for r in mission.rally]
+    assert [i.command for i in mr.download_mission()][1:] == [i.command for i in mission.items]
+
+
 def test_goto_location_flies_there_and_loiters(sim):
     vehicle, _, system = sim
     from vehicles.fdm import EARTH_RADIUS_M

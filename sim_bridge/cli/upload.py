@@ -1,0 +1,107 @@
+"""``disomp upload`` and ``disomp download``: missions, fences and rally points to and from
+any MAVLink autopilot over the mission protocol, an upload verified by reading it back."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .common import URL_HELP, UserError, positive_float, sysid, url
+
+
+def _add_link_args(p) -> None:
+    p.add_argument("--connect", type=url, required=True, help=f"the autopilot: {URL_HELP}")
+    p.add_argument("--sysid", type=sysid, default=None, help="the autopilot's system id (default: the first one heard)")
+    p.add_argument("--gcs-sysid", type=sysid, default=255, help="our system id (ArduPilot's SYSID_MYGCS, default 255)")
+    p.add_argument("--timeout-s", type=positive_float, default=60.0, help="give up after this long")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("upload", help="upload a WPL or .plan file (mission, fence, rally) and verify it by reading it back")
+    p.add_argument("file", metavar="FILE", help="QGC WPL 110 (.waypoints, .txt) or QGroundControl .plan")
+    _add_link_args(p)
+    p.set_defaults(func=main_upload)
+    p = sub.add_parser("download", help="write what an autopilot holds (mission, fence, rally) as WPL or .plan")
+    p.add_argument("--out", required=True, metavar="FILE", help="FILE.plan for QGroundControl JSON, anything else for WPL")
+    _add_link_args(p)
+    p.set_defaults(func=main_download)
+
+
+def run_client(client, link, timeout_s: float, until=None, tick_s: float = 0.01) -> None:
+    """Drive a MissionClient over a link until ``until()`` (default: it is done) or
+    ``timeout_s`` has passed."""
+    until = until or (lambda: client.done)
+    t0 = time.monotonic()
+    while not until() and time.monotonic() - t0 < timeout_s:
+        now = time.monotonic()
+        for data in link.recv_all():
+            client.receive("mavlink", data, now, datagram=link.datagram)
+        out = [o.data for o in client.poll(now)]
+        if out:
+            link.send(out)
+        time.sleep(tick_s)
+
+
+def _connected(args):
+    """A MissionClient that has heard its autopilot, and the link; or a one-line error."""
+    from disomp_mav.mavlink.links import open_link
+    from disomp_mav.mavlink.mission_client import MissionClient
+
+    client = MissionClient(target_sysid=args.sysid, sysid=args.gcs_sysid,
+                           heartbeat_timeout_s=min(10.0, args.timeout_s))
+    link = open_link(args.connect)
+    run_client(client, link, client.heartbeat_timeout_s + 1.0, until=lambda: client.ready or client.error is not None)
+    if not client.ready:
+        link.close()
+        raise UserError(f"--connect {args.connect}: {client.error or 'no HEARTBEAT'}")
+    return client, link
+
+
+def main_upload(args) -> int:
+    from disomp_mav.export.mission import MissionFileError, read_mission
+    from disomp_mav.export.transfer import raw_items, upload_jobs, verify
+    from disomp_mav.mavlink.mission_client import FENCE, MISSION, RALLY
+
+    try:
+        mission = read_mission(args.file)
+    except MissionFileError as exc:
+        raise UserError(str(exc)) from None
+    is_plan = Path(args.file).read_text(encoding="utf-8-sig").lstrip().startswith("{")
+    types = (MISSION, FENCE, RALLY) if is_plan else (MISSION,)
+    client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
+    try:
+        client.start(upload_jobs(raw_items(mission, client.autopilot), types), time.monotonic())
+        run_client(client, link, args.timeout_s)
+    finally:
+        link.close()
+    for line in client.log:
+        print(f"upload: {line}")
+    verdict = verify(client)
+    if not verdict.ok:
+        raise UserError(f"{args.file}: {verdict.text}; the upload is not done")
+    print(f"upload: {args.file} -> sysid {client.target}: {verdict.text}")
+    return 0
+
+
+def main_download(args) -> int:
+    from disomp_mav.export.mission import write_plan, write_wpl
+    from disomp_mav.export.transfer import download_jobs, mission_from_raw
+
+    client, link = _connected(args)
+    try:
+        client.start(download_jobs(), time.monotonic())
+        run_client(client, link, args.timeout_s)
+    finally:
+        link.close()
+    failed = next((j for j in client.jobs if j.error), None) or (None if client.done else "the download did not finish")
+    if failed is not None:
+        raise UserError(f"--connect {args.connect}: {getattr(failed, 'error', failed)}")
+    lists = {j.mission_type: j.received for j in client.jobs}
+    mission = mission_from_raw(lists, client.autopilot)
+    out = Path(args.out)
+    (write_plan if out.suffix.lower() == ".plan" else write_wpl)(mission, out)
+    print(f"download: sysid {client.target}: {len(mission.items)} mission items, {len(mission.fence)} fence items, "
+          f"{len(mission.rally)} rally points -> {out}"
+          + ("" if out.suffix.lower() == ".plan" or not (mission.fence or mission.rally)
+             else " (WPL holds the mission only: use .plan to keep the fence and rally points)"))
+    return 0

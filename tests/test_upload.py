@@ -1,0 +1,269 @@
+"""Uploading exported missions to the simulated ArduPlane and reading them back: in memory
+over links that lose frames, and with ``disomp upload``/``download`` over UDP; and the
+vehicle flying an exported mission in AUTO through every waypoint."""
+
+import math
+import random
+import threading
+import time
+
+import pytest
+
+from disomp_mav.export.mission import CMD, ExportOptions, read_mission, uav_mission, write_plan, write_wpl
+from disomp_mav.export.run_dir import load_run
+from disomp_mav.export.transfer import mission_from_raw, raw_items, upload_jobs, verify
+from disomp_mav.geodesy import LocalFrame
+from disomp_mav.kinematic import simulate
+from disomp_mav.mavlink.mission_client import ARDUPILOT, FENCE, MISSION, PX4, RALLY, MissionClient, as_stored
+from disomp_mav.outputs import write_run
+from disomp_mav.scenario import load_scenario
+from sim_bridge.cli import main
+from vehicles.mavlink_face import VehicleMavlink
+from vehicles.modes import Mode
+from vehicles.vehicle import Vehicle
+
+RALLY_TOML = 'base = "paper-case4"\n[[rally]]\nid = 1\nx_m = 1000.0\ny_m = 1000.0\n'
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("upload")
+    (d / "s.toml").write_text(RALLY_TOML)
+    write_run(simulate(load_scenario(d / "s.toml"), "disomp+", steps=200, seed=1), d / "run", plot=False)
+    return load_run(d / "run")
+
+
+def _vehicle(run, uav=1):
+    m, _, _ = uav_mission(run, uav, ExportOptions(speed_mps=25.0))
+    lat, lon, alt = m.home
+    return Vehicle.air_start(7, "disomp_uav", lat, lon, alt, heading_deg=90.0)
+
+
+_CLOCK = {}
+
+
+def _transfer(face, client, loss=0.0, seed=0, max_s=600.0, cut_after=None):
+    """Run the client against the face in memory, each frame lost with probability ``loss``
+    each way; after ``cut_after`` frames from the client, nothing passes any more. Time goes
+    on from where the face's last transfer left it."""
+    rng = random.Random(seed)
+    now = start = _CLOCK.get(id(face), 0.0)
+    sent = 0
+    while not client.done and now < start + max_s:
+        for out in client.poll(now):
+            sent += 1
+            if rng.random() >= loss and (cut_after is None or sent <= cut_after):
+                face.receive(out.data, now)
+        for frame in face.poll(now):
+            if rng.random() >= loss and (cut_after is None or sent <= cut_after):
+                client.receive("mavlink", frame, now)
+        now += 0.05
+    _CLOCK[id(face)] = now
+    return now
+
+
+def _upload(run, vehicle, loss=0.0, seed=0, types=(MISSION, FENCE, RALLY), **kw):
+    mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
+    face = VehicleMavlink(vehicle)
+    client = MissionClient()
+    client.start([])
+    _transfer(face, client, loss, seed, max_s=30.0)  # the heartbeat first: it says ArduPilot
+    assert client.ready and client.autopilot == ARDUPILOT and client.target == 7
+    lists = raw_items(mission, client.autopilot)
+    client.start(upload_jobs(lists, types), _CLOCK[id(face)])
+    _transfer(face, client, loss, seed + 1, **kw)
+    return mission, lists, client
+
+
+def test_an_upload_is_verified_by_reading_it_back_as_ardupilot_stores_it(run):
+    v = _vehicle(run)
+    mission, lists, client = _upload(run, v)
+    verdict = verify(client)
+    assert verdict.ok, verdict.text
+    assert verdict.text == (f"verified: {len(mission.items)} mission items, {len(mission.fence)} fence items, "
+                            f"{len(mission.rally)} rally items read back as sent")
+    # ArduPilot's convention: home in item 0, then the items
+    assert len(v.missions[MISSION]) == len(mission.items) + 1
+    assert len(v.missions[FENCE]) == len(run.scenario.threat) == 3 and len(v.missions[RALLY]) == 1
+    down = {j.mission_type: j.received for j in client.jobs if j.kind == "download"}
+    assert [as_stored(i, ARDUPILOT) for i in lists[MISSION][1:]] == down[MISSION][1:]
+    got = mission_from_raw(down, ARDUPILOT)
+    assert [(i.command, round(i.lat_deg, 7), round(i.lon_deg, 7)) for i in got.items] == \
+        [(i.command, round(i.lat_deg, 7), round(i.lon_deg, 7)) for i in mission.items]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_link_that_drops_30_percent_of_frames_still_ends_in_a_verified_upload(run, seed):
+    v = _vehicle(run)
+    mission, _, client = _upload(run, v, loss=0.3, seed=10 * seed)
+    verdict = verify(client)
+    assert verdict.ok, verdict.text
+    assert len(v.missions[MISSION]) == len(mission.items) + 1
+
+
+def test_an_upload_cut_off_midway_says_so_and_the_vehicle_keeps_its_old_mission(run):
+    v = _vehicle(run)
+    _, _, first = _upload(run, v, types=(MISSION,))
+    assert verify(first).ok
+    held = list(v.missions[MISSION])
+    face = VehicleMavlink(v)
+    client = MissionClient(timeout_s=0.5, retries=3)
+    client.start([])
+    _transfer(face, client, max_s=5.0)
+    short = [i for i in raw_items(uav_mission(run, 2, ExportOptions())[0], ARDUPILOT)[MISSION]]
+    client.start(upload_jobs({MISSION: short}, (MISSION,)), _CLOCK[id(face)])
+    _transfer(face, client, cut_after=40, max_s=120.0)
+    verdict = verify(client)
+    assert not verdict.ok and "no answer after 3 retries" in verdict.text and "\n" not in verdict.text
+    assert v.missions[MISSION] == held
+
+
+def test_an_upload_the_vehicle_refuses_ends_with_its_reason(run):
+    v = _vehicle(run)
+    face = VehicleMavlink(v)
+    client = MissionClient()
+    client.start([])
+    _transfer(face, client, max_s=5.0)
+    lists = raw_items(uav_mission(run, 1, ExportOptions())[0], ARDUPILOT)
+    too_many = [lists[MISSION][0]] + [lists[MISSION][1]] * 800
+    client.start(upload_jobs({MISSION: [type(i)(k, *list(vars(i).values())[1:]) for k, i in enumerate(too_many)]},
+                             (MISSION,)), _CLOCK[id(face)])
+    _transfer(face, client, max_s=30.0)
+    verdict = verify(client)
+    assert not verdict.ok and verdict.text == "mission upload refused: MAV_MISSION_NO_SPACE"
+
+
+def test_px4_gets_no_home_item_and_fence_and_rally_start_at_zero(run):
+    mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
+    ap, px4 = raw_items(mission, ARDUPILOT), raw_items(mission, PX4)
+    assert len(ap[MISSION]) == len(px4[MISSION]) + 1 and ap[MISSION][0].command == CMD.WAYPOINT
+    assert [i.seq for i in px4[MISSION]] == list(range(len(mission.items)))
+    assert px4[MISSION][0].current == 1
+    assert [i.seq for i in ap[FENCE]] == list(range(3)) and [i.seq for i in ap[RALLY]] == [0]
+
+
+def test_the_stored_form_is_each_autopilots_own():
+    from disomp_mav.mavlink.mission import MissionItem
+
+    wp = MissionItem(3, 6, 16, 0, 1, 0.0, 30.0, 0.0, 0.0, -353632610, 1491652300, 100.0)
+    assert as_stored(wp, ARDUPILOT).frame == 3  # ArduPilot: the float twin
+    assert as_stored(MissionItem(3, 3, 16, 0, 1, 0.0, 30.0, 0.0, 0.0, 1, 2, 100.0), PX4).frame == 6  # PX4: the _INT one
+    fence = MissionItem(0, 5, 5004, 0, 0, 500.0, 0.0, 0.0, 0.0, 1, 2, 0.0, FENCE)
+    assert as_stored(fence, ARDUPILOT).frame == 0 and as_stored(fence, PX4).frame == 5
+    assert as_stored(MissionItem(1, 2, 178, 1, 1, 0.0, 25.0, -1.0, 0.0, 0, 0, 0.0), PX4).frame == 2
+    assert as_stored(MissionItem(1, 3, 16, 0, 1, 0.1, 0.0, 0.0, 0.0, 1, 2, 100.1), ARDUPILOT).z == pytest.approx(100.1, abs=1e-5)
+
+
+def test_the_vehicle_flies_an_exported_mission_in_auto_through_every_waypoint(run):
+    """Each waypoint passed within WP_RADIUS, or its perpendicular line crossed, in order."""
+    v = _vehicle(run)
+    mission, lists, client = _upload(run, v, types=(MISSION,))
+    assert verify(client).ok
+    wp_radius = v.params["WP_RADIUS"]
+    frame = LocalFrame(*mission.home[:2])
+    wps = [(k, frame.to_local(i.lat_deg, i.lon_deg)) for k, i in enumerate(mission.items, start=1) if i.command == CMD.WAYPOINT]
+    v.set_mode(Mode.AUTO)
+    track = []
+    for _ in range(int(1.3 * sum(math.dist(a[1], b[1]) for a, b in zip(wps, wps[1:])) / 25.0 / v.fdm.dt_s) + 2000):
+        v.step()
+        s = v.state
+        track.append(frame.to_local(s.lat_deg, s.lon_deg))
+        if v.current_seq > wps[-1][0]:
+            break
+    assert v.reached[:len(wps)] == [k for k, _ in wps]
+    prev = frame.to_local(*mission.home[:2])
+    for _, wp in wps:
+        close = min(math.dist(p, wp) for p in track) <= wp_radius
+        ux, uy = wp[0] - prev[0], wp[1] - prev[1]
+        crossed = any((p[0] - wp[0]) * ux + (p[1] - wp[1]) * uy >= 0 for p in track)
+        assert close or crossed
+        prev = wp
+
+
+@pytest.fixture
+def udp_vehicle(run):
+    """The vehicle flying in real time (x20) on a udpin port of its own: (vehicle, port)."""
+    from disomp_mav.mavlink import UdpLink
+    from vehicles.drivers import run_realtime
+
+    v = _vehicle(run)
+    face = VehicleMavlink(v)
+    link = UdpLink("udpin:127.0.0.1:0", peers="recent")
+    stop = threading.Event()
+    thread = threading.Thread(target=run_realtime, args=(v, face, link, 20.0),
+                              kwargs={"stop": stop.is_set, "seconds": 3000.0}, daemon=True)
+    thread.start()
+    yield v, link.local_port
+    stop.set()
+    thread.join(timeout=10)
+    link.close()
+
+
+def test_disomp_upload_and_download_over_udp(run, udp_vehicle, tmp_path, capsys):
+    v, port = udp_vehicle
+    mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
+    plan = write_plan(mission, tmp_path / "m.plan")
+    assert main(["upload", str(plan), "--connect", f"udpout:127.0.0.1:{port}", "--timeout-s", "60"]) == 0
+    said = capsys.readouterr().out
+    assert f"verified: {len(mission.items)} mission items, 3 fence items, 1 rally items read back as sent" in said
+    assert len(v.missions[MISSION]) == len(mission.items) + 1 and len(v.missions[FENCE]) == 3
+    assert main(["download", "--connect", f"udpout:127.0.0.1:{port}", "--out", str(tmp_path / "back.plan")]) == 0
+    back = read_mission(tmp_path / "back.plan")
+    assert [i.command for i in back.items] == [i.command for i in mission.items]
+    assert len(back.fence) == 3 and len(back.rally) == 1
+    wpl = write_wpl(mission, tmp_path / "m.waypoints")
+    assert main(["upload", str(wpl), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "7"]) == 0
+    assert main(["upload", str(wpl), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "9", "--timeout-s", "3"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == f"disomp: error: --connect udpout:127.0.0.1:{port}: no HEARTBEAT from sysid 9 within 3 s"
+
+
+def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
+    """MAVProxy itself, as a user runs it: 'wp load FILE' once it has found the vehicle."""
+    import queue
+    import shutil
+    import subprocess
+
+    v, port = udp_vehicle
+    mission, _, _ = uav_mission(run, 2, ExportOptions(speed_mps=25.0, at_end="rtl"))
+    wpl = write_wpl(mission, tmp_path / "uav2.waypoints")
+    exe = shutil.which("mavproxy.py")
+    assert exe is not None, "MAVProxy is a test dependency (pyproject.toml [test])"
+    proc = subprocess.Popen([exe, "--master", f"udpout:127.0.0.1:{port}", "--state-basedir", str(tmp_path)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(ln) for ln in proc.stdout], daemon=True).start()
+
+    def wait_for(text, timeout_s):
+        t_end = time.monotonic() + timeout_s
+        seen = []
+        while time.monotonic() < t_end:
+            try:
+                ln = lines.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            seen.append(ln.strip())
+            if text in ln:
+                return seen
+        raise AssertionError(f"MAVProxy never said {text!r}; it said: {seen[-10:]}")
+
+    try:
+        wait_for("Detected vehicle 7:1", 30)
+        proc.stdin.write(f"wp load {wpl}\n")
+        proc.stdin.flush()
+        said = wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 60)
+        assert any(f"Loaded {len(mission.items) + 1} waypoints" in ln for ln in said)
+    finally:
+        proc.stdin.write("exit\n")
+        proc.stdin.flush()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    stored = v.missions[MISSION]
+    assert len(stored) == len(mission.items) + 1
+    for got, it in zip(stored[1:], mission.items):
+        assert (got.command, got.frame) == (it.command, it.frame)
+        if it.frame != 2:  # MAVProxy truncates degrees x 1e7, as its wp_to_mission_item_int does
+            assert abs(got.x - it.lat_deg * 1e7) <= 1 and abs(got.y - it.lon_deg * 1e7) <= 1
