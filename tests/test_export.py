@@ -148,6 +148,15 @@ def test_pymavlinks_loader_reads_every_wpl_we_write_with_the_same_items(run_dir,
         assert read_wpl(path).items == [_rounded(it) for it in mission.items]
 
 
+def test_a_mission_without_a_home_keeps_row_0_for_one(tmp_path):
+    from disomp_mav.export.mission import Item, Mission
+
+    wp = Item(CMD.WAYPOINT, FRAME.GLOBAL_RELATIVE_ALT, lat_deg=-35.3, lon_deg=149.1, alt_m=100.0)
+    path = write_wpl(Mission(None, [Item(CMD.DO_CHANGE_SPEED, FRAME.MISSION, param2=20.0), wp]), tmp_path / "px4.waypoints")
+    back = read_wpl(path)
+    assert back.home == (-35.3, 149.1, 0.0) and [i.command for i in back.items] == [CMD.DO_CHANGE_SPEED, CMD.WAYPOINT]
+
+
 def _rounded(it):
     """An item as the file keeps it: 8 decimals of degree, 6 of the rest."""
     from dataclasses import replace

@@ -208,9 +208,15 @@ def wpl_text(items: list[Item], home: tuple[float, float, float] | None) -> str:
 
 
 def write_wpl(mission: Mission, path: str | Path) -> Path:
-    """The mission as a WPL file (home in row 0)."""
+    """The mission as a WPL file (home in row 0). A mission without a home (downloaded from
+    PX4, which keeps none in its list) gets the first waypoint's position at altitude 0 in
+    row 0, so that the file keeps the convention every WPL reader expects."""
+    home = mission.home
+    if home is None:
+        first = next((it for it in mission.items if it.frame != FRAME.MISSION), None)
+        home = (first.lat_deg, first.lon_deg, 0.0) if first is not None else (0.0, 0.0, 0.0)
     p = Path(path)
-    p.write_text(wpl_text(mission.items, mission.home), encoding="utf-8")
+    p.write_text(wpl_text(mission.items, home), encoding="utf-8")
     return p
 
 
