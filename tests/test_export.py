@@ -157,6 +157,41 @@ def test_a_mission_without_a_home_keeps_row_0_for_one(tmp_path):
     assert back.home == (-35.3, 149.1, 0.0) and [i.command for i in back.items] == [CMD.DO_CHANGE_SPEED, CMD.WAYPOINT]
 
 
+@st.composite
+def any_mission(draw):
+    """Missions of any length with the commands and frames a mission file holds."""
+    from disomp_mav.export.mission import Item, Mission
+
+    finite = st.floats(-1e6, 1e6, allow_nan=False)
+    items = []
+    for _ in range(draw(st.integers(0, 30))):
+        cmd = draw(st.sampled_from([CMD.WAYPOINT, CMD.LOITER_UNLIM, CMD.RETURN_TO_LAUNCH, CMD.DO_CHANGE_SPEED, CMD.TAKEOFF]))
+        frame = FRAME.MISSION if cmd in (CMD.DO_CHANGE_SPEED, CMD.RETURN_TO_LAUNCH) else draw(st.sampled_from([0, 3, 10]))
+        items.append(Item(cmd, frame, *(draw(finite) for _ in range(4)), draw(st.floats(-90, 90)), draw(st.floats(-180, 180)),
+                          draw(st.floats(-500, 10000)), draw(st.booleans())))
+    return Mission((draw(st.floats(-90, 90)), draw(st.floats(-180, 180)), draw(st.floats(-500, 9000))), items)
+
+
+@settings(max_examples=100, deadline=None)
+@given(mission=any_mission())
+def test_every_wpl_we_write_reads_back_in_mavwploader_and_ours_with_the_same_items(tmp_path_factory, mission):
+    from pymavlink import mavwp
+
+    path = write_wpl(mission, tmp_path_factory.mktemp("wpl") / "m.waypoints")
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(path)) == len(mission.items) + 1
+    for seq, it in enumerate(mission.items, start=1):
+        w = loader.wp(seq)
+        assert (w.frame, w.command, w.autocontinue) == (it.frame, it.command, int(it.autocontinue))
+        assert (w.param1, w.param2, w.param3, w.param4, w.z) == pytest.approx((*it.params, it.alt_m), abs=1e-6)
+        assert (w.x, w.y) == pytest.approx((it.lat_deg, it.lon_deg), abs=1e-8)
+    back = read_wpl(path)
+    assert back.items == [_rounded(it) for it in mission.items]
+    assert back.home == pytest.approx(mission.home, abs=1e-6)
+    plan = read_plan(write_plan(mission, path.with_suffix(".plan")))
+    assert plan.items == mission.items and plan.home == pytest.approx(mission.home)
+
+
 def _rounded(it):
     """An item as the file keeps it: 8 decimals of degree, 6 of the rest."""
     from dataclasses import replace
