@@ -54,7 +54,7 @@ from .comm import StateReport, StepIntent, TargetClaim, TargetDestroyed
 from .geodesy import LocalFrame
 from .geometry import wrap_deg
 from .mavlink.core import Outgoing
-from .mavlink.framing import Framer
+from .mavlink.framing import Framer, pack
 from .mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
 from .physical import MissionClock
 from .scenario import MAX_AREA_M, Scenario
@@ -243,7 +243,7 @@ class AgentLink:
             self.state = new
 
     def _send(self, msg) -> bytes:
-        raw = msg.pack(self.mav)
+        raw = pack(msg, self.mav)
         self._out.append(raw)
         return raw
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.mavlink.clock import Pacer
+from disomp_mav.mavlink.framing import pack
 from disomp_mav.mavlink.ids import MONITOR_SYSID, VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.links import UdpLink
 from disomp_mav.mavlink.tlog import iter_tlog
@@ -257,7 +258,7 @@ def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: Udp
                 return
             if time.monotonic() >= next_hb:
                 next_hb = time.monotonic() + 1.0
-                monitor.send([mav.heartbeat_encode(D.MAV_TYPE_GCS, D.MAV_AUTOPILOT_INVALID, 0, 0, D.MAV_STATE_ACTIVE).pack(mav)])
+                monitor.send([pack(mav.heartbeat_encode(D.MAV_TYPE_GCS, D.MAV_AUTOPILOT_INVALID, 0, 0, D.MAV_STATE_ACTIVE), mav)])
             for data in monitor.recv_all():
                 for fr in framer.feed(data, datagram=True):
                     recorder.feed(now, fr)

@@ -30,7 +30,7 @@ import numpy as np
 from disomp_mav import dialect
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.mavlink.core import Outgoing
-from disomp_mav.mavlink.framing import Framer
+from disomp_mav.mavlink.framing import Framer, pack
 from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
 from disomp_mav.physical import MissionClock
 from disomp_mav.scenario import Scenario
@@ -149,10 +149,10 @@ class World:
                 del self._claims[uav]
                 self.events.append(WorldEvent(now_s, uav, tid, "destroyed"))
                 m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
-                self._out.append(Outgoing(WORLD_LINK, m.disomp_target_status_encode(
-                    uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 0).pack(m)))
-                self._out.append(Outgoing(WORLD_LINK, m.statustext_encode(
-                    self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()).pack(m)))
+                self._out.append(Outgoing(WORLD_LINK, pack(m.disomp_target_status_encode(
+                    uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 0), m)))
+                self._out.append(Outgoing(WORLD_LINK, pack(m.statustext_encode(
+                    self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()), m)))
 
     def _sense(self, now_s: float, state) -> None:
         sc = self.scenario
@@ -167,16 +167,16 @@ class World:
             for i in self.targets.seen_from(ux, uy, rs, state):
                 lat, lon = self.frame.to_global(float(state.x[i]), float(state.y[i]))
                 course = (90.0 - float(state.heading[i])) % 360.0  # scenario heading (ccw from east) -> compass
-                self._out.append(Outgoing(link, cam.disomp_target_report_encode(
+                self._out.append(Outgoing(link, pack(cam.disomp_target_report_encode(
                     uav, PLANNER_COMPID, ms, self.targets.ids[i], int(round(lat * 1e7)), int(round(lon * 1e7)),
-                    course, float(state.speed[i]), float(self.targets.value[i])).pack(cam)))
+                    course, float(state.speed[i]), float(self.targets.value[i])), cam)))
                 if (uav, self.targets.ids[i]) not in self._detected:
                     self._detected.add((uav, self.targets.ids[i]))
                     self.events.append(WorldEvent(now_s, uav, self.targets.ids[i], "detected"))
             for th in sensed_threats(sc, ux, uy):
                 lat, lon = self.frame.to_global(th.x_m, th.y_m)
-                self._out.append(Outgoing(link, cam.disomp_threat_report_encode(
-                    uav, PLANNER_COMPID, ms, th.id, int(round(lat * 1e7)), int(round(lon * 1e7)), th.radius_m).pack(cam)))
+                self._out.append(Outgoing(link, pack(cam.disomp_threat_report_encode(
+                    uav, PLANNER_COMPID, ms, th.id, int(round(lat * 1e7)), int(round(lon * 1e7)), th.radius_m), cam)))
 
     def _adsb(self, state) -> None:
         t = self.targets
@@ -187,10 +187,10 @@ class World:
         for i in np.flatnonzero(t.alive):
             lat, lon = self.frame.to_global(float(state.x[i]), float(state.y[i]))
             course = (90.0 - float(state.heading[i])) % 360.0
-            self._out.append(Outgoing(WORLD_LINK, m.adsb_vehicle_encode(
+            self._out.append(Outgoing(WORLD_LINK, pack(m.adsb_vehicle_encode(
                 0xD15000 + t.ids[i], int(round(lat * 1e7)), int(round(lon * 1e7)), self.D.ADSB_ALTITUDE_TYPE_GEOMETRIC, alt_mm,
                 int(course * 100) % 36000, int(float(state.speed[i]) * 100), 0, f"TGT{t.ids[i]:02d}".encode(),
-                self.D.ADSB_EMITTER_TYPE_SERVICE_SURFACE, 1, flags, 0).pack(m)))
+                self.D.ADSB_EMITTER_TYPE_SERVICE_SURFACE, 1, flags, 0), m)))
 
     def poll(self, now_s: float) -> list[Outgoing]:
         sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from disomp_mav.mavlink.framing import Framer
+from disomp_mav.mavlink.framing import Framer, pack
 from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.signing import SigningState, Verdict, timestamp_at
 
@@ -121,9 +121,9 @@ class VehicleMavlink(MissionProtocol):
     def _send(self, msg) -> None:
         sg = self.signing
         if sg is None:
-            return self._queue.append(msg.pack(self.mav))
+            return self._queue.append(pack(msg, self.mav))
         self.mav.signing.timestamp = sg.timestamp
-        self._queue.append(msg.pack(self.mav))
+        self._queue.append(pack(msg, self.mav))
         sg.timestamp = self.mav.signing.timestamp  # one more per frame signed
 
     def _set_signing(self, key: bytes | None, timestamp: int = 0) -> None:

@@ -22,7 +22,7 @@ from pymavlink.generator.mavcrc import x25crc
 
 from .. import dialect as _dialect_loader
 
-__all__ = ["Frame", "Framer", "MESSAGE_INFO", "MessageInfo", "crc_ok", "peek_msgid"]
+__all__ = ["Frame", "Framer", "MESSAGE_INFO", "MessageInfo", "crc_ok", "pack", "peek_msgid"]
 
 STX_V1, STX_V2 = 0xFE, 0xFD
 _SIGNED = 0x01
@@ -246,6 +246,15 @@ class Framer:
                 self.dropped += 1  # resynchronise just after this false start
             return None, 1
         return Frame(bytes(buf[i:i + total]), version, msgid, sysid, compid, payload, signed, info is not None), total
+
+
+def pack(msg, mav) -> bytes:
+    """``msg`` as a frame from ``mav`` (a pymavlink MAVLink object), its sequence number then
+    advanced, as ``MAVLink.send`` does: ``msg.pack`` alone leaves it, so every frame of a
+    sender would carry the same number and a reader would count 255 lost between any two."""
+    raw = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return raw
 
 
 def peek_msgid(raw: bytes) -> int | None:

@@ -32,6 +32,7 @@ import struct
 from dataclasses import dataclass, field, replace
 
 from .core import Outgoing
+from .framing import pack
 from .mission import FENCE, MISSION, RALLY, MissionItem
 
 __all__ = ["MissionClient", "Job", "MissionItem", "as_stored", "same_item", "MISSION", "FENCE", "RALLY",
@@ -117,7 +118,7 @@ class MissionClient:
         self.log: list[str] = []
         self._k = 0
         self._out: list[bytes] = []
-        self._last: bytes | None = None      # what to send again on a timeout
+        self._last = None                    # the message to send again on a timeout
         self._last_s = 0.0
         self._started_s: float | None = None
         self._heartbeat_s = -math.inf
@@ -220,8 +221,8 @@ class MissionClient:
             self._started_s = now_s
         if now_s - self._heartbeat_s >= 1.0:  # a ground station's 1 Hz heartbeat: a udpin autopilot learns us from it
             self._heartbeat_s = now_s
-            self._out.append(self.mav.heartbeat_encode(self.M.MAV_TYPE_GCS, self.M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                       self.M.MAV_STATE_ACTIVE).pack(self.mav))
+            self._out.append(pack(self.mav.heartbeat_encode(self.M.MAV_TYPE_GCS, self.M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                            self.M.MAV_STATE_ACTIVE), self.mav))
         if self.autopilot is None:
             if now_s - self._started_s > self.heartbeat_timeout_s and self.error is None:
                 who = "an autopilot" if self.target is None else f"sysid {self.target}"
@@ -244,14 +245,15 @@ class MissionClient:
 
     # ------------------------------------------------------------------ steps
 
-    def _send(self, frame: bytes, now_s: float) -> None:
-        self._out.append(frame)
-        self._last, self._last_s = frame, now_s
+    def _send(self, msg, now_s: float) -> None:
+        """Send ``msg`` (a pymavlink message); a timeout sends it again, with a new sequence number."""
+        self._out.append(pack(msg, self.mav))
+        self._last, self._last_s = msg, now_s
 
-    def _item_frame(self, it: MissionItem) -> bytes:
+    def _item_frame(self, it: MissionItem):
         return self.mav.mission_item_int_encode(self.target, self.target_compid, it.seq, it.frame, it.command, it.current,
                                                 it.autocontinue, it.param1, it.param2, it.param3, it.param4, it.x, it.y,
-                                                it.z, it.mission_type).pack(self.mav)
+                                                it.z, it.mission_type)
 
     def _begin(self, now_s: float) -> None:
         job = self.job
@@ -261,20 +263,20 @@ class MissionClient:
         self._count, self._next, self._asked = None, 0, -1
         if job.kind == "upload":
             self._send(self.mav.mission_count_encode(self.target, self.target_compid, len(job.items),
-                                                     job.mission_type).pack(self.mav), now_s)
+                                                     job.mission_type), now_s)
         else:
             self._send(self.mav.mission_request_list_encode(self.target, self.target_compid,
-                                                            job.mission_type).pack(self.mav), now_s)
+                                                            job.mission_type), now_s)
 
     def _request_next(self, now_s: float) -> None:
         job = self.job
         job.retries = 0
         if self._next < self._count:
             self._send(self.mav.mission_request_int_encode(self.target, self.target_compid, self._next,
-                                                           job.mission_type).pack(self.mav), now_s)
+                                                           job.mission_type), now_s)
         else:
-            self._out.append(self.mav.mission_ack_encode(self.target, self.target_compid, _ACCEPTED,
-                                                         job.mission_type).pack(self.mav))
+            self._out.append(pack(self.mav.mission_ack_encode(self.target, self.target_compid, _ACCEPTED,
+                                                              job.mission_type), self.mav))
             self._finish(job, None, now_s)
 
     def _finish(self, job: Job, error: str | None, now_s: float, note: str | None = None) -> None:
