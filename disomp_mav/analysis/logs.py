@@ -1,0 +1,144 @@
+"""Telemetry logs (tlogs) read back: every record, what was damaged and where, and per
+source (sysid, compid) what arrived and what the MAVLink sequence numbers say was lost.
+
+Records are split by the project's :class:`~disomp_mav.mavlink.framing.Framer` (a record is
+a frame only when its CRC checks); the messages an analysis needs are decoded by pymavlink
+(its ardupilotmega dialect plus ours), every other one is only counted, so a log of a million
+messages reads in seconds. A stretch of bytes that is no record (a corrupt or overwritten
+part) is reported with its byte offset and length, and reading goes on at the next record; a
+record cut short at the end (a writer that was killed) is reported too. Nothing is dropped
+without being said.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..mavlink.framing import Framer
+
+__all__ = ["Damage", "SourceStats", "LogScan", "scan_tlog", "DECODED"]
+
+_STAMP = struct.Struct(">Q")
+# what an analysis reads field by field; the rest is counted by id
+DECODED = frozenset((
+    "HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "STATUSTEXT", "PARAM_VALUE", "COMMAND_LONG",
+    "COMMAND_INT", "COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ITEM_REACHED",
+    "MISSION_ACK", "SYSTEM_TIME", "DISOMP_TARGET_STATUS", "DISOMP_TARGET_REPORT",
+))
+
+
+@dataclass(frozen=True)
+class Damage:
+    offset: int      # byte offset in the file where the bytes that are no record begin
+    length: int      # how many bytes were skipped
+    kind: str        # "corrupt" (the reading went on) or "truncated" (the file ends inside a record)
+
+
+@dataclass
+class SourceStats:
+    """What one (sysid, compid) sent, as the log holds it."""
+
+    messages: int = 0
+    lost: int = 0                       # frames the sequence numbers skip
+    duplicates: int = 0                 # frames whose number repeats the one before
+    types: Counter = field(default_factory=Counter)
+    first_us: int | None = None
+    last_us: int | None = None
+    _seq: int | None = None
+
+    def seen(self, seq: int, stamp_us: int, kind: str) -> None:
+        if self._seq is not None:
+            if seq == self._seq:
+                self.duplicates += 1  # the same frame logged twice (a router's merged log of two links)
+            else:
+                self.lost += (seq - self._seq - 1) % 256
+        self._seq = seq
+        self.messages += 1
+        self.types[kind] += 1
+        if self.first_us is None:
+            self.first_us = stamp_us
+        self.last_us = stamp_us
+
+
+@dataclass
+class LogScan:
+    path: str
+    records: int = 0
+    bytes: int = 0
+    damage: list[Damage] = field(default_factory=list)
+    sources: dict[tuple[int, int], SourceStats] = field(default_factory=dict)
+    undecoded: int = 0                  # frames of ids no dialect we read knows
+
+
+def _dialect():
+    from .. import dialect
+
+    return dialect.load()
+
+
+def scan_tlog(path: str | Path, on_message=None, progress=None) -> LogScan:
+    """Read ``path`` record by record. ``on_message(stamp_us, msg)`` gets every decoded message
+    of the :data:`DECODED` types (pymavlink objects, with ``get_srcSystem()``...);
+    ``progress(bytes_done)`` is called now and then."""
+    p = Path(path)
+    data = memoryview(p.read_bytes())
+    n = len(data)
+    scan = LogScan(str(p), bytes=n)
+    framer = Framer()
+    D = _dialect()
+    rx = D.MAVLink(None)
+    rx.robust_parsing = True
+    names = {msgid: cls.msgname for msgid, cls in D.mavlink_map.items()}
+    decode_ids = {msgid for msgid, name in names.items() if name in DECODED}
+    i = 0
+    bad_from = None
+    last_stamp = None
+    next_progress = 1 << 20
+    while i < n:
+        got = framer.frame_at(data, i + 8, n) if i + 8 < n else None
+        if got is None:
+            scan.damage.append(Damage(bad_from if bad_from is not None else i, n - (bad_from if bad_from is not None else i),
+                                      "truncated" if bad_from is None else "corrupt"))
+            bad_from = None
+            break
+        frame, total = got
+        stamp = _STAMP.unpack_from(data, i)[0] if frame is not None else None
+        # a record also needs a timestamp that follows the last one (within a day): a frame-like
+        # run of bytes inside a damaged stretch is not taken for a record
+        if frame is None or (last_stamp is not None and not last_stamp - 1_000_000 <= stamp <= last_stamp + 86_400_000_000):
+            if bad_from is None:
+                bad_from = i
+            i += 1
+            continue
+        if bad_from is not None:
+            scan.damage.append(Damage(bad_from, i - bad_from, "corrupt"))
+            bad_from = None
+        last_stamp = stamp
+        raw = frame.raw
+        seq = raw[4] if frame.version == 2 else raw[2]
+        kind = names.get(frame.msgid)
+        key = (frame.sysid, frame.compid)
+        src = scan.sources.get(key)
+        if src is None:
+            src = scan.sources[key] = SourceStats()
+        src.seen(seq, stamp, kind or f"ID_{frame.msgid}")
+        if kind is None:
+            scan.undecoded += 1
+        elif on_message is not None and frame.msgid in decode_ids:
+            try:
+                msg = rx.decode(bytearray(raw))
+            except D.MAVError:
+                msg = None
+            if msg is not None:
+                on_message(stamp, msg)
+        scan.records += 1
+        i += 8 + total
+        if progress is not None and i >= next_progress:
+            progress(i)
+            next_progress = i + (1 << 20)
+    if progress is not None:
+        progress(n)
+    return scan

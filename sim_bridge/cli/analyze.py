@@ -1,0 +1,93 @@
+"""``disomp analyze``: what telemetry logs say, per UAV, per link and for the mission."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import UserError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("analyze", help="report on tlogs (ours or any autopilot's): per UAV, per source, the mission")
+    p.add_argument("logs", nargs="+", metavar="LOG.tlog")
+    p.add_argument("--out", required=True, metavar="DIR", help="report.json and the CSV tables go here")
+    p.set_defaults(func=main)
+
+
+def write_tables(report: dict, out: Path) -> list[Path]:
+    """uavs.csv (one row per UAV), modes.csv, waypoints.csv and sources.csv."""
+    import csv
+
+    written = []
+
+    def table(name: str, columns: list[str], rows) -> None:
+        path = out / name
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(columns)
+            w.writerows(rows)
+        written.append(path)
+
+    cols = ["sysid", "flight_time_s", "armed_time_s", "distance_m", "max_bank_deg", "bank_limit_deg",
+            "max_turn_rate_deg_s", "alt_rel_min_m", "alt_rel_max_m", "airspeed_min_mps", "airspeed_max_mps"]
+    rows = []
+    for sysid, u in report["uavs"].items():
+        alt, spd = u["alt_rel_m"] or [None, None], u["airspeed_mps"] or [None, None]
+        rows.append([sysid, u["flight_time_s"], u["armed_time_s"], u["distance_m"], u["max_bank_deg"], u["bank_limit_deg"],
+                     u["max_turn_rate_deg_s"], alt[0], alt[1], spd[0], spd[1]])
+    table("uavs.csv", cols, rows)
+    table("modes.csv", ["sysid", "t_s", "mode"],
+          [[s, m["t_s"], m["mode"]] for s, u in report["uavs"].items() for m in u["modes"]])
+    table("waypoints.csv", ["sysid", "t_s", "seq"],
+          [[s, r["t_s"], r["seq"]] for s, u in report["uavs"].items() for r in u["waypoints_reached"]])
+    table("sources.csv", ["log", "source", "messages", "lost", "loss", "span_s"],
+          [[log["path"], key, st["messages"], st["lost"], st["loss"], st["span_s"]]
+           for log in report["logs"] for key, st in log["sources"].items()])
+    return written
+
+
+def main(args) -> int:
+    from disomp_mav.analysis.report import analyze_logs
+    from disomp_mav.outputs import write_json
+
+    for log in args.logs:
+        p = Path(log)
+        if not p.is_file():
+            raise UserError(f"{log}: no such file" if not p.exists() else f"{log}: not a file")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(Path(p).stat().st_size for p in args.logs), unit="B", unit_scale=True, desc="analyze",
+                   file=sys.stderr, leave=False)
+    prev = [0]
+
+    def progress(n):  # bytes read of the current log; the bar counts those of all of them
+        if bar is not None:
+            bar.update(n - prev[0] if n >= prev[0] else n)
+        prev[0] = n
+
+    try:
+        report = analyze_logs(args.logs, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    write_json(out / "report.json", report)
+    write_tables(report, out)
+    for log in report["logs"]:
+        for d in log["damage"]:
+            print(f"analyze: {log['path']}: {d['length']} bytes at offset {d['offset']} are no record ({d['kind']}); "
+                  "read on past them", file=sys.stderr)
+    for sysid, u in report["uavs"].items():
+        modes = " -> ".join(m["mode"] for m in u["modes"])
+        print(f"UAV {sysid}: {u['flight_time_s']:.1f} s of its clock, {u['distance_m'] / 1000:.2f} km, max bank "
+              f"{u['max_bank_deg']} deg, {len(u['waypoints_reached'])} waypoints reached; {modes}")
+    for key, st in report["sources"].items():
+        print(f"source {key}: {st['messages']} messages, {st['lost']} lost")
+    print(f"-> {out}")
+    return 0
