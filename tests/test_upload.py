@@ -133,6 +133,19 @@ def test_an_upload_the_vehicle_refuses_ends_with_its_reason(run):
     assert not verdict.ok and verdict.text == "mission upload refused: MAV_MISSION_NO_SPACE"
 
 
+def test_the_first_autopilot_heard_is_the_target_not_a_ground_station_or_a_companion():
+    from pymavlink.dialects.v20 import ardupilotmega as M
+
+    client = MissionClient()
+    client.start([])
+    for sysid, mav_type, autopilot in ((250, M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID),
+                                       (251, M.MAV_TYPE_GENERIC, M.MAV_AUTOPILOT_INVALID),
+                                       (4, M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_PX4)):
+        enc = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        client.receive("mavlink", enc.heartbeat_encode(mav_type, autopilot, 0, 0, 4).pack(enc), 0.0)
+    assert (client.target, client.autopilot) == (4, PX4)
+
+
 def test_px4_gets_no_home_item_and_fence_and_rally_start_at_zero(run):
     mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
     ap, px4 = raw_items(mission, ARDUPILOT), raw_items(mission, PX4)

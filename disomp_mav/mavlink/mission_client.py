@@ -162,7 +162,9 @@ class MissionClient:
                 continue
             src, comp = msg.get_srcSystem(), msg.get_srcComponent()
             if kind == "HEARTBEAT" and comp == self.target_compid and msg.type != self.M.MAV_TYPE_GCS \
+                    and msg.autopilot != self.M.MAV_AUTOPILOT_INVALID \
                     and (self.target is None or src == self.target) and self.autopilot is None:
+                # an autopilot: not a ground station, nor a component that flies nothing (a planner, the world)
                 self.target = src
                 self.autopilot = msg.autopilot
                 self.log.append(f"autopilot sysid {src}: {'ArduPilot' if msg.autopilot == ARDUPILOT else 'PX4' if msg.autopilot == PX4 else f'MAV_AUTOPILOT {msg.autopilot}'}")
