@@ -111,6 +111,11 @@ def test_analyze_writes_the_report_and_tables_and_says_what_it_found(tmp_path, c
     assert (out / "modes.csv").read_text().splitlines()[1:3] == ["1,1.825,INITIALISING", "1,1.825,MANUAL"]
     said = capsys.readouterr().out
     assert "UAV 1: 352.7 s of its clock" in said and "INITIALISING -> MANUAL -> TAKEOFF -> AUTO -> GUIDED -> AUTO -> RTL" in said
+    page = (out / "report.html").read_text()
+    for plot in ("map.png", "bank.png", "loss.png"):
+        assert (out / plot).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"alt='{plot}' src='data:image/png;base64," in page  # inline: the page stands alone
+    assert "<td>MAV_CMD_DO_REPOSITION</td>" in page and "<td>RTL</td>" in page
     assert main(["analyze", str(tmp_path / "none.tlog"), "--out", str(out)]) == 2
     assert capsys.readouterr().err.strip() == f"disomp: error: {tmp_path / 'none.tlog'}: no such file"
 

@@ -44,6 +44,7 @@ class SourceStats:
     messages: int = 0
     lost: int = 0                       # frames the sequence numbers skip
     duplicates: int = 0                 # frames whose number repeats the one before
+    losses: list[tuple[int, int]] = field(default_factory=list)  # (stamp_us, frames lost just before it)
     types: Counter = field(default_factory=Counter)
     first_us: int | None = None
     last_us: int | None = None
@@ -54,7 +55,10 @@ class SourceStats:
             if seq == self._seq:
                 self.duplicates += 1  # the same frame logged twice (a router's merged log of two links)
             else:
-                self.lost += (seq - self._seq - 1) % 256
+                gap = (seq - self._seq - 1) % 256
+                if gap:
+                    self.lost += gap
+                    self.losses.append((stamp_us, gap))
         self._seq = seq
         self.messages += 1
         self.types[kind] += 1

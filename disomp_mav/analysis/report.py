@@ -18,7 +18,7 @@ import numpy as np
 from ..geodesy import LocalFrame
 from .logs import LogScan, scan_tlog
 
-__all__ = ["UavLog", "analyze_logs", "SEPARATION_GRID_S"]
+__all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S"]
 
 SEPARATION_GRID_S = 0.25
 _NO_FIX_DEG = 1e-3
@@ -253,12 +253,28 @@ def _sources_report(scan: LogScan) -> dict:
     return out
 
 
+@dataclass
+class Analysis:
+    """The report (``report.json``) and the series behind it, for the plots."""
+
+    report: dict
+    uavs: dict[int, UavLog]
+    scans: list[LogScan]
+
+
 def analyze_logs(paths: list[str | Path], progress=None) -> dict:
     """The report of one or more tlogs (see the module docstring)."""
+    return analyze(paths, progress).report
+
+
+def analyze(paths: list[str | Path], progress=None) -> Analysis:
+    """:func:`analyze_logs`, with the series kept."""
     col = _Collector()
     logs = []
+    scans = []
     for p in paths:
         scan = scan_tlog(p, on_message=col, progress=progress)
+        scans.append(scan)
         logs.append({"path": str(p), "records": scan.records, "bytes": scan.bytes, "undecoded": scan.undecoded,
                      "damage": [{"offset": d.offset, "length": d.length, "kind": d.kind} for d in scan.damage],
                      "sources": _sources_report(scan)})
@@ -269,9 +285,10 @@ def analyze_logs(paths: list[str | Path], progress=None) -> dict:
             agg["messages"] += st["messages"]
             agg["lost"] += st["lost"]
     sep3, sep2 = _separation(list(col.uavs.values()))
-    return {
+    report = {
         "uavs": {str(s): _uav_report(u) for s, u in sorted(col.uavs.items())},
         "mission": {"min_separation_m": sep3, "min_separation_horizontal_m": sep2},
         "sources": sources,
         "logs": logs,
     }
+    return Analysis(report, dict(sorted(col.uavs.items())), scans)

@@ -11,7 +11,8 @@ from .common import UserError
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="report on tlogs (ours or any autopilot's): per UAV, per source, the mission")
     p.add_argument("logs", nargs="+", metavar="LOG.tlog")
-    p.add_argument("--out", required=True, metavar="DIR", help="report.json and the CSV tables go here")
+    p.add_argument("--out", required=True, metavar="DIR", help="report.json, the CSV tables, the plots and report.html go here")
+    p.add_argument("--no-plot", action="store_true", help="skip the plots and report.html")
     p.set_defaults(func=main)
 
 
@@ -48,7 +49,7 @@ def write_tables(report: dict, out: Path) -> list[Path]:
 
 
 def main(args) -> int:
-    from disomp_mav.analysis.report import analyze_logs
+    from disomp_mav.analysis.report import analyze
     from disomp_mav.outputs import write_json
 
     for log in args.logs:
@@ -73,12 +74,17 @@ def main(args) -> int:
         prev[0] = n
 
     try:
-        report = analyze_logs(args.logs, progress=progress)
+        analysis = analyze(args.logs, progress=progress)
     finally:
         if bar is not None:
             bar.close()
+    report = analysis.report
     write_json(out / "report.json", report)
     write_tables(report, out)
+    if not args.no_plot:
+        from disomp_mav.analysis.pages import write_html, write_plots
+
+        write_html(analysis, out, write_plots(analysis, out))
     for log in report["logs"]:
         for d in log["damage"]:
             print(f"analyze: {log['path']}: {d['length']} bytes at offset {d['offset']} are no record ({d['kind']}); "
