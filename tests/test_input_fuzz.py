@@ -112,7 +112,10 @@ def test_a_scenario_file_is_refused_in_one_line_or_flies(tmp_path_factory, data)
         for f in dataclasses.fields(cls):
             v = getattr(obj, f.name)
             if isinstance(v, float):
-                assert math.isfinite(v) or (math.isinf(v) and f.metadata["inf_ok"]), (table, f.name, v)
+                assert not math.isnan(v), (table, f.name)
+                if not f.metadata["inf_ok"]:
+                    assert math.isfinite(v), (table, f.name, v)
+                S.check_field(v, f.metadata, f"{table}.{f.name}")  # within its documented range
     if sc.area.nx * sc.area.ny > 200_000:
         return  # accepted within the memory budget, too large to fly here
     with warnings.catch_warnings():

@@ -176,20 +176,27 @@ def test_the_vehicle_flies_an_exported_mission_in_auto_through_every_waypoint(ru
     frame = LocalFrame(*mission.home[:2])
     wps = [(k, frame.to_local(i.lat_deg, i.lon_deg)) for k, i in enumerate(mission.items, start=1) if i.command == CMD.WAYPOINT]
     v.set_mode(Mode.AUTO)
-    track = []
-    for _ in range(int(1.3 * sum(math.dist(a[1], b[1]) for a, b in zip(wps, wps[1:])) / 25.0 / v.fdm.dt_s) + 2000):
+    at_reach = {}  # waypoint seq -> where the aircraft was when the vehicle counted it passed
+    steps = int(1.3 * sum(math.dist(a[1], b[1]) for a, b in zip(wps, wps[1:])) / 25.0 / v.fdm.dt_s) + 2000
+    for _ in range(steps):
+        done = len(v.reached)
         v.step()
-        s = v.state
-        track.append(frame.to_local(s.lat_deg, s.lon_deg))
+        if len(v.reached) > done:
+            s = v.state
+            for seq in v.reached[done:]:
+                at_reach.setdefault(seq, frame.to_local(s.lat_deg, s.lon_deg))
         if v.current_seq > wps[-1][0]:
             break
     assert v.reached[:len(wps)] == [k for k, _ in wps]
     prev = frame.to_local(*mission.home[:2])
-    for _, wp in wps:
-        close = min(math.dist(p, wp) for p in track) <= wp_radius
+    for seq, wp in wps:
+        p = at_reach[seq]
+        within = math.dist(p, wp) <= wp_radius
         ux, uy = wp[0] - prev[0], wp[1] - prev[1]
-        crossed = any((p[0] - wp[0]) * ux + (p[1] - wp[1]) * uy >= 0 for p in track)
-        assert close or crossed
+        past_line = (p[0] - wp[0]) * ux + (p[1] - wp[1]) * uy >= 0  # beyond the perpendicular through the waypoint
+        assert within or past_line, (seq, p, wp)
+        # and never counted from far away: at most a turn's width off the waypoint
+        assert math.dist(p, wp) <= wp_radius + run.scenario.uav_model.turn_radius_m, (seq, p, wp)
         prev = wp
 
 
