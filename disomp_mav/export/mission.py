@@ -120,6 +120,7 @@ class Mission:
     rally: list[Item] = field(default_factory=list)
     firmware: str = "ardupilot"
     cruise_speed_mps: float | None = None
+    source: str | None = None   # "wpl" or "plan" when read from a file: a .plan carries fence and rally too
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,7 @@ def parse_wpl(text: str, source: str, mission_type: int = MISSION) -> tuple[tupl
 def read_wpl(path: str | Path) -> Mission:
     """A WPL mission file (home in row 0)."""
     home, items = parse_wpl(_read_text(path), str(path))
-    return Mission(home, items)
+    return Mission(home, items, source="wpl")
 
 
 # ---------------------------------------------------------------------------- .plan
@@ -453,7 +454,7 @@ def parse_plan(text: str, source: str) -> Mission:
         rally.append(it)
     cruise = mission.get("cruiseSpeed")
     return Mission(home, items, fence, rally, firmware, float(cruise) if isinstance(cruise, (int, float))
-                   and not isinstance(cruise, bool) else None)
+                   and not isinstance(cruise, bool) else None, source="plan")
 
 
 def read_plan(path: str | Path) -> Mission:
@@ -468,5 +469,5 @@ def read_mission(path: str | Path) -> Mission:
     if text.lstrip().startswith("{"):
         return parse_plan(text, str(path))
     home, items = parse_wpl(text, str(path))
-    return Mission(home, items)
+    return Mission(home, items, source="wpl")
 

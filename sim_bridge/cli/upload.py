@@ -66,8 +66,7 @@ def main_upload(args) -> int:
         mission = read_mission(args.file)
     except MissionFileError as exc:
         raise UserError(str(exc)) from None
-    is_plan = Path(args.file).read_text(encoding="utf-8-sig").lstrip().startswith("{")
-    types = (MISSION, FENCE, RALLY) if is_plan else (MISSION,)
+    types = (MISSION, FENCE, RALLY) if mission.source == "plan" else (MISSION,)
     client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
     try:
         client.start(upload_jobs(raw_items(mission, client.autopilot), types), time.monotonic())
