@@ -208,35 +208,38 @@ def _uav_report(u: UavLog) -> dict:
 
 
 def _separation(uavs: list[UavLog]) -> tuple[float | None, float | None]:
-    """(3-D, horizontal) closest approach of any two UAVs, time-aligned on the log's time."""
+    """(3-D, horizontal) closest approach of any two UAVs, time-aligned on the log's time.
+    The horizontal one is the summary's own measure (:func:`~disomp_mav.world.metrics.min_separation`);
+    the 3-D one takes the altitudes, sampled on the same grid."""
+    from ..world.metrics import Track, min_separation
+
     tracks = [u for u in uavs if len(u.fixes) > 1]
     if len(tracks) < 2:
         return None, None
     frame = LocalFrame(tracks[0].fixes[0][2], tracks[0].fixes[0][3])
-    series = []
+    series = {}
     for u in tracks:
         t = np.array([f[0] for f in u.fixes], dtype=float) / 1e6
         xy = np.array([frame.to_local(f[2], f[3]) for f in u.fixes])
-        alt = np.array([u.amsl[k] for k in range(len(u.fixes))])
+        alt = np.array(u.amsl[:len(u.fixes)])
         keep = np.concatenate(([True], np.diff(t) > 0))  # one sample per instant, for interpolation
-        series.append((t[keep], xy[keep], alt[keep]))
-    best3 = best2 = math.inf
-    for a in range(len(series)):
-        for b in range(a + 1, len(series)):
-            (ta, xa, za), (tb, xb, zb) = series[a], series[b]
+        series[u.sysid] = (t[keep], xy[keep], alt[keep])
+    horizontal = min_separation({s: Track(t, xy[:, 0], xy[:, 1]) for s, (t, xy, _) in series.items()}, SEPARATION_GRID_S)
+    best3 = math.inf
+    ids = sorted(series)
+    for a in range(len(ids)):
+        for b in range(a + 1, len(ids)):
+            (ta, xa, za), (tb, xb, zb) = series[ids[a]], series[ids[b]]
             lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
             if hi <= lo:
                 continue
             grid = np.arange(lo, hi, SEPARATION_GRID_S)
-            dx = np.interp(grid, ta, xa[:, 0]) - np.interp(grid, tb, xb[:, 0])
-            dy = np.interp(grid, ta, xa[:, 1]) - np.interp(grid, tb, xb[:, 1])
-            dz = np.interp(grid, ta, za) - np.interp(grid, tb, zb)
-            h = np.hypot(dx, dy)
-            best2 = min(best2, float(h.min()))
-            best3 = min(best3, float(np.sqrt(h * h + dz * dz).min()))
-    if not math.isfinite(best3):
+            d = np.hypot(np.interp(grid, ta, xa[:, 0]) - np.interp(grid, tb, xb[:, 0]),
+                         np.interp(grid, ta, xa[:, 1]) - np.interp(grid, tb, xb[:, 1]))
+            best3 = min(best3, float(np.sqrt(d * d + (np.interp(grid, ta, za) - np.interp(grid, tb, zb)) ** 2).min()))
+    if not math.isfinite(horizontal):
         return None, None
-    return round(best3, 2), round(best2, 2)
+    return (round(best3, 2) if math.isfinite(best3) else None), round(horizontal, 2)
 
 
 def _sources_report(scan: LogScan) -> dict:

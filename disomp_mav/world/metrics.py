@@ -34,7 +34,8 @@ from ..grid import CoverageMap, Grid
 from ..scenario import Scenario, Target
 from .truth import TargetTruth
 
-__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "swept_area_bound", "broken_invariants"]
+__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "swept_area_bound", "broken_invariants",
+           "min_separation"]
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,9 @@ def _max_turn(rows: list[StepRow]) -> float:
     return worst
 
 
-def _min_separation(tracks: dict[int, Track], grid_dt_s: float) -> float:
+def min_separation(tracks: dict[int, Track], grid_dt_s: float) -> float:
+    """The closest horizontal approach of any two tracks: positions interpolated on a common
+    time grid of ``grid_dt_s``, and the distance between the segments of consecutive samples."""
     ids = sorted(tracks)
     if len(ids) < 2:
         return math.inf
@@ -259,7 +262,7 @@ def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[S
         "attack_value": float(sum(values.get(e["target"], 0.0) for e in destroyed)),
         "coverage": coverage,
         "events": events,
-        "min_separation_m": _round(_min_separation(tracks, grid_dt_s)),
+        "min_separation_m": _round(min_separation(tracks, grid_dt_s)),
         "min_threat_clearance_m": _round(_min_threat_clearance(sc, tracks)),
         "min_border_clearance_m": _round(_min_border(sc, tracks)) if tracks else None,
         "max_turn_deg": round(_max_turn(rows), 6),
