@@ -111,6 +111,19 @@ def test_setup_signing_turns_signing_on_and_an_all_zero_key_turns_it_off():
     assert [a.result for a in _acks(face, _rtl(plain))] == [M.MAV_RESULT_ACCEPTED]
 
 
+def test_a_setup_signing_timestamp_beyond_48_bits_is_refused_and_the_vehicle_talks_on():
+    """The fuzz found it: a SETUP_SIGNING at 2^64 - 1 made every frame after it unsendable."""
+    face = _face(key=None)
+    plain = _gcs(key=None)
+    for stamp in ((1 << 64) - 1, 1 << 48):
+        face.receive(plain.setup_signing_encode(SYSID, 1, KEY, stamp).pack(plain), 0.1)
+    assert face.signing is None and face.stats.bad == 2
+    assert [a.result for a in _acks(face, _rtl(plain))] == [M.MAV_RESULT_ACCEPTED]
+    face.receive(plain.setup_signing_encode(SYSID, 1, KEY, (1 << 48) - 1).pack(plain), 0.6)
+    assert face.signing is not None and face.signing.key == KEY
+    assert face.poll(1.0) and face.stats.errors == 0
+
+
 def test_a_signing_key_file_is_32_bytes_or_64_hex_digits(tmp_path):
     raw = tmp_path / "raw.key"
     raw.write_bytes(KEY)

@@ -220,8 +220,13 @@ class VehicleMavlink(MissionProtocol):
 
     def _on_setup_signing(self, msg, now_s):
         """SETUP_SIGNING from the ground station (signed, once signing is on): the new key;
-        an all-zero key with timestamp 0 turns signing off, as in ArduPilot."""
+        an all-zero key with timestamp 0 turns signing off, as in ArduPilot. A timestamp the
+        frames' 48-bit field cannot carry is refused (counted ``bad``): every frame signed
+        after it would go out wrapped, a replay to its receivers."""
         if msg.target_system != self.vehicle.sysid:
+            return
+        if msg.initial_timestamp >= 1 << 48:
+            self.stats.bad += 1
             return
         key = bytes(msg.secret_key)
         if not any(key) and msg.initial_timestamp == 0:
