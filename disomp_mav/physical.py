@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from .scenario import Scenario, ScenarioError
 
-__all__ = ["flown_at", "turn_per_step_deg", "MissionClock"]
+__all__ = ["flown_at", "turn_per_step_deg", "MissionClock", "uav_spans"]
 
 
 def flown_at(sc: Scenario, airspeed_mps: float, max_turn_deg: float | None = None,
@@ -41,6 +41,18 @@ def flown_at(sc: Scenario, airspeed_mps: float, max_turn_deg: float | None = Non
         uav_model=dataclasses.replace(m, speed_mps=airspeed_mps, step_s=step_s, max_turn_deg=turn, track_margin_m=margin),
         target_model=dataclasses.replace(sc.target_model, speed_mps=target_per_step_m / step_s),
     )
+
+
+def uav_spans(sc: Scenario, steps: int) -> dict[int, tuple[int, int]]:
+    """Each UAV's life in a mission of ``steps``: (its join step, the step at whose start it is
+    last seen: the step it is lost at, or ``steps``), for the UAVs that join before the end."""
+    out = {}
+    for u in sc.uav:
+        if u.join_step >= steps:
+            continue
+        lost = sc.lost_step(u.id)
+        out[u.id] = (u.join_step, steps if lost is None or lost > steps else lost)
+    return out
 
 
 def turn_per_step_deg(step_m: float, airspeed_mps: float, bank_deg: float, g_mps2: float = 9.80665) -> float:

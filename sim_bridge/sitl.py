@@ -41,7 +41,7 @@ from disomp_mav.geodesy import LocalFrame
 from disomp_mav.kinematic import RunResult, grid_of, initial_headings
 from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.tlog import TlogWriter
-from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg
+from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg, uav_spans
 from disomp_mav.scenario import Scenario, ScenarioError
 from disomp_mav.world.metrics import coverage_of, summarize
 from disomp_mav.world.telemetry import TelemetryRecorder
@@ -160,11 +160,12 @@ def plan_sitl(scenario: Scenario, *, planner: str = "disomp", steps: int | None 
     heads = initial_headings(scenario, seed)
     ids = sorted(u.id for u in scenario.uav)
     lives = []
+    spans = uav_spans(scenario, steps)
     for u in scenario.uav:
-        if u.join_step >= steps:
+        if u.id not in spans:
             continue
         lost = scenario.lost_step(u.id)
-        last = steps if lost is None or lost > steps else lost
+        last = spans[u.id][1]
         start_t = clock.time_of(u.join_step) - clock.t0_s  # SETUP_S + lead before its first step
         h = math.radians(heads[u.id])
         back = v * clock.t0_s if BACKOFF else 0.0

@@ -34,8 +34,8 @@ from ..grid import CoverageMap, Grid
 from ..scenario import Scenario, Target
 from .truth import TargetTruth
 
-__all__ = ["StepRow", "Track", "summarize", "coverage_of", "probe_detection", "swept_area_bound", "broken_invariants",
-           "min_separation"]
+__all__ = ["StepRow", "Track", "summarize", "mission_metrics", "coverage_of", "probe_detection", "swept_area_bound",
+           "broken_invariants", "min_separation", "threat_clearances"]
 
 
 @dataclass(frozen=True)
@@ -208,10 +208,13 @@ def min_separation(tracks: dict[int, Track], grid_dt_s: float) -> float:
     return best
 
 
-def _min_threat_clearance(sc: Scenario, tracks: dict[int, Track]) -> float:
-    best = math.inf
-    for tr in tracks.values():
-        for t in sc.threat:
+def threat_clearances(sc: Scenario, tracks: dict[int, Track]) -> dict[int, float]:
+    """Per threat (by id), the closest any track segment comes to its circle (R_T; negative
+    inside), or inf when there is no track."""
+    out = {}
+    for t in sc.threat:
+        best = math.inf
+        for tr in tracks.values():
             if len(tr.t_s) == 1:
                 best = min(best, math.hypot(tr.x_m[0] - t.x_m, tr.y_m[0] - t.y_m) - t.radius_m)
             ax, ay, bx, by = tr.x_m[:-1], tr.y_m[:-1], tr.x_m[1:], tr.y_m[1:]
@@ -222,7 +225,12 @@ def _min_threat_clearance(sc: Scenario, tracks: dict[int, Track]) -> float:
             if len(u):
                 d = np.hypot(ax + u * dx - t.x_m, ay + u * dy - t.y_m) - t.radius_m
                 best = min(best, float(d.min()))
-    return best
+        out[t.id] = best
+    return out
+
+
+def _min_threat_clearance(sc: Scenario, tracks: dict[int, Track]) -> float:
+    return min(threat_clearances(sc, tracks).values(), default=math.inf)
 
 
 def _min_border(sc: Scenario, tracks: dict[int, Track]) -> float:
@@ -241,6 +249,28 @@ def _round(v: float, nd: int = 3):
     return None if math.isinf(v) else round(v, nd)
 
 
+def mission_metrics(sc: Scenario, *, steps: int, rows: list[StepRow], tracks: dict[int, Track], events: list[dict],
+                    grid_dt_s: float) -> dict:
+    """What the UAVs did to the mission, from where they flew: the summary's mission measures
+    (coverage and its curve, targets detected and destroyed, attack value, separation, threat
+    and border clearance, the largest turn). :func:`summarize` and ``disomp analyze`` both
+    take them from here."""
+    coverage, curve = coverage_of(sc, rows, steps)
+    destroyed = [e for e in events if e["kind"] == "destroyed"]
+    values = {t.id: t.value for t in sc.target}
+    return {
+        "targets_destroyed": len(destroyed),
+        "attack_value": float(sum(values.get(e["target"], 0.0) for e in destroyed)),
+        "coverage": coverage,
+        "min_separation_m": _round(min_separation(tracks, grid_dt_s)),
+        "min_threat_clearance_m": _round(_min_threat_clearance(sc, tracks)),
+        "min_border_clearance_m": _round(_min_border(sc, tracks)) if tracks else None,
+        "max_turn_deg": round(_max_turn(rows), 6),
+        "targets_detected": len({e["target"] for e in events if e["kind"] == "detected"}),
+        "coverage_curve": curve,
+    }
+
+
 def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[StepRow], tracks: dict[int, Track],
               events: list[dict], decision_ms: list[float], phase_steps: dict[int, dict[str, int]],
               comm: dict, sim_time_s: float, wall_s: float, grid_dt_s: float | None = None, extra: dict | None = None) -> dict:
@@ -248,9 +278,8 @@ def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[S
     target and kind ("detected" or "destroyed"), in the order they happened; ``grid_dt_s``
     is the time grid of the separation measure (default: one step)."""
     grid_dt_s = grid_dt_s or sc.uav_model.step_s
-    coverage, curve = coverage_of(sc, rows, steps)
+    m = mission_metrics(sc, steps=steps, rows=rows, tracks=tracks, events=events, grid_dt_s=grid_dt_s)
     destroyed = [e for e in events if e["kind"] == "destroyed"]
-    values = {t.id: t.value for t in sc.target}
     dec = np.asarray(decision_ms, dtype=float)
     uav_ids = sorted({r.uav for r in rows} | set(tracks))
     summary = {
@@ -258,20 +287,20 @@ def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[S
         "planner": planner,
         "seed": seed,
         "steps": steps,
-        "targets_destroyed": len(destroyed),
-        "attack_value": float(sum(values.get(e["target"], 0.0) for e in destroyed)),
-        "coverage": coverage,
+        "targets_destroyed": m["targets_destroyed"],
+        "attack_value": m["attack_value"],
+        "coverage": m["coverage"],
         "events": events,
-        "min_separation_m": _round(min_separation(tracks, grid_dt_s)),
-        "min_threat_clearance_m": _round(_min_threat_clearance(sc, tracks)),
-        "min_border_clearance_m": _round(_min_border(sc, tracks)) if tracks else None,
-        "max_turn_deg": round(_max_turn(rows), 6),
+        "min_separation_m": m["min_separation_m"],
+        "min_threat_clearance_m": m["min_threat_clearance_m"],
+        "min_border_clearance_m": m["min_border_clearance_m"],
+        "max_turn_deg": m["max_turn_deg"],
         "decision_ms": {
             "median": round(float(np.median(dec)), 4) if len(dec) else None,
             "p99": round(float(np.percentile(dec, 99)), 4) if len(dec) else None,
         },
-        "targets_detected": len({e["target"] for e in events if e["kind"] == "detected"}),
-        "coverage_curve": curve,
+        "targets_detected": m["targets_detected"],
+        "coverage_curve": m["coverage_curve"],
         "comm": comm,
         "uavs": [
             {"uav": u, "targets_destroyed": sum(e["uav"] == u for e in destroyed),
