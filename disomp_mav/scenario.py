@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import math
 import re
 import reprlib
 import tomllib
 import typing
+import zlib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -49,6 +51,7 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "scenario_to_toml",
+    "mission_fingerprint",
     "fields_table",
     "show",
     "key_name",
@@ -589,6 +592,16 @@ def scenario_to_dict(sc: Scenario) -> dict:
         return obj
 
     return clean(dataclasses.asdict(sc))
+
+
+def mission_fingerprint(sc: Scenario) -> int:
+    """A CRC-32 of what a run's mission measures depend on and flying it at another airspeed
+    does not change: the area, R_S, the UAVs, targets, threats and events. A log that carries
+    it (DISOMP_MISSION) can tell its scenario from another of the same name."""
+    d = scenario_to_dict(sc)
+    keep = {k: d.get(k) for k in ("area", "uav", "target", "threat", "event")}
+    keep["detect_radius_m"] = sc.uav_model.detect_radius_m
+    return zlib.crc32(json.dumps(keep, sort_keys=True).encode())
 
 
 def scenario_to_toml(sc: Scenario) -> str:

@@ -325,7 +325,7 @@ class MissionHub:
         self.tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
         self.recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
         self.hub = Hub(new_router(plan, self.tlog_dir, tap=self.recorder.feed))
-        self.world = World(plan.flown, seed=plan.seed, clock=plan.clock)
+        self.world = World(plan.flown, seed=plan.seed, clock=plan.clock, steps=plan.steps)
         self.hub.add_core(WORLD_LINK, self.world, "ground", core_link=WORLD_LINK, tlog=self.tlog(WORLD_LINK), out=WORLD_IN)
 
     def tlog(self, name: str) -> TlogWriter | None:

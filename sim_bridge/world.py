@@ -17,7 +17,9 @@ a sysid in only on that UAV's own links). The world resolves the strike as soon 
 that UAV is within R_A of the target while its claim is fresh, once, and tells the striker's
 planner (DISOMP_TARGET_STATUS DESTROYED from sysid 251, addressed to it); the planner tells
 the others, as in the kinematic simulator. Ground stations see the live targets as
-ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251.
+ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251. Once a second the world
+says which mission this is (DISOMP_MISSION: its clock, steps, area, sensor radius and scenario
+name), so that a log of the run can be read back on the mission's own steps.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from disomp_mav.mavlink.core import Outgoing
 from disomp_mav.mavlink.framing import Framer, pack
 from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
 from disomp_mav.physical import MissionClock
-from disomp_mav.scenario import Scenario
+from disomp_mav.scenario import Scenario, mission_fingerprint
 from disomp_mav.world.truth import TargetTruth, sensed_threats
 
 __all__ = ["World", "WorldEvent", "WORLD_SYSID", "CAMERA_COMPID", "WORLD_LINK", "camera_link"]
@@ -63,6 +65,7 @@ class World:
     scenario: Scenario
     seed: int = 0
     clock: MissionClock | None = None
+    steps: int | None = None       # the mission's length, as DISOMP_MISSION tells it (None: not said)
     sensor_rate_hz: float = 2.0
     adsb_rate_hz: float = 1.0
     claim_steps: float = 1.5       # a claim stays valid this many steps (a planner claims every step)
@@ -84,6 +87,8 @@ class World:
         self._claims: dict[int, tuple[int, float]] = {}  # uav -> (target, t_s)
         self._next_sensor = -math.inf
         self._next_adsb = -math.inf
+        self._next_mission = -math.inf
+        self._fingerprint = mission_fingerprint(sc)
         self._out: list[Outgoing] = []
         self._detected: set[tuple[int, int]] = set()
         self.bad_frames = 0
@@ -192,7 +197,19 @@ class World:
                 int(course * 100) % 36000, int(float(state.speed[i]) * 100), 0, f"TGT{t.ids[i]:02d}".encode(),
                 self.D.ADSB_EMITTER_TYPE_SERVICE_SURFACE, 1, flags, 0), m)))
 
+    def _mission(self, now_s: float) -> None:
+        a = self.scenario.area
+        m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
+        self._out.append(Outgoing(WORLD_LINK, pack(m.disomp_mission_encode(
+            self._boot_ms(now_s), float(self.clock.t0_s), float(self.clock.step_s), self.steps or 0,
+            int(round(a.origin_lat_deg * 1e7)), int(round(a.origin_lon_deg * 1e7)), float(a.width_m), float(a.height_m),
+            float(a.cell_m), float(self.scenario.uav_model.detect_radius_m), self._fingerprint,
+            self.scenario.name.encode("utf-8", errors="replace")[:24]), m)))
+
     def poll(self, now_s: float) -> list[Outgoing]:
+        if now_s >= self._next_mission and now_s >= 0.0:  # before mission time 0 there is no clock reading to give
+            self._next_mission = now_s + 1.0
+            self._mission(now_s)
         sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb
         if self._claims or sense or adsb:  # the truth is only worked out when something needs it
             state = self._state(now_s)

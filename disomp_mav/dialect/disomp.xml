@@ -58,5 +58,20 @@
       <field type="float" name="course_deg" units="deg">Course to it, compass.</field>
       <field type="uint32_t" name="step">Planner step the waypoint is for.</field>
     </message>
+    <message id="53104" name="DISOMP_MISSION">
+      <description>The mission a log belongs to, from the world (sysid 251) once a second, so that a log read back holds its mission clock and area: step k starts at mission time step0_s + k * step_s.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Mission time (the world's clock).</field>
+      <field type="double" name="step0_s" units="s">Mission time at which step 0 starts.</field>
+      <field type="double" name="step_s" units="s">Length of one step.</field>
+      <field type="uint32_t" name="steps">Steps the mission lasts; 0: not set.</field>
+      <field type="int32_t" name="lat" units="degE7">Latitude of the area's south-west corner.</field>
+      <field type="int32_t" name="lon" units="degE7">Longitude of the area's south-west corner.</field>
+      <field type="float" name="width_m" units="m">Area width, east.</field>
+      <field type="float" name="height_m" units="m">Area height, north.</field>
+      <field type="float" name="cell_m" units="m">Grid cell size.</field>
+      <field type="float" name="detect_radius_m" units="m">Sensor radius R_S.</field>
+      <field type="uint32_t" name="fingerprint">CRC-32 of the scenario's area, R_S, UAVs, targets, threats and events (disomp_mav.scenario.mission_fingerprint).</field>
+      <field type="char[24]" name="scenario">Scenario name.</field>
+    </message>
   </messages>
 </mavlink>

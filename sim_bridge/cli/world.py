@@ -33,7 +33,7 @@ def main(args) -> int:
     if len(uav_links) < len(args.uav_link):
         raise UserError("--uav-link: a UAV given twice")
     plan = plan_sitl(sc, steps=args.steps, seed=args.seed, airframe=args.airframe, airspeed_mps=args.airspeed_mps)
-    world = World(plan.flown, seed=args.seed, clock=plan.clock)
+    world = World(plan.flown, seed=args.seed, clock=plan.clock, steps=plan.steps)
 
     def report(w, now):
         alive = int(w.targets.alive.sum())
