@@ -4,7 +4,11 @@ The log is the ArduPlane SITL fixture (43,354 records) laid end to end 24 times,
 timestamps moved on past the one before. Printed: records, seconds, records per second, and
 pymavlink's own parse rate of the same bytes for comparison (``mavutil`` over the file).
 
-Run: python benchmarks/bench_analyze.py [--copies 24]
+``--mission``: a lockstep SITL run of ``paper`` (500 steps, seed 0) is flown first, and its
+merged tlog analysed with the mission (coverage, separation, targets); printed: records,
+seconds, and each mission measure beside the run's summary.json.
+
+Run: python benchmarks/bench_analyze.py [--copies 24] [--mission]
 """
 
 from __future__ import annotations
@@ -38,8 +42,11 @@ def build(copies: int, path: Path) -> int:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--copies", type=int, default=24)
+    ap.add_argument("--mission", action="store_true", help="analyse a 500-step SITL run of paper with its mission")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, Python {sys.version.split()[0]}")
+    if args.mission:
+        return mission()
     with tempfile.TemporaryDirectory() as d:
         log = Path(d) / "big.tlog"
         n = build(args.copies, log)
@@ -58,6 +65,34 @@ def main() -> int:
         wall_p = time.perf_counter() - t0
         print(f"pymavlink alone: {m:,} messages in {wall_p:.1f} s, {m / wall_p:,.0f} messages/s")
     return 0 if wall < 30.0 else 1
+
+
+def mission() -> int:
+    import json
+
+    from disomp_mav.scenario import load_scenario
+    from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
+
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "run"
+        t0 = time.perf_counter()
+        write_sitl(run_lockstep(plan_sitl(load_scenario("paper"), steps=500, seed=0), out), out, plot=False)
+        print(f"flown: paper, 500 steps, seed 0, in {time.perf_counter() - t0:.1f} s")
+        summary = json.loads((out / "summary.json").read_text())
+        log = out / "tlogs" / "merged.tlog"
+        t0 = time.perf_counter()
+        report = analyze_logs([log])
+        wall = time.perf_counter() - t0
+        records = report["logs"][0]["records"]
+        print(f"analyze: {records:,} records ({log.stat().st_size / 2**20:.0f} MiB) with the mission in {wall:.1f} s, "
+              f"{records / wall:,.0f} records/s")
+        m = report["mission"]
+        for key, mine in (("coverage", "coverage"), ("min_separation_m", "min_separation_horizontal_m"),
+                          ("min_border_clearance_m", "min_border_clearance_m"), ("targets_detected", "targets_detected"),
+                          ("targets_destroyed", "targets_destroyed"), ("max_turn_deg", "max_turn_deg")):
+            print(f"  {key}: summary {summary[key]}, analyze {m[mine]}")
+        print(f"  events: {'the same' if m['events'] == summary['events'] else 'differ'} ({len(summary['events'])})")
+    return 0
 
 
 if __name__ == "__main__":

@@ -49,7 +49,9 @@ def test_the_arduplane_fixture_reads_as_its_readme_says(fixture_report):
     types = fixture_report["logs"][0]["sources"]["1:1"]["types"]
     assert (types["GLOBAL_POSITION_INT"]["count"], types["HEARTBEAT"]["count"], len(types)) == (1412, 361, 41)
     assert fixture_report["logs"][0]["damage"] == []
-    assert fixture_report["mission"] == {"min_separation_m": None, "min_separation_horizontal_m": None}
+    assert fixture_report["mission"] == {
+        "min_separation_m": None, "min_separation_horizontal_m": None, "source": None,
+        "notes": ["no scenario given and no DISOMP_MISSION in the logs: only what the logs alone hold"]}
 
 
 def _write(records, path):
@@ -133,3 +135,151 @@ def test_a_sitl_runs_merged_tlog_holds_every_sender_without_a_gap(tmp_path):
     assert {"1:1", "1:191", "2:1", "2:191", "3:1", "3:191", "251:1"} <= set(report["sources"])
     assert {k: v["lost"] for k, v in report["sources"].items()} == {k: 0 for k in report["sources"]}
     assert report["mission"]["min_separation_m"] > 0
+
+
+# ---------------------------------------------------------------------------- the mission
+
+
+def _mission_scenario():
+    """paper-case4 (three threats) with a third UAV joining at step 8 and UAV 2 lost at step 30."""
+    import dataclasses
+
+    from disomp_mav.scenario import Event, UavStart, load_scenario
+
+    sc = load_scenario("paper-case4")
+    return dataclasses.replace(sc, uav=sc.uav + (UavStart(id=3, x_m=10000.0, y_m=1500.0, join_step=8),),
+                               event=(Event(step=30, uav=2, kind="lost"),))
+
+
+@pytest.fixture(scope="module")
+def sitl_run(tmp_path_factory):
+    from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
+
+    out = tmp_path_factory.mktemp("sitl") / "run"
+    result = run_lockstep(plan_sitl(_mission_scenario(), steps=40, seed=0), out)
+    write_sitl(result, out, plot=False)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+MEASURES = ("coverage", "min_threat_clearance_m", "min_border_clearance_m", "targets_destroyed", "targets_detected",
+            "attack_value", "max_turn_deg")
+
+
+def _agrees(mission: dict, summary: dict) -> None:
+    """The stated tolerance: coverage to 1e-6, distances and turns to 0.01 (m or deg), counts
+    and events exactly."""
+    for key in MEASURES:
+        assert mission[key] == pytest.approx(summary[key], abs=1e-6 if key == "coverage" else 0.01), key
+    assert mission["min_separation_horizontal_m"] == pytest.approx(summary["min_separation_m"], abs=0.01)
+    assert mission["events"] == summary["events"]
+    assert [(c["step"], c["coverage"]) for c in mission["coverage_curve"]] == [tuple(c) for c in summary["coverage_curve"]]
+
+
+def test_a_sitl_runs_tlog_gives_the_runs_own_mission_measures(sitl_run, tmp_path, capsys):
+    """The run folder's scenario.toml is found beside tlogs/, and coverage, separation,
+    threat clearance and targets agree with summary.json."""
+    run, summary = sitl_run
+    assert summary["targets_destroyed"] >= 1 and summary["min_threat_clearance_m"] is not None
+    out = tmp_path / "report"
+    assert main(["analyze", str(run / "tlogs" / "merged.tlog"), "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    m = report["mission"]
+    assert m["source"] == "dialect" and m["scenario_from"] == str(run / "scenario.toml") and m["notes"] == []
+    _agrees(m, summary)
+    assert m["clock"]["steps"] == 40 and m["clock"]["step_s"] == summary["sitl"]["step_s"]
+    assert m["window_s"] == [0.0, 40 * summary["sitl"]["step_s"]]
+    assert m["min_separation_m"] >= m["min_separation_horizontal_m"] - 0.01  # 3-D: never closer than horizontally
+    assert {t["id"] for t in m["threats"]} == {1, 2, 3}
+    assert min(t["clearance_m"] for t in m["threats"]) == pytest.approx(summary["min_threat_clearance_m"], abs=0.01)
+    said = capsys.readouterr().out
+    assert f"coverage {100 * summary['coverage']:.2f}%, {summary['targets_destroyed']} targets destroyed" in said
+    page = (out / "report.html").read_text()
+    for plot in ("coverage.png", "targets.png"):
+        assert f"alt='{plot}' src='data:image/png;base64," in page
+    events = (out / "events.csv").read_text().splitlines()
+    assert len(events) == 1 + len(summary["events"]) and events[0] == "step,t_s,uav,target,kind"
+    assert (out / "coverage.csv").read_text().splitlines()[-1].endswith(f",{summary['coverage']}")
+
+
+def test_a_lone_tlog_takes_its_scenario_from_the_flag_or_else_from_what_it_says(sitl_run, tmp_path, capsys):
+    run, summary = sitl_run
+    lone = tmp_path / "flight.tlog"
+    lone.write_bytes((run / "tlogs" / "merged.tlog").read_bytes())
+    given = analyze_logs([lone], scenario=_mission_scenario(), scenario_as="mine.toml")["mission"]
+    assert given["scenario_from"] == "--scenario mine.toml" and given["notes"] == []
+    _agrees(given, summary)
+    # the built-in paper-case4 has the same name and area but not this run's UAVs and events:
+    # the log's fingerprint says so, and the mission is made of what the log holds
+    alone = analyze_logs([lone])["mission"]
+    assert alone["scenario_from"].startswith("the log") and alone["scenario"] == "paper-case4"
+    for key in ("coverage", "min_border_clearance_m", "targets_destroyed", "targets_detected", "max_turn_deg"):
+        assert alone[key] == pytest.approx(summary[key], abs=1e-6 if key == "coverage" else 0.01), key
+    assert alone["min_separation_horizontal_m"] == pytest.approx(summary["min_separation_m"], abs=0.01)
+    assert alone["attack_value"] == 0.0  # target values are not in the log
+    full = {t["id"]: t["clearance_m"] for t in given["threats"]}
+    assert alone["threats"] and all(t["clearance_m"] == pytest.approx(full[t["id"]], abs=0.01) for t in alone["threats"])
+    from disomp_mav.scenario import load_scenario
+
+    other = analyze_logs([lone], scenario=load_scenario("paper-case4"), scenario_as="paper-case4")["mission"]
+    assert other["notes"] == ["--scenario paper-case4: its UAVs, targets, threats or events differ from the flown "
+                              "mission's ('paper-case4'); measured with the scenario given"]
+    small = tmp_path / "small.toml"
+    small.write_text('name = "small"\n[area]\nwidth_m = 5000.0\nheight_m = 5000.0\n[[uav]]\nid = 1\n')
+    assert main(["analyze", str(lone), "--scenario", str(small), "--out", str(tmp_path / "r")]) == 2
+    assert capsys.readouterr().err.strip() == (f"disomp: error: --scenario {small}: not the logs' mission ('paper-case4'): "
+                                               "its width is 5000, the log's mission has 20000")
+
+
+def test_a_log_without_the_dialect_is_measured_over_a_given_scenario_in_its_vehicles_seconds():
+    """The ArduPlane fixture (SITL at speed-up ~10) over ``paper``, whose area holds its home:
+    the whole log is the mission, on the vehicle's clock rate, a step every d flown."""
+    from disomp_mav.scenario import load_scenario
+
+    sc = load_scenario("paper")
+    report = analyze_logs([FIXTURE], scenario=sc, scenario_as="paper")
+    m = report["mission"]
+    assert m["source"] == "scenario" and m["targets_destroyed"] is None and m["events"] is None
+    assert m["clock"]["log_rate"] == pytest.approx(352.7 / 35.5, rel=0.02)
+    first_fix_s = report["uavs"]["1"]["flight_time_s"] - m["window_s"][1]
+    assert 0.0 <= first_fix_s < 10.0  # the window is the flight from its first fix, in vehicle seconds
+    steps = m["coverage_curve"][-1]["step"]
+    assert steps == int(report["uavs"]["1"]["distance_m"] // sc.uav_model.step_m)  # one step per d flown
+    assert 0.0 < m["coverage"] == m["coverage_curve"][-1]["coverage"]
+    assert m["min_border_clearance_m"] < 0  # it flew out of the area's south-west corner
+
+
+def test_a_vehicle_that_reboots_inside_a_log_counts_the_flight_of_both_boots(tmp_path):
+    records = read_tlog(FIXTURE)
+    span = records[-1][0] - records[0][0]
+    twice = records + [(stamp + span + 1_000_000, raw) for stamp, raw in records]
+    u = analyze_logs([_write(twice, tmp_path / "twice.tlog")])["uavs"]["1"]
+    assert u["reboots"] == 1
+    assert u["flight_time_s"] == pytest.approx(2 * 352.7, abs=0.2)
+
+
+def test_a_hostile_mission_message_is_refused_in_one_line(tmp_path):
+    """A DISOMP_MISSION asking for a grid of 10^12 cells is refused as a scenario file would
+    be, and one whose clock is NaN, or would count billions of steps, is no mission at all."""
+    from disomp_mav import dialect
+    from disomp_mav.analysis.mission import AnalysisError
+    from disomp_mav.mavlink.framing import pack
+
+    D = dialect.load()
+    mav = D.MAVLink(None, srcSystem=251, srcComponent=1)
+    base = 1_767_225_600_000_000
+
+    def log(name, **over):
+        f = dict(step0_s=7.0, step_s=8.0, steps=10, lat=-353632610, lon=1491652300, width_m=1e6, height_m=1e6,
+                 cell_m=1.0, detect_radius_m=300.0, fingerprint=0, scenario=b"hostile")
+        f.update(over)
+        raws = [pack(mav.disomp_mission_encode(k * 1000, **f), mav) for k in range(3)]
+        return _write([(base + k * 1_000_000, raw) for k, raw in enumerate(raws)], tmp_path / name)
+
+    with pytest.raises(AnalysisError) as err:
+        analyze_logs([log("huge.tlog")])
+    assert "\n" not in str(err.value) and "area.cell_m" in str(err.value) and "over the budget" in str(err.value)
+    for name, over in (("nan.tlog", {"step_s": float("nan")}), ("long.tlog", {"steps": 4_000_000_000}),
+                       ("instant.tlog", {"step_s": 1e-300})):
+        report = analyze_logs([log(name, **over)])
+        assert report["mission"]["source"] is None, name
+        assert report["mission"]["notes"][0] == "3 DISOMP_MISSION messages ignored: their clock is out of range"

@@ -83,9 +83,11 @@ def _dialect():
     return dialect.load()
 
 
-def scan_tlog(path: str | Path, on_message=None, progress=None) -> LogScan:
+def scan_tlog(path: str | Path, on_message=None, progress=None, on_frame=None, frame_ids=None) -> LogScan:
     """Read ``path`` record by record. ``on_message(stamp_us, msg)`` gets every decoded message
     of the :data:`DECODED` types (pymavlink objects, with ``get_srcSystem()``...);
+    ``on_frame(stamp_us, frame)`` every record's frame (:class:`~disomp_mav.mavlink.framing.Frame`)
+    whose message id is in ``frame_ids`` (default: every one);
     ``progress(bytes_done)`` is called now and then."""
     p = Path(path)
     data = memoryview(p.read_bytes())
@@ -129,6 +131,8 @@ def scan_tlog(path: str | Path, on_message=None, progress=None) -> LogScan:
         if src is None:
             src = scan.sources[key] = SourceStats()
         src.seen(seq, stamp, kind or f"ID_{frame.msgid}")
+        if on_frame is not None and (frame_ids is None or frame.msgid in frame_ids):
+            on_frame(stamp, frame)
         if kind is None:
             scan.undecoded += 1
         elif on_message is not None and frame.msgid in decode_ids:

@@ -13,9 +13,10 @@ import numpy as np
 from ..geodesy import LocalFrame
 from .report import Analysis
 
-__all__ = ["write_plots", "write_html", "PLOTS"]
+__all__ = ["write_plots", "write_html", "PLOTS", "MISSION_PLOTS"]
 
-PLOTS = ("map.png", "bank.png", "loss.png")
+PLOTS = ("map.png", "bank.png", "loss.png")      # always
+MISSION_PLOTS = ("coverage.png", "targets.png")  # when the mission is known (targets: when the logs hold them)
 
 
 def _plt():
@@ -28,26 +29,73 @@ def _plt():
 
 
 def write_plots(a: Analysis, out: Path) -> list[Path]:
-    """map.png (every UAV's track), bank.png (|roll| against the bank limit), loss.png
-    (frames lost per source over the log's time)."""
+    """map.png (every UAV's track; with the mission: the area, threats and targets),
+    bank.png (|roll| against the bank limit), loss.png (frames lost per source over the
+    log's time) and, with the mission, coverage.png and targets.png (over mission time)."""
     plt = _plt()
     written = []
     tracks = {s: u for s, u in a.uavs.items() if u.fixes}
     fig, ax = plt.subplots(figsize=(7, 7), dpi=100)
-    if tracks:
+    ms = a.mission
+    if ms is not None:
+        area = ms.scenario.area
+        ax.add_patch(plt.Rectangle((0, 0), area.width_m / 1000.0, area.height_m / 1000.0, fill=False, ls="--", lw=0.8,
+                                   color="0.4"))
+        for t in ms.scenario.threat:
+            ax.add_patch(plt.Circle((t.x_m / 1000.0, t.y_m / 1000.0), t.radius_m / 1000.0, color="tab:red", alpha=0.25, lw=0))
+        frame = LocalFrame(area.origin_lat_deg, area.origin_lon_deg)
+        for tid, xy in ms.targets.items():
+            if len(xy):
+                ax.plot(xy[:, 0] / 1000.0, xy[:, 1] / 1000.0, ":", lw=0.8, color="0.3")
+                ax.plot(xy[-1, 0] / 1000.0, xy[-1, 1] / 1000.0, "s", ms=3, color="0.3")
+        hit = [e for e in ms.events if e["kind"] == "destroyed"]
+        for e in hit:
+            xy = ms.targets.get(e["target"])
+            if xy is not None and len(xy):
+                ax.plot(xy[-1, 0] / 1000.0, xy[-1, 1] / 1000.0, "x", ms=9, mew=2, color="tab:red")
+        title = f"tracks over scenario {ms.scenario.name!r} (red: threats; dotted: targets, x destroyed)"
+    elif tracks:
         first = next(iter(tracks.values())).fixes[0]
         frame = LocalFrame(first[2], first[3])
-        for sysid, u in tracks.items():
-            xy = np.array([frame.to_local(lat, lon) for _, _, lat, lon, _ in u.fixes]) / 1000.0
-            ax.plot(xy[:, 0], xy[:, 1], lw=0.9, label=f"UAV {sysid}")
-            ax.plot(xy[0, 0], xy[0, 1], "o", ms=5, color=ax.lines[-1].get_color())
+        title = "tracks (from each UAV's first fix)"
+    else:
+        frame, title = None, "tracks"
+    for sysid, u in tracks.items():
+        xy = np.array([frame.to_local(lat, lon) for _, _, lat, lon, _ in u.fixes]) / 1000.0
+        ax.plot(xy[:, 0], xy[:, 1], lw=0.9, label=f"UAV {sysid}")
+        ax.plot(xy[0, 0], xy[0, 1], "o", ms=5, color=ax.lines[-1].get_color())
+    if tracks:
         ax.legend(loc="best", fontsize=8)
     ax.set_xlabel("east (km)")
     ax.set_ylabel("north (km)")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("tracks (from each UAV's first fix)")
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     written.append(_save(fig, out / "map.png", plt))
+
+    if ms is not None:
+        fig, ax = plt.subplots(figsize=(8, 3.5), dpi=100)
+        t = [0.0] + [c["t_s"] for c in ms.curve]
+        ax.plot(t, [0.0] + [100.0 * c["coverage"] for c in ms.curve], lw=1.2)
+        ax.set_xlabel("mission time (s)")
+        ax.set_ylabel("coverage (%)")
+        ax.set_title("coverage: cells within R_S of a step position", fontsize=9)
+        ax.grid(alpha=0.3)
+        written.append(_save(fig, out / "coverage.png", plt))
+        if a.report["mission"].get("events") is not None:
+            fig, ax = plt.subplots(figsize=(8, 3.5), dpi=100)
+            end = a.report["mission"]["window_s"][1] if a.report["mission"]["window_s"] else 0.0
+            for kind, colour in (("detected", "tab:blue"), ("destroyed", "tab:red")):
+                times = sorted(e["t_s"] for e in ms.events if e["kind"] == kind)
+                ax.step([0.0] + times + [max([end] + times)], list(range(len(times) + 1)) + [len(times)], where="post",
+                        lw=1.2, color=colour, label=f"targets {kind}")
+            ax.set_xlabel("mission time (s)")
+            ax.set_ylabel("targets")
+            ax.yaxis.get_major_locator().set_params(integer=True)
+            ax.set_title("targets detected and destroyed", fontsize=9)
+            ax.legend(loc="best", fontsize=8)
+            ax.grid(alpha=0.3)
+            written.append(_save(fig, out / "targets.png", plt))
 
     fig, ax = plt.subplots(figsize=(8, 3.5), dpi=100)
     for sysid, u in a.uavs.items():
@@ -118,8 +166,24 @@ def write_html(a: Analysis, out: Path, images: list[Path]) -> Path:
                           "" if not u["alt_rel_m"] else f"{u['alt_rel_m'][0]:.1f}-{u['alt_rel_m'][1]:.1f}",
                           len(u["waypoints_reached"])] for s, u in r["uavs"].items()]))
     m = r["mission"]
+    parts.append("<h2>Mission</h2>")
     parts.append(f"<p>Minimum separation: {m['min_separation_m']} m (3-D), {m['min_separation_horizontal_m']} m "
                  "(horizontal).</p>")
+    if m.get("source") is not None:
+        parts.append(f"<p>Scenario {html.escape(repr(m['scenario']))}, from {html.escape(m['scenario_from'])}.</p>")
+        rows = [["coverage (%)", 100.0 * m["coverage"]], ["targets detected", m["targets_detected"]],
+                ["targets destroyed", m["targets_destroyed"]], ["attack value", m["attack_value"]],
+                ["min threat clearance (m)", m["min_threat_clearance_m"]],
+                ["min border clearance (m)", m["min_border_clearance_m"]], ["max turn per step (deg)", m["max_turn_deg"]]]
+        parts.append(_table(["measure", "value"], rows))
+        if m["threats"]:
+            parts.append(_table(["threat", "x (m)", "y (m)", "radius (m)", "clearance (m)"],
+                                [[t["id"], t["x_m"], t["y_m"], t["radius_m"], t["clearance_m"]] for t in m["threats"]]))
+        if m["events"]:
+            parts.append(_table(["step", "t (s)", "UAV", "target", "what"],
+                                [[e["step"], e["t_s"], e["uav"], e["target"], e["kind"]] for e in m["events"]]))
+    for note in m.get("notes", []):
+        parts.append(f"<p><em>{html.escape(note)}</em></p>")
     for s, u in r["uavs"].items():
         parts.append(f"<h3>UAV {html.escape(s)}: modes</h3>")
         parts.append(_table(["t (s)", "mode"], [[x["t_s"], x["mode"]] for x in u["modes"]]))

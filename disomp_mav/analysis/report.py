@@ -1,10 +1,13 @@
 """What the logs say, per UAV, per source and for the mission: the data of ``report.json``.
 
 Times of a UAV are its own clock (``time_boot_ms``): a SITL log at speed-up 10 spans a tenth
-of the flight in host time. Positions before a fix (latitude and longitude both within
+of the flight in host time. A clock that goes back by more than ``REBOOT_S`` is a reboot: the
+flight time adds up the clock's spans between reboots. Positions before a fix (latitude and longitude both within
 0.001 deg of zero, as autopilots report before their EKF has an origin) are not a place.
 Separation between UAVs is taken on the log's own time (every UAV's messages were logged by
-one router or ground station), interpolated on a 0.25 s grid over the time they share.
+one router or ground station), interpolated on a 0.25 s grid over the time they share, and
+over the mission's steps only when the logs say them (:mod:`.mission`, which also gives the
+mission's coverage, threat clearance and targets).
 """
 
 from __future__ import annotations
@@ -17,10 +20,12 @@ import numpy as np
 
 from ..geodesy import LocalFrame
 from .logs import LogScan, scan_tlog
+from .mission import MissionCollector, MissionSeries, mission_of
 
-__all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S"]
+__all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S", "REBOOT_S"]
 
 SEPARATION_GRID_S = 0.25
+REBOOT_S = 5.0
 _NO_FIX_DEG = 1e-3
 _GCS = 6          # MAV_TYPE_GCS
 _INVALID = 8      # MAV_AUTOPILOT_INVALID
@@ -35,6 +40,7 @@ class UavLog:
     autopilot: int | None = None
     mav_type: int | None = None
     boot_ms: list[int] = field(default_factory=list)         # every time_boot_ms it sent
+    boot_us: list[int] = field(default_factory=list)         # the log's stamp of each
     fixes: list[tuple[int, float, float, float, float]] = field(default_factory=list)  # (stamp_us, t_s, lat, lon, alt_rel_m)
     amsl: list[float] = field(default_factory=list)
     airspeed: list[float] = field(default_factory=list)
@@ -112,6 +118,7 @@ class _Collector:
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None:
             u.boot_ms.append(tb)
+            u.boot_us.append(stamp_us)
             if u._pending:
                 for e in u._pending:
                     e["t_s"] = u.now_s
@@ -161,6 +168,18 @@ def _bank_limit(params: dict[str, float]) -> float | None:
     return None
 
 
+def _clock_spans(boot_ms: list[int]) -> list[tuple[int, int]]:
+    """(first, last) time_boot_ms of each stretch between reboots."""
+    spans: list[list[int]] = []
+    for b in boot_ms:
+        if spans and b >= spans[-1][1] - REBOOT_S * 1000:
+            spans[-1][0] = min(spans[-1][0], b)
+            spans[-1][1] = max(spans[-1][1], b)
+        else:
+            spans.append([b, b])
+    return [(a, b) for a, b in spans]
+
+
 def _range(values) -> list[float] | None:
     return [round(float(min(values)), 3), round(float(max(values)), 3)] if values else None
 
@@ -184,8 +203,10 @@ def _uav_report(u: UavLog) -> dict:
     for (t0, on), nxt in zip(u.armed, u.armed[1:] + [(end, None)]):
         if on and t0 is not None and nxt[0] is not None:
             armed_s += nxt[0] - t0
+    spans = _clock_spans(u.boot_ms)
     return {
-        "flight_time_s": round((u.boot_ms[-1] - u.boot_ms[0]) / 1000.0, 3) if u.boot_ms else 0.0,
+        "flight_time_s": round(sum(b - a for a, b in spans) / 1000.0, 3),
+        "reboots": max(0, len(spans) - 1),
         "clock_s": _range([b / 1000.0 for b in u.boot_ms]),
         "armed_time_s": round(armed_s, 3),
         "distance_m": round(distance, 1),
@@ -207,10 +228,11 @@ def _uav_report(u: UavLog) -> dict:
     }
 
 
-def _separation(uavs: list[UavLog]) -> tuple[float | None, float | None]:
-    """(3-D, horizontal) closest approach of any two UAVs, time-aligned on the log's time.
-    The horizontal one is the summary's own measure (:func:`~disomp_mav.world.metrics.min_separation`);
-    the 3-D one takes the altitudes, sampled on the same grid."""
+def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -> tuple[float | None, float | None]:
+    """(3-D, horizontal) closest approach of any two UAVs, time-aligned on the log's time
+    (within ``window``, log seconds, when given). The horizontal one is the summary's own
+    measure (:func:`~disomp_mav.world.metrics.min_separation`); the 3-D one takes the
+    altitudes, sampled on the same grid."""
     from ..world.metrics import Track, min_separation
 
     tracks = [u for u in uavs if len(u.fixes) > 1]
@@ -223,7 +245,18 @@ def _separation(uavs: list[UavLog]) -> tuple[float | None, float | None]:
         xy = np.array([frame.to_local(f[2], f[3]) for f in u.fixes])
         alt = np.array(u.amsl[:len(u.fixes)])
         keep = np.concatenate(([True], np.diff(t) > 0))  # one sample per instant, for interpolation
-        series[u.sysid] = (t[keep], xy[keep], alt[keep])
+        t, xy, alt = t[keep], xy[keep], alt[keep]
+        if window is not None:
+            lo, hi = window
+            inside = (t > lo) & (t < hi)
+            if t[0] > hi or t[-1] < lo:
+                continue
+            ts = np.concatenate(([max(lo, t[0])], t[inside], [min(hi, t[-1])]))
+            xy = np.stack([np.interp(ts, t, xy[:, 0]), np.interp(ts, t, xy[:, 1])], axis=-1)
+            t, alt = ts, np.interp(ts, t, alt)
+        series[u.sysid] = (t, xy, alt)
+    if len(series) < 2:
+        return None, None
     horizontal = min_separation({s: Track(t, xy[:, 0], xy[:, 1]) for s, (t, xy, _) in series.items()}, SEPARATION_GRID_S)
     best3 = math.inf
     ids = sorted(series)
@@ -263,20 +296,24 @@ class Analysis:
     report: dict
     uavs: dict[int, UavLog]
     scans: list[LogScan]
+    mission: MissionSeries | None = None
 
 
-def analyze_logs(paths: list[str | Path], progress=None) -> dict:
-    """The report of one or more tlogs (see the module docstring)."""
-    return analyze(paths, progress).report
+def analyze_logs(paths: list[str | Path], progress=None, scenario=None, scenario_as: str | None = None) -> dict:
+    """The report of one or more tlogs (see the module docstring); ``scenario`` (a
+    :class:`~disomp_mav.scenario.Scenario`, named ``scenario_as`` in messages) is the mission's."""
+    return analyze(paths, progress, scenario, scenario_as).report
 
 
-def analyze(paths: list[str | Path], progress=None) -> Analysis:
-    """:func:`analyze_logs`, with the series kept."""
+def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: str | None = None) -> Analysis:
+    """:func:`analyze_logs`, with the series kept. Raises
+    :class:`~disomp_mav.analysis.mission.AnalysisError` for a scenario that is not the logs' mission."""
     col = _Collector()
+    mcol = MissionCollector()
     logs = []
     scans = []
     for p in paths:
-        scan = scan_tlog(p, on_message=col, progress=progress)
+        scan = scan_tlog(p, on_message=col, progress=progress, on_frame=mcol, frame_ids=mcol.ids)
         scans.append(scan)
         logs.append({"path": str(p), "records": scan.records, "bytes": scan.bytes, "undecoded": scan.undecoded,
                      "damage": [{"offset": d.offset, "length": d.length, "kind": d.kind} for d in scan.damage],
@@ -287,11 +324,14 @@ def analyze(paths: list[str | Path], progress=None) -> Analysis:
             agg = sources.setdefault(key, {"messages": 0, "lost": 0})
             agg["messages"] += st["messages"]
             agg["lost"] += st["lost"]
-    sep3, sep2 = _separation(list(col.uavs.values()))
+    mission, series, window = mission_of(mcol, list(col.uavs.values()), [Path(p) for p in paths], scenario, scenario_as)
+    sep3, sep2 = _separation(list(col.uavs.values()), window)
+    if "min_separation_m" in mission:  # the mission's own (the summary's) horizontal measure, on its steps
+        sep2 = mission.pop("min_separation_m")
     report = {
         "uavs": {str(s): _uav_report(u) for s, u in sorted(col.uavs.items())},
-        "mission": {"min_separation_m": sep3, "min_separation_horizontal_m": sep2},
+        "mission": {"min_separation_m": sep3, "min_separation_horizontal_m": sep2, **mission},
         "sources": sources,
         "logs": logs,
     }
-    return Analysis(report, dict(sorted(col.uavs.items())), scans)
+    return Analysis(report, dict(sorted(col.uavs.items())), scans, series)

@@ -11,6 +11,9 @@ from .common import UserError
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="report on tlogs (ours or any autopilot's): per UAV, per source, the mission")
     p.add_argument("logs", nargs="+", metavar="LOG.tlog")
+    p.add_argument("--scenario", metavar="NAME|FILE", default=None,
+                   help="the mission's scenario, for coverage, threat clearance and targets (default: the run folder's "
+                        "scenario.toml beside the log, or the one the log's DISOMP_MISSION names)")
     p.add_argument("--out", required=True, metavar="DIR", help="report.json, the CSV tables, the plots and report.html go here")
     p.add_argument("--no-plot", action="store_true", help="skip the plots and report.html")
     p.set_defaults(func=main)
@@ -45,17 +48,33 @@ def write_tables(report: dict, out: Path) -> list[Path]:
     table("sources.csv", ["log", "source", "messages", "lost", "loss", "span_s"],
           [[log["path"], key, st["messages"], st["lost"], st["loss"], st["span_s"]]
            for log in report["logs"] for key, st in log["sources"].items()])
+    m = report["mission"]
+    if m.get("coverage_curve") is not None:
+        table("coverage.csv", ["step", "t_s", "coverage"], [[c["step"], c["t_s"], c["coverage"]] for c in m["coverage_curve"]])
+        table("threats.csv", ["threat", "x_m", "y_m", "radius_m", "clearance_m"],
+              [[t["id"], t["x_m"], t["y_m"], t["radius_m"], t["clearance_m"]] for t in m["threats"]])
+    if m.get("events") is not None:
+        table("events.csv", ["step", "t_s", "uav", "target", "kind"],
+              [[e["step"], e["t_s"], e["uav"], e["target"], e["kind"]] for e in m["events"]])
     return written
 
 
 def main(args) -> int:
+    from disomp_mav.analysis.mission import AnalysisError
     from disomp_mav.analysis.report import analyze
     from disomp_mav.outputs import write_json
+    from disomp_mav.scenario import ScenarioError, load_scenario
 
     for log in args.logs:
         p = Path(log)
         if not p.is_file():
             raise UserError(f"{log}: no such file" if not p.exists() else f"{log}: not a file")
+    scenario = None
+    if args.scenario is not None:
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as e:
+            raise UserError(f"--scenario: {e}") from None
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder")
@@ -74,7 +93,9 @@ def main(args) -> int:
         prev[0] = n
 
     try:
-        analysis = analyze(args.logs, progress=progress)
+        analysis = analyze(args.logs, progress=progress, scenario=scenario, scenario_as=args.scenario)
+    except AnalysisError as e:
+        raise UserError(str(e)) from None
     finally:
         if bar is not None:
             bar.close()
@@ -95,5 +116,15 @@ def main(args) -> int:
               f"{u['max_bank_deg']} deg, {len(u['waypoints_reached'])} waypoints reached; {modes}")
     for key, st in report["sources"].items():
         print(f"source {key}: {st['messages']} messages, {st['lost']} lost")
+    m = report["mission"]
+    if m.get("source") is not None:
+        said = [f"mission {m['scenario']!r} (from {m['scenario_from']}): coverage {100 * m['coverage']:.2f}%"]
+        if m["targets_destroyed"] is not None:
+            said.append(f"{m['targets_destroyed']} targets destroyed, {m['targets_detected']} detected")
+        said.append(f"min separation {m['min_separation_horizontal_m']} m horizontal, {m['min_separation_m']} m 3-D")
+        said.append(f"min threat clearance {m['min_threat_clearance_m']} m")
+        print(", ".join(said))
+    for note in m.get("notes", []):
+        print(f"analyze: {note}", file=sys.stderr)
     print(f"-> {out}")
     return 0
