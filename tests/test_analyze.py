@@ -79,6 +79,23 @@ def test_frames_removed_from_a_log_are_counted_lost_per_source(tmp_path):
                                                                        "255:190": 444 - removed["255:190"]}
 
 
+def test_a_source_silent_for_five_seconds_shows_its_gap_where_it_was(tmp_path):
+    records = read_tlog(FIXTURE)
+    t0 = records[0][0]
+    cut = [(stamp, raw) for stamp, raw in records if f"{raw[5]}:{raw[6]}" == "1:1" and 10e6 <= stamp - t0 < 15e6]
+    kept = [r for r in records if not (f"{r[1][5]}:{r[1][6]}" == "1:1" and 10e6 <= r[0] - t0 < 15e6)]
+    src = analyze_logs([_write(kept, tmp_path / "silent.tlog")])["logs"][0]["sources"]
+    before = max(stamp for stamp, raw in records if f"{raw[5]}:{raw[6]}" == "1:1" and stamp - t0 < 10e6)
+    after = min(stamp for stamp, raw in records if f"{raw[5]}:{raw[6]}" == "1:1" and stamp - t0 >= 15e6)
+    # 5 s of a source at ~1200 frames/s: the sequence number alone says len(cut) % 256; the
+    # rest is the source's rate's estimate, to the nearest count the sequence number allows
+    assert src["1:1"]["gaps"] == 1 and src["1:1"]["lost"] % 256 == len(cut) % 256
+    assert src["1:1"]["lost"] == pytest.approx(len(cut), abs=256) and src["1:1"]["lost_estimated"] == src["1:1"]["lost"] - len(cut) % 256
+    assert src["1:1"]["longest_gap_s"] == pytest.approx((after - before) / 1e6, abs=1e-3)
+    assert src["1:1"]["longest_gap_from_s"] == pytest.approx((before - t0) / 1e6, abs=1e-3)
+    assert src["255:190"]["gaps"] == 0  # the ground station went on talking
+
+
 def test_a_damaged_and_truncated_log_is_read_past_the_damage_which_is_reported_with_its_offset(tmp_path):
     records = read_tlog(FIXTURE)
     data = bytearray()

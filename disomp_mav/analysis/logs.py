@@ -19,9 +19,10 @@ from pathlib import Path
 
 from ..mavlink.framing import Framer
 
-__all__ = ["Damage", "SourceStats", "LogScan", "scan_tlog", "DECODED"]
+__all__ = ["Damage", "SourceStats", "LogScan", "scan_tlog", "DECODED", "GAP_US"]
 
 _STAMP = struct.Struct(">Q")
+GAP_US = 1_000_000   # a source silent for longer than this (log time) has a gap
 # what an analysis reads field by field; the rest is counted by id
 DECODED = frozenset((
     "HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "STATUSTEXT", "PARAM_VALUE", "COMMAND_LONG",
@@ -39,32 +40,74 @@ class Damage:
 
 @dataclass
 class SourceStats:
-    """What one (sysid, compid) sent, as the log holds it."""
+    """What one (sysid, compid) sent, as the log holds it.
+
+    The sequence number counts modulo 256, so across a silence longer than 256 frames' time
+    it cannot say how many were lost: there the loss is the count that the source's own mean
+    rate (outside its silences) expects, to the nearest number the sequence allows, and is
+    counted in ``lost_estimated`` too (:meth:`settle`, at the end of the log)."""
 
     messages: int = 0
     lost: int = 0                       # frames the sequence numbers skip
+    lost_estimated: int = 0             # of which, across silences, from the source's rate
     duplicates: int = 0                 # frames whose number repeats the one before
     losses: list[tuple[int, int]] = field(default_factory=list)  # (stamp_us, frames lost just before it)
     types: Counter = field(default_factory=Counter)
     first_us: int | None = None
     last_us: int | None = None
+    longest_gap_us: int = 0             # the longest silence between two of its frames (log time)
+    longest_gap_from_us: int | None = None
+    gaps: int = 0                       # silences longer than GAP_US
     _seq: int | None = None
+    _silences: list[tuple[int, int, int]] = field(default_factory=list)  # (index in losses or -1, stamp_us, length_us)
 
     def seen(self, seq: int, stamp_us: int, kind: str) -> None:
+        dt = 0 if self.last_us is None else stamp_us - self.last_us
+        if dt > self.longest_gap_us:
+            self.longest_gap_us, self.longest_gap_from_us = dt, self.last_us
+        silent = dt > GAP_US
+        if silent:
+            self.gaps += 1
         if self._seq is not None:
-            if seq == self._seq:
+            if seq == self._seq and not silent:
                 self.duplicates += 1  # the same frame logged twice (a router's merged log of two links)
             else:
                 gap = (seq - self._seq - 1) % 256
                 if gap:
                     self.lost += gap
                     self.losses.append((stamp_us, gap))
+                if silent:
+                    self._silences.append((len(self.losses) - 1 if gap else -1, stamp_us, dt))
         self._seq = seq
         self.messages += 1
         self.types[kind] += 1
         if self.first_us is None:
             self.first_us = stamp_us
         self.last_us = stamp_us
+
+    def settle(self) -> None:
+        """Fill in the losses across silences from the source's rate (see the class docstring)."""
+        if not self._silences or self.first_us is None:
+            return
+        quiet = sum(dt for _, _, dt in self._silences)
+        talking = (self.last_us - self.first_us - quiet) / 1e6
+        frames = self.messages - 1 - len(self._silences)
+        if talking <= 0 or frames <= 0:
+            return
+        rate = frames / talking
+        for index, stamp, dt in self._silences:
+            seq_gap = self.losses[index][1] if index >= 0 else 0
+            wraps = max(0, round((dt / 1e6 * rate - 1 - seq_gap) / 256))
+            if wraps:
+                extra = 256 * wraps
+                self.lost += extra
+                self.lost_estimated += extra
+                if index >= 0:
+                    self.losses[index] = (stamp, seq_gap + extra)
+                else:
+                    self.losses.append((stamp, extra))
+        self.losses.sort()
+        self._silences = []
 
 
 @dataclass
@@ -147,6 +190,8 @@ def scan_tlog(path: str | Path, on_message=None, progress=None, on_frame=None, f
         if progress is not None and i >= next_progress:
             progress(i)
             next_progress = i + (1 << 20)
+    for src in scan.sources.values():
+        src.settle()
     if progress is not None:
         progress(n)
     return scan

@@ -194,8 +194,10 @@ def write_html(a: Analysis, out: Path, images: list[Path]) -> Path:
             parts.append("<details><summary>STATUSTEXT</summary>" + _table(
                 ["t (s)", "severity", "text"], [[x["t_s"], x["severity"], x["text"]] for x in u["statustext"]]) + "</details>")
     parts.append("<h2>Sources</h2>")
-    parts.append(_table(["log", "sysid:compid", "messages", "lost", "loss", "span (s)"],
-                        [[Path(log["path"]).name, k, st["messages"], st["lost"], st["loss"], st["span_s"]]
+    parts.append(_table(["log", "sysid:compid", "messages", "lost", "loss", "span (s)", "gaps over 1 s", "longest gap (s)",
+                         "from (s)"],
+                        [[Path(log["path"]).name, k, st["messages"], st["lost"], st["loss"], st["span_s"], st["gaps"],
+                          st["longest_gap_s"], st["longest_gap_from_s"]]
                          for log in r["logs"] for k, st in log["sources"].items()]))
     damage = [(Path(log["path"]).name, d) for log in r["logs"] for d in log["damage"]]
     if damage:

@@ -276,13 +276,18 @@ def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -
 
 
 def _sources_report(scan: LogScan) -> dict:
+    """Per source: messages, lost, rates per type and gaps (times in seconds from the log's first record)."""
     out = {}
+    t0 = min((st.first_us for st in scan.sources.values() if st.first_us is not None), default=0)
     for (sysid, compid), st in sorted(scan.sources.items()):
         span = (st.last_us - st.first_us) / 1e6 if st.first_us is not None else 0.0
         out[f"{sysid}:{compid}"] = {
-            "messages": st.messages, "lost": st.lost,
+            "messages": st.messages, "lost": st.lost, "lost_estimated": st.lost_estimated,
             "loss": round(st.lost / (st.messages + st.lost), 6) if st.messages + st.lost else 0.0,
             "span_s": round(span, 3),
+            "gaps": st.gaps,   # silences over logs.GAP_US, log time
+            "longest_gap_s": round(st.longest_gap_us / 1e6, 3),
+            "longest_gap_from_s": None if st.longest_gap_from_us is None else round((st.longest_gap_from_us - t0) / 1e6, 3),
             "types": {k: {"count": v, "rate_hz": round(v / span, 3) if span > 0 else None}
                       for k, v in sorted(st.types.items())},
         }

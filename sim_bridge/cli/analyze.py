@@ -45,8 +45,9 @@ def write_tables(report: dict, out: Path) -> list[Path]:
           [[s, m["t_s"], m["mode"]] for s, u in report["uavs"].items() for m in u["modes"]])
     table("waypoints.csv", ["sysid", "t_s", "seq"],
           [[s, r["t_s"], r["seq"]] for s, u in report["uavs"].items() for r in u["waypoints_reached"]])
-    table("sources.csv", ["log", "source", "messages", "lost", "loss", "span_s"],
-          [[log["path"], key, st["messages"], st["lost"], st["loss"], st["span_s"]]
+    table("sources.csv", ["log", "source", "messages", "lost", "loss", "span_s", "gaps", "longest_gap_s", "longest_gap_from_s"],
+          [[log["path"], key, st["messages"], st["lost"], st["loss"], st["span_s"], st["gaps"], st["longest_gap_s"],
+            st["longest_gap_from_s"]]
            for log in report["logs"] for key, st in log["sources"].items()])
     m = report["mission"]
     if m.get("coverage_curve") is not None:
