@@ -1,29 +1,493 @@
-"""Campaigns: many seeds of several planners on one scenario, on all cores."""
+"""Campaigns: a scenario's fields swept, times planners, times seeds; run on local processes or
+on a dask.distributed cluster, resumable, into one table.
+
+A campaign (:class:`CampaignSpec`) is a scenario, planners, seeds, sweeps and a number of
+steps. Its cells are every combination of the swept values (the product, in the order given);
+a run is one (cell, planner, seed), with the same seed giving the same run wherever it runs.
+A swept field is any scalar field of the scenario by its dotted name (``comm.loss_prob``,
+``uav_model.detect_radius_m``, ``steps`` is not one: it is the campaign's), and ``uavs=N``
+places N UAVs by :func:`place_uavs`. Each cell's scenario is validated as a scenario file is,
+before any run starts.
+
+What a campaign leaves in its folder:
+
+- ``campaign-spec.json``: what it is. Started again on the same folder with the same
+  arguments, it runs only what is missing; with other arguments it is refused.
+- ``runs.jsonl``: one line per finished run, appended and flushed as each one ends. It is the
+  record of what is done: a line cut short by a killed client is dropped when read back, and
+  that run is run again; a run is never recorded twice.
+- ``runs.parquet``: the table, a row per run (the swept values, planner, seed, and every scalar
+  of the run's ``summary.json``, nested names joined with dots), rewritten whole through a
+  temporary file and a rename, so that it is never half-written.
+- ``campaign.json``: per cell and planner the mean, standard deviation and 95% interval of each
+  measure, and per cell the pairwise tests of the planners (paired by seed); ``sweep-*.png``.
+
+Engines (:func:`run_local`, :func:`run_dask`) take the runs still to do and hand each result
+back as it ends. A run that raises is recorded with its error and left out of the statistics.
+"""
 
 from __future__ import annotations
 
+import itertools
+import json
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
+import re
+import sys
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .kinematic import simulate
 from .outputs import write_json
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
 
-__all__ = ["run_campaign", "write_campaign", "statistics", "plot_campaign", "worker_count"]
+__all__ = ["CampaignSpec", "Sweep", "Job", "CampaignError", "RunStore", "place_uavs", "cell_scenarios", "jobs_of",
+           "run_local", "run_dask", "run_kinematic", "row_of", "summarise", "write_results", "statistics",
+           "run_campaign", "worker_count", "parse_sweep", "TIMING", "MEASURES", "spec_from_toml"]
+
+MEASURES = ("targets_destroyed", "coverage", "attack_value")
+TIMING = ("wall_s", "decision_ms.median", "decision_ms.p99")  # columns that measure the machine, not the run
+KINDS = ("kinematic", "sitl")
+MAX_RESTARTS = 5          # a local pool whose workers keep dying is given up after this many new pools
+_TABLES = ("area", "uav_model", "aco", "comm", "target_model")
+
+
+class CampaignError(ValueError):
+    """A campaign that cannot run as asked; the message is one line."""
+
+
+# ---------------------------------------------------------------------------- the campaign
+
+
+@dataclass(frozen=True)
+class Sweep:
+    field: str                  # a dotted scenario field, or "uavs"
+    values: tuple
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    scenario: str
+    planners: tuple[str, ...]
+    seeds: tuple[int, ...]
+    steps: int
+    sweeps: tuple[Sweep, ...] = ()
+    kind: str = "kinematic"
+
+    def cells(self) -> list[dict]:
+        """Every combination of the swept values, as {field: value}, in the order given."""
+        return [dict(zip([s.field for s in self.sweeps], combo)) for combo in itertools.product(*[s.values for s in self.sweeps])]
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["sweeps"] = [{"field": s.field, "values": list(s.values)} for s in self.sweeps]
+        d["planners"], d["seeds"] = list(self.planners), list(self.seeds)
+        return d
+
+
+def parse_sweep(text: str) -> Sweep:
+    """``FIELD=V1,V2,...`` (values as TOML scalars: 0.2, 4, true, "name")."""
+    name, eq, values = text.partition("=")
+    name = name.strip()
+    if not eq or not name or not values.strip():
+        raise CampaignError(f"--vary {text!r}: expected FIELD=V1,V2,...")
+    out = []
+    for v in values.split(","):
+        v = v.strip()
+        try:
+            out.append(tomllib.loads(f"v = {v}")["v"])
+        except tomllib.TOMLDecodeError:
+            out.append(v)
+    _check_field(name)
+    if len(set(map(repr, out))) < len(out):
+        raise CampaignError(f"--vary {name}: a value given twice")
+    return Sweep(name, tuple(out))
+
+
+def _check_field(name: str) -> None:
+    if name == "uavs":
+        return
+    from dataclasses import fields
+
+    parts = name.split(".")
+    if len(parts) != 2 or parts[0] not in _TABLES:
+        raise CampaignError(f"--vary {name}: not a scenario field (TABLE.FIELD with TABLE one of {', '.join(_TABLES)}, "
+                            "or uavs)")
+    cls = {f.name: f.type for f in fields(Scenario)}[parts[0]]
+    from . import scenario as _sc
+
+    known = {f.name for f in fields(getattr(_sc, cls) if isinstance(cls, str) else cls)}
+    if parts[1] not in known:
+        raise CampaignError(f"--vary {name}: {parts[0]} has no field {parts[1]!r}")
+
+
+def spec_from_toml(path: str | Path) -> CampaignSpec:
+    """A campaign file: ``scenario``, ``planners``, ``seeds`` (a list, or "A-B"), ``steps``,
+    ``kind`` and a ``[vary]`` table of field = [values]."""
+    from .inputs import read_toml
+
+    try:
+        d = read_toml(path)
+    except ValueError as e:
+        raise CampaignError(str(e)) from None
+    known = {"scenario", "planners", "seeds", "steps", "kind", "vary"}
+    extra = sorted(set(d) - known)
+    if extra:
+        raise CampaignError(f"{path}: unknown key {extra[0]!r} (known: {', '.join(sorted(known))})")
+    try:
+        seeds = d.get("seeds", [0])
+        if isinstance(seeds, str):
+            a, _, b = seeds.partition("-")
+            seeds = list(range(int(a), int(b or a) + 1))
+        vary = d.get("vary", {})
+        if not isinstance(vary, dict):
+            raise CampaignError(f"{path}: vary: expected a table of field = [values]")
+        sweeps = []
+        for k, v in vary.items():
+            if isinstance(v, dict):  # a dotted key makes a nested table: comm.loss_prob = [...]
+                for kk, vv in v.items():
+                    _check_field(f"{k}.{kk}")
+                    sweeps.append(Sweep(f"{k}.{kk}", tuple(vv if isinstance(vv, list) else [vv])))
+            else:
+                _check_field(k)
+                sweeps.append(Sweep(k, tuple(v if isinstance(v, list) else [v])))
+        planners = d.get("planners", ["disomp"])
+        return CampaignSpec(str(d.get("scenario", "paper")), tuple(planners), tuple(int(s) for s in seeds),
+                            int(d.get("steps", 500)), tuple(sweeps), str(d.get("kind", "kinematic")))
+    except (TypeError, ValueError) as e:
+        if isinstance(e, CampaignError):
+            raise
+        raise CampaignError(f"{path}: {e}") from None
+
+
+def place_uavs(d: dict, n: int) -> dict:
+    """The scenario (as data) with UAVs 1..N, starts evenly spaced on the segment from its first
+    UAV's start to its last's, both ends included (one UAV in the scenario: a step apart going
+    east from it). A UAV whose id the scenario has keeps its join step; events of UAVs beyond N
+    are dropped. For ``paper`` (UAVs at (8, 12) and (8, 8) km), N = 2 is the paper's own."""
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 250:
+        raise CampaignError(f"--vary uavs: {n!r} is not a number of UAVs (1..250)")
+    old = d.get("uav", [])
+    if not old:
+        raise CampaignError("--vary uavs: the scenario has no UAV to place the others from")
+    (x0, y0), (x1, y1) = (old[0]["x_m"], old[0]["y_m"]), (old[-1]["x_m"], old[-1]["y_m"])
+    if len(old) == 1 or (x0, y0) == (x1, y1):
+        step = d.get("uav_model", {}).get("speed_mps", 200.0) * d.get("uav_model", {}).get("step_s", 1.0)
+        x1, y1 = x0 + step * (n - 1), y0
+    joins = {u["id"]: u.get("join_step", 0) for u in old}
+    uavs = []
+    for k in range(n):
+        f = k / (n - 1) if n > 1 else 0.0
+        u = {"id": k + 1, "x_m": round(x0 + f * (x1 - x0), 3), "y_m": round(y0 + f * (y1 - y0), 3)}
+        if joins.get(k + 1):
+            u["join_step"] = joins[k + 1]
+        uavs.append(u)
+    out = dict(d)
+    out["uav"] = uavs
+    out["event"] = [e for e in d.get("event", []) if e["uav"] <= n]
+    return out
+
+
+def _label(params: dict) -> str:
+    return ",".join(f"{k}={v}" for k, v in params.items()) or "base"
+
+
+def cell_scenarios(spec: CampaignSpec) -> list[tuple[dict, Scenario]]:
+    """(params, scenario) of every cell, each validated; a cell that is no valid scenario is
+    refused in one line naming it."""
+    try:
+        base = scenario_to_dict(load_scenario(spec.scenario))
+    except ScenarioError as e:
+        raise CampaignError(str(e)) from None
+    out = []
+    for params in spec.cells():
+        d = json.loads(json.dumps(base))
+        for name, value in params.items():
+            if name == "uavs":
+                d = place_uavs(d, value)
+            else:
+                table, key = name.split(".")
+                d.setdefault(table, {})[key] = value
+        try:
+            sc = scenario_from_dict(d, f"cell {_label(params)}")
+        except ScenarioError as e:
+            raise CampaignError(str(e)) from None
+        out.append((params, sc))
+    return out
+
+
+@dataclass(frozen=True)
+class Job:
+    key: str
+    cell: int
+    params: dict = field(hash=False)
+    scenario: Scenario = field(hash=False)
+    planner: str = ""
+    seed: int = 0
+    steps: int = 0
+    kind: str = "kinematic"
+
+
+def run_key(params: dict, planner: str, seed: int) -> str:
+    """A run's name: its swept values, planner and seed (the same on every machine)."""
+    return f"{_label(params)}|{planner}|{seed}"
+
+
+def jobs_of(spec: CampaignSpec) -> list[Job]:
+    if spec.kind not in KINDS:
+        raise CampaignError(f"--kind: {spec.kind!r} is not one of {', '.join(KINDS)}")
+    if not spec.planners or not spec.seeds:
+        raise CampaignError("a campaign needs at least one planner and one seed")
+    return [Job(run_key(params, p, seed), i, params, sc, p, seed, spec.steps, spec.kind)
+            for i, (params, sc) in enumerate(cell_scenarios(spec)) for p in spec.planners for seed in spec.seeds]
+
+
+def run_kinematic(job: Job) -> dict:
+    """One run in the kinematic simulator: its summary.json."""
+    return simulate(job.scenario, job.planner, job.steps, job.seed).summary
+
+
+# ---------------------------------------------------------------------------- rows and the store
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, name + "."))
+        elif v is None or isinstance(v, (bool, int, float, str)):
+            out[name] = v
+    return out
+
+
+def row_of(job: Job, summary: dict | None, error: str | None = None) -> dict:
+    """A run's row: its name, cell, swept values, planner, seed, then every scalar of its summary."""
+    row = {"run": job.key, "cell": job.cell, **{f"vary.{k}": v for k, v in job.params.items()},
+           "planner": job.planner, "seed": job.seed, "kind": job.kind, "steps": job.steps, "error": error}
+    if summary is not None:
+        for k, v in _flat(summary).items():
+            if k not in ("planner", "seed", "steps"):
+                row[k] = v
+    return row
+
+
+class RunStore:
+    """The campaign's folder (see the module docstring)."""
+
+    def __init__(self, out: str | Path, spec: CampaignSpec):
+        self.out = Path(out)
+        if self.out.exists() and not self.out.is_dir():
+            raise CampaignError(f"--out {self.out}: exists and is not a folder")
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.spec_path = self.out / "campaign-spec.json"
+        self.log_path = self.out / "runs.jsonl"
+        want = spec.to_json()
+        if self.spec_path.exists():
+            try:
+                have = json.loads(self.spec_path.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as e:
+                raise CampaignError(f"{self.spec_path}: unreadable ({e}); use another --out") from None
+            if have != want:
+                raise CampaignError(f"--out {self.out}: holds another campaign ({self.spec_path}); "
+                                    "give the same arguments to resume it, or another --out")
+        elif self.log_path.exists():
+            raise CampaignError(f"--out {self.out}: holds runs.jsonl but no campaign-spec.json; use another --out")
+        else:
+            _atomic_write(self.spec_path, json.dumps(want, indent=2) + "\n")
+        self.rows: dict[str, dict] = {}
+        self.torn = 0
+        if self.log_path.exists():
+            with self.log_path.open("rb") as fh:
+                data = fh.read()
+            good_end = 0
+            for line in data.splitlines(keepends=True):
+                try:
+                    row = json.loads(line)
+                    if not line.endswith(b"\n") or not isinstance(row, dict) or "run" not in row:
+                        raise ValueError
+                except ValueError:
+                    self.torn += 1  # cut short by a kill: that run is run again
+                    break
+                self.rows.setdefault(row["run"], row)
+                good_end += len(line)
+            if good_end < len(data):
+                with self.log_path.open("r+b") as fh:
+                    fh.truncate(good_end)
+        self._fh = self.log_path.open("a", encoding="utf-8")
+
+    def done(self, key: str) -> bool:
+        return key in self.rows
+
+    def add(self, row: dict) -> None:
+        if row["run"] in self.rows:
+            return
+        self.rows[row["run"]] = row
+        self._fh.write(json.dumps(row, allow_nan=True) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def write_table(self) -> Path:
+        """runs.parquet, whole, through a temporary file and a rename."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        rows = list(self.rows.values())
+        names = list(dict.fromkeys(k for r in rows for k in r))
+        columns = {}
+        for name in names:
+            values = [r.get(name) for r in rows]
+            try:
+                columns[name] = pa.array(values)
+            except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed kinds (a swept value given as 1 and 0.5): as text
+                columns[name] = pa.array([None if v is None else str(v) for v in values])
+        path = self.out / "runs.parquet"
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        pq.write_table(pa.table(columns), tmp)
+        os.replace(tmp, path)
+        return path
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + f".{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+# ---------------------------------------------------------------------------- engines
 
 
 def worker_count(requested: int | None, jobs: int) -> int:
-    """Processes for ``jobs`` runs: as asked (default: the cores), never more than the runs."""
+    """Processes for ``jobs`` runs: as asked (default: one per core), never more than the runs."""
     return max(1, min(requested or os.cpu_count() or 1, jobs))
 
 
-def _one(job: tuple[Scenario, str, int, int]) -> dict:
-    sc, planner, steps, seed = job
-    return simulate(sc, planner, steps, seed).summary
+def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> None:
+    """Every job on local processes (``workers``, default one per core), ``on_result(job,
+    summary, error)`` as each ends. A worker that dies takes its pool's unfinished runs with it:
+    they are run again in a new pool, up to MAX_RESTARTS times."""
+    pending = {j.key: j for j in jobs}
+    restarts = 0
+    while pending:
+        n = worker_count(workers, len(pending))
+        if n == 1 and workers == 1:
+            for job in list(pending.values()):
+                _call(run, job, on_result)
+                del pending[job.key]
+            return
+        ex = ProcessPoolExecutor(max_workers=n, initializer=_quiet_worker)
+        futures = {ex.submit(run, job): job for job in pending.values()}
+        broken = False
+        try:
+            for fut in as_completed(futures):
+                job = futures[fut]
+                try:
+                    summary = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    continue
+                except Exception as e:  # the run itself failed: recorded, not retried
+                    on_result(job, None, _one_line(e))
+                else:
+                    on_result(job, summary, None)
+                del pending[job.key]
+        except BaseException:
+            _stop(ex)
+            raise
+        ex.shutdown(wait=True, cancel_futures=True)
+        if broken:
+            restarts += 1
+            if restarts > MAX_RESTARTS:
+                raise CampaignError(f"local workers died {restarts} times; {len(pending)} runs left (run again to resume)")
+
+
+def _quiet_worker() -> None:
+    """Workers leave Ctrl-C to the campaign, which stops them itself, and (on Linux) end with
+    it: a campaign killed outright leaves no worker behind."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+def _stop(ex: ProcessPoolExecutor) -> None:
+    """Stop a pool now: nothing more starts, and runs under way are ended."""
+    procs = list(getattr(ex, "_processes", {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(5)
+
+
+def _call(run, job, on_result) -> None:
+    try:
+        summary = run(job)
+    except Exception as e:
+        on_result(job, None, _one_line(e))
+    else:
+        on_result(job, summary, None)
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return f"{type(e).__name__}: {text}"[:500]
+
+
+def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
+    """Every job as one task on a dask.distributed cluster (``scheduler``: its address, or a
+    ``Client``), ``on_result`` as each ends. The cluster runs a task again when its worker dies
+    (its ``allowed-failures``); a task it gives up on is recorded with the error."""
+    from distributed import Client, as_completed as dask_completed
+
+    own = not isinstance(scheduler, Client)
+    try:
+        client = Client(scheduler, timeout=30) if own else scheduler
+    except (OSError, TimeoutError, ValueError) as e:
+        raise CampaignError(f"--scheduler {scheduler}: no dask scheduler there ({_one_line(e)})") from None
+    token = os.urandom(4).hex()
+    try:
+        by_key = {}
+        futures = []
+        for job in jobs:
+            key = f"disomp-run-{token}-{re.sub(r'[^A-Za-z0-9_.=,+-]', '_', job.key)}"
+            fut = client.submit(run, job, key=key, pure=False)
+            by_key[fut.key] = job
+            futures.append(fut)
+        try:
+            for fut in dask_completed(futures):
+                job = by_key[fut.key]
+                try:
+                    summary = fut.result()
+                except Exception as e:
+                    on_result(job, None, _one_line(e))
+                else:
+                    on_result(job, summary, None)
+                fut.release()
+        except BaseException:
+            client.cancel(futures)
+            raise
+    finally:
+        if own:
+            client.close()
+
+
+# ---------------------------------------------------------------------------- results
 
 
 def statistics(values: list[float]) -> dict:
@@ -43,73 +507,111 @@ def _t95(dof: int) -> float:
     return float(t.ppf(0.975, dof))
 
 
-def run_campaign(
-    scenario: Scenario,
-    planners: list[str],
-    runs: int,
-    steps: int,
-    workers: int | None = None,
-    progress: bool = False,
-) -> dict:
-    """Seeds 0..runs-1 of every planner; returns the campaign.json content."""
-    jobs = [(scenario, p, steps, seed) for p in planners for seed in range(runs)]
-    workers = worker_count(workers, len(jobs))
-    if workers == 1:
-        summaries = [_one(j) for j in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            it = ex.map(_one, jobs)
-            if progress:
-                from tqdm import tqdm
+def summarise(spec: CampaignSpec, rows: list[dict]) -> dict:
+    """campaign.json: per cell, per planner the statistics of each measure, and the pairwise
+    paired-by-seed tests of targets destroyed and coverage."""
+    from .benchmark import paired
 
-                it = tqdm(it, total=len(jobs), unit="run", desc=f"{scenario.name} campaign", leave=False)
-            summaries = list(it)
-    out = {"scenario": scenario.name, "runs": runs, "steps": steps, "planners": {}}
-    for p in planners:
-        mine = [s for s in summaries if s["planner"] == p]
-        out["planners"][p] = {
-            "targets_destroyed": statistics([s["targets_destroyed"] for s in mine]),
-            "coverage": statistics([s["coverage"] for s in mine]),
-            "attack_value": statistics([s["attack_value"] for s in mine]),
-            "runs": mine,
-        }
+    out = {"campaign": spec.to_json(), "runs": len(rows), "errors": sum(r.get("error") is not None for r in rows),
+           "cells": []}
+    for i, params in enumerate(spec.cells()):
+        mine = [r for r in rows if r["cell"] == i and r.get("error") is None]
+        cell = {"cell": i, "params": params, "planners": {}, "pairs": {}}
+        by = {p: {r["seed"]: r for r in mine if r["planner"] == p} for p in spec.planners}
+        for p in spec.planners:
+            rs = [by[p][s] for s in sorted(by[p])]
+            cell["planners"][p] = {m: statistics([r[m] for r in rs]) for m in MEASURES}
+        for a, b in itertools.combinations(spec.planners, 2):
+            seeds = sorted(set(by[a]) & set(by[b]))
+            if seeds:
+                cell["pairs"][f"{a} - {b}"] = {m: paired([by[a][s][m] for s in seeds], [by[b][s][m] for s in seeds])
+                                               for m in ("targets_destroyed", "coverage")}
+        out["cells"].append(cell)
     return out
 
 
-def write_campaign(result: dict, out_dir: str | Path) -> Path:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "campaign.json", result)
-    plot_campaign(result, out / "campaign.png")
-    return out
+def write_results(spec: CampaignSpec, store: RunStore, plot: bool = True) -> dict:
+    """runs.parquet, campaign.json and the sweep plots, from what the store holds."""
+    store.write_table()
+    result = summarise(spec, list(store.rows.values()))
+    write_json(store.out / "campaign.json", result)
+    if plot:
+        plot_sweeps(spec, result, store.out)
+    return result
 
 
-def plot_campaign(result: dict, path: str | Path) -> None:
-    """Targets destroyed per run for each planner, with the means (like the paper's Fig. 9)."""
+def plot_sweeps(spec: CampaignSpec, result: dict, out: Path) -> list[Path]:
+    """sweep-FIELD.png for each swept field (sweep.png without one): targets destroyed and
+    coverage against it, a line per planner, the 95% interval as a band; one column per
+    combination of the other swept values (up to four; beyond that, their runs pooled)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
-    for p, data in result["planners"].items():
-        runs = data["runs"]
-        seeds = [r["seed"] for r in runs]
-        line, = ax.plot(seeds, [r["targets_destroyed"] for r in runs], "o-", ms=4, lw=1, label=f"{p} (mean {data['targets_destroyed']['mean']:.2f})")
-        ax.axhline(data["targets_destroyed"]["mean"], color=line.get_color(), ls="--", lw=1)
-        curves = np.array([[c for _, c in r["coverage_curve"]] for r in runs])
-        steps = [s for s, _ in runs[0]["coverage_curve"]]
-        ax2.plot(steps, 100 * curves.mean(axis=0), color=line.get_color(), label=p)
-        ax2.fill_between(steps, 100 * curves.min(axis=0), 100 * curves.max(axis=0), color=line.get_color(), alpha=0.15)
-    ax.set_xlabel("run (seed)")
-    ax.set_ylabel("targets destroyed")
-    ax.set_title(f"{result['scenario']}: {result['runs']} runs of {result['steps']} steps", fontsize=10)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    ax2.set_xlabel("step")
-    ax2.set_ylabel("coverage (%), mean and range")
-    ax2.legend(fontsize=8)
-    ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    written = []
+    cells = result["cells"]
+    axes_fields = [s.field for s in spec.sweeps] or [None]
+    for fld in axes_fields:
+        others = [s for s in spec.sweeps if s.field != fld]
+        combos = list(itertools.product(*[s.values for s in others])) if others else [()]
+        pooled = len(combos) > 4
+        if pooled:
+            combos = [None]
+        xs = next(s.values for s in spec.sweeps if s.field == fld) if fld else (0,)
+        fig, axes = plt.subplots(2, len(combos), figsize=(3.6 * len(combos) + 1, 6), dpi=100, squeeze=False)
+        for col, combo in enumerate(combos):
+            for row, measure in enumerate(("targets_destroyed", "coverage")):
+                ax = axes[row][col]
+                for p in spec.planners:
+                    mean, lo, hi = [], [], []
+                    for x in xs:
+                        picked = [c for c in cells if (fld is None or c["params"][fld] == x)
+                                  and (combo is None or all(c["params"][o.field] == v for o, v in zip(others, combo)))]
+                        stats = [c["planners"][p][measure] for c in picked if c["planners"][p][measure]["n"]]
+                        if not stats:
+                            mean.append(math.nan), lo.append(math.nan), hi.append(math.nan)
+                            continue
+                        n = sum(s["n"] for s in stats)
+                        m = sum(s["mean"] * s["n"] for s in stats) / n
+                        half = max((s["ci95"][1] - s["ci95"][0]) / 2 for s in stats) if len(stats) == 1 else \
+                            math.sqrt(sum(((s["ci95"][1] - s["ci95"][0]) / 2) ** 2 * s["n"] ** 2 for s in stats)) / n
+                        scale = 100.0 if measure == "coverage" else 1.0
+                        mean.append(m * scale), lo.append((m - half) * scale), hi.append((m + half) * scale)
+                    xv = [float(x) if isinstance(x, (int, float)) else i for i, x in enumerate(xs)]
+                    line, = ax.plot(xv, mean, "o-", ms=3, lw=1.2, label=p)
+                    ax.fill_between(xv, lo, hi, color=line.get_color(), alpha=0.18, lw=0)
+                ax.set_ylabel("targets destroyed" if measure == "targets_destroyed" else "coverage (%)")
+                ax.set_xlabel(fld or "")
+                ax.grid(alpha=0.3)
+                if row == 0:
+                    title = "all runs" if combo is None else ", ".join(f"{o.field}={v}" for o, v in zip(others, combo)) or spec.scenario
+                    ax.set_title(title, fontsize=9)
+        axes[0][0].legend(fontsize=8)
+        fig.suptitle(f"{spec.scenario}: {len(spec.seeds)} seeds per point, {spec.steps} steps ({spec.kind}); band: 95% interval",
+                     fontsize=10)
+        fig.tight_layout()
+        path = out / (f"sweep-{re.sub(r'[^A-Za-z0-9_.-]', '_', fld)}.png" if fld else "sweep.png")
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def run_campaign(scenario: Scenario, planners: list[str], runs: int, steps: int, workers: int | None = None) -> dict:
+    """Seeds 0..runs-1 of every planner on ``scenario``, on local processes, kept in memory:
+    {"planners": {p: {measure: statistics, "runs": [summaries]}}}."""
+    jobs = [Job(run_key({}, p, seed), 0, {}, scenario, p, seed, steps) for p in planners for seed in range(runs)]
+    got: dict[str, dict] = {}
+
+    def keep(job, summary, error):
+        if error is not None:
+            raise CampaignError(f"{job.key}: {error}")
+        got[job.key] = summary
+
+    run_local(jobs, run_kinematic, keep, workers)
+    out = {"scenario": scenario.name, "runs": runs, "steps": steps, "planners": {}}
+    for p in planners:
+        mine = [got[run_key({}, p, seed)] for seed in range(runs)]
+        out["planners"][p] = {**{m: statistics([s[m] for s in mine]) for m in MEASURES}, "runs": mine}
+    return out

@@ -56,7 +56,7 @@ from .hub import Hub, VehicleCore
 from .router import SEND_ONLY, OutFilter, Router
 from .world import WORLD_LINK, World, camera_link
 
-__all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings"]
+__all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings", "sitl_summary"]
 
 SETUP_S = 3.0           # from a vehicle's air start to its planner's first decision
 TRACK_MARGIN_M = 100.0  # room the planner leaves for the aircraft's tracking error (measured: up to ~50 m)
@@ -413,6 +413,11 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra={"mode": "lockstep"})
     return SitlResult(run, plan, recorder, decisions, notes, {i: n.max_bank_deg for i, n in nodes.items()},
                       {i: n.agent for i, n in nodes.items()}, warnings)
+
+
+def sitl_summary(job) -> dict:
+    """One campaign run (a :class:`disomp_mav.campaign.Job`) flown in lockstep SITL: its summary.json."""
+    return run_lockstep(plan_sitl(job.scenario, planner=job.planner, steps=job.steps, seed=job.seed)).run.summary
 
 
 def write_sitl(result: SitlResult, out_dir: str | Path, plot: bool = True) -> Path:

@@ -33,13 +33,17 @@ def test_campaign_writes_statistics_for_each_planner(tmp_path):
     assert main(["campaign", "--scenario", "paper", "--planners", "disomp,scan", "--runs", "3", "--steps", "60",
                  "--workers", "2", "--out", str(out)]) == 0
     c = json.loads((out / "campaign.json").read_text())
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(out / "runs.parquet").to_pylist()
+    (cell,) = c["cells"]
     for p in ("disomp", "scan"):
-        t = c["planners"][p]["targets_destroyed"]
-        runs = c["planners"][p]["runs"]
-        assert [r["seed"] for r in runs] == [0, 1, 2]
-        assert t["mean"] == pytest.approx(sum(r["targets_destroyed"] for r in runs) / 3)
+        t = cell["planners"][p]["targets_destroyed"]
+        mine = sorted((r for r in rows if r["planner"] == p), key=lambda r: r["seed"])
+        assert [r["seed"] for r in mine] == [0, 1, 2]
+        assert t["mean"] == pytest.approx(sum(r["targets_destroyed"] for r in mine) / 3)
         assert t["ci95"][0] <= t["mean"] <= t["ci95"][1]
-    assert (out / "campaign.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_bad_scenario_is_one_line_and_exit_2(tmp_path):
