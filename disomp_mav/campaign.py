@@ -48,11 +48,12 @@ from .scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 __all__ = ["CampaignSpec", "Sweep", "Job", "CampaignError", "RunStore", "place_uavs", "cell_scenarios", "jobs_of",
            "run_local", "run_dask", "run_kinematic", "row_of", "summarise", "write_results", "statistics",
-           "run_campaign", "worker_count", "parse_sweep", "TIMING", "MEASURES", "spec_from_toml"]
+           "run_campaign", "worker_count", "parse_sweep", "TIMING", "MEASURES", "spec_from_toml", "campaign_table"]
 
 MEASURES = ("targets_destroyed", "coverage", "attack_value")
 TIMING = ("wall_s", "decision_ms.median", "decision_ms.p99")  # columns that measure the machine, not the run
 KINDS = ("kinematic", "sitl")
+CONNECT_TIMEOUT_S = 10   # how long to look for a dask scheduler before saying it is not there
 MAX_RESTARTS = 5          # a local pool whose workers keep dying is given up after this many new pools
 _TABLES = ("area", "uav_model", "aco", "comm", "target_model")
 
@@ -457,7 +458,7 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
 
     own = not isinstance(scheduler, Client)
     try:
-        client = Client(scheduler, timeout=30) if own else scheduler
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S) if own else scheduler
     except (OSError, TimeoutError, ValueError) as e:
         raise CampaignError(f"--scheduler {scheduler}: no dask scheduler there ({_one_line(e)})") from None
     token = os.urandom(4).hex()
@@ -535,9 +536,40 @@ def write_results(spec: CampaignSpec, store: RunStore, plot: bool = True) -> dic
     store.write_table()
     result = summarise(spec, list(store.rows.values()))
     write_json(store.out / "campaign.json", result)
+    (store.out / "campaign.md").write_text(campaign_table(result), encoding="utf-8")
     if plot:
         plot_sweeps(spec, result, store.out)
     return result
+
+
+def campaign_table(result: dict) -> str:
+    """campaign.md: per cell, each planner's mean targets destroyed and coverage with their 95%
+    intervals, the best mean in bold (and any whose interval reaches it)."""
+    spec = result["campaign"]
+    planners = spec["planners"]
+    fields = [s["field"] for s in spec["sweeps"]]
+    lines = [f"{spec['scenario']}, {len(spec['seeds'])} seeds per cell ({spec['seeds'][0]}..{spec['seeds'][-1]}), "
+             f"{spec['steps']} steps, {spec['kind']}; mean [95% interval]", ""]
+    for measure, scale, fmt in (("targets_destroyed", 1.0, "{:.2f}"), ("coverage", 100.0, "{:.1f}")):
+        lines.append(f"{'targets destroyed' if measure == 'targets_destroyed' else 'coverage (%)'}:")
+        lines.append("")
+        lines.append("| " + " | ".join(fields or ["cell"]) + " | " + " | ".join(planners) + " |")
+        lines.append("|" + "---|" * len(fields or ["cell"]) + "---:|" * len(planners))
+        for cell in result["cells"]:
+            st = {p: cell["planners"][p][measure] for p in planners}
+            best = max((v["mean"] for v in st.values() if v["n"]), default=math.nan)
+            row = []
+            for p in planners:
+                v = st[p]
+                if not v["n"]:
+                    row.append("-")
+                    continue
+                text = f"{fmt.format(v['mean'] * scale)} [{fmt.format(v['ci95'][0] * scale)}, {fmt.format(v['ci95'][1] * scale)}]"
+                row.append(f"**{text}**" if v["ci95"][1] >= best else text)
+            lines.append("| " + " | ".join(str(cell["params"][f]) for f in fields) + (" | " if fields else "all | ")
+                         + " | ".join(row) + " |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def plot_sweeps(spec: CampaignSpec, result: dict, out: Path) -> list[Path]:

@@ -96,6 +96,10 @@ def test_the_table_and_statistics_of_a_local_campaign(tmp_path, capsys):
     assert st["n"] == 3 and st["mean"] == pytest.approx(sum(mine) / 3) and st["ci95"][0] <= st["mean"] <= st["ci95"][1]
     assert set(c["cells"][0]["pairs"]["disomp - random"]) == {"targets_destroyed", "coverage"}
     assert (out / "sweep-comm.loss_prob.png").read_bytes()[:4] == b"\x89PNG"
+    table = (out / "campaign.md").read_text().splitlines()
+    assert table[4] == "| comm.loss_prob | disomp | random |"
+    m = c["cells"][1]["planners"]["random"]["targets_destroyed"]
+    assert table[7].startswith("| 0.5 | ") and f"{m['mean']:.2f} [{m['ci95'][0]:.2f}, {m['ci95'][1]:.2f}]" in table[7]
     said = capsys.readouterr().out
     assert "12 runs (kinematic, 30 steps); 0 done, 12 to run on local" in said
     # the same command again: nothing left to run, nothing run twice
@@ -227,3 +231,32 @@ def test_an_interrupted_campaign_started_again_runs_every_run_exactly_once(tmp_p
         assert all(rows[k] == v for k, v in first.items())  # nothing finished was lost or changed
     assert summarise(_spec(120), list(rows.values()))["runs"] == 24
     assert not processes_mentioning(str(out))
+
+
+def test_a_scheduler_that_is_not_there_is_one_line(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:  # a loopback port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["campaign", "--scenario", "paper", "--runs", "1", "--steps", "5", "--engine", "dask",
+                 "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"disomp: error: --scheduler tcp://127.0.0.1:{port}: no dask scheduler there") and "\n" not in err
+
+
+def test_a_sitl_campaign_flies_each_run_in_lockstep_sitl(tmp_path):
+    from sim_bridge.sitl import plan_sitl, run_lockstep
+
+    out = tmp_path / "sitl"
+    assert main(["campaign", "--scenario", "paper", "--planners", "disomp", "--seeds", "0-1", "--vary",
+                 "comm.loss_prob=0,0.5", "--steps", "12", "--kind", "sitl", "--out", str(out), "--no-plot"]) == 0
+    rows = _rows(out)
+    assert len(rows) == 4 and {r["kind"] for r in rows.values()} == {"sitl"} and {r["error"] for r in rows.values()} == {None}
+    one = rows["comm.loss_prob=0.5|disomp|1"]
+    job = next(j for j in jobs_of(CampaignSpec("paper", ("disomp",), (1,), 12, (parse_sweep("comm.loss_prob=0.5"),),
+                                               "sitl")))
+    alone = run_lockstep(plan_sitl(job.scenario, planner="disomp", steps=12, seed=1)).run.summary
+    assert one["sitl.step_s"] == alone["sitl"]["step_s"] and one["mode"] == "lockstep"
+    for key in ("targets_destroyed", "coverage", "min_separation_m", "max_turn_deg"):
+        assert one[key] == alone[key], key
