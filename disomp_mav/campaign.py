@@ -613,6 +613,11 @@ def plot_sweeps(spec: CampaignSpec, result: dict, out: Path) -> list[Path]:
                     xv = [float(x) if isinstance(x, (int, float)) else i for i, x in enumerate(xs)]
                     line, = ax.plot(xv, mean, "o-", ms=3, lw=1.2, label=p)
                     ax.fill_between(xv, lo, hi, color=line.get_color(), alpha=0.18, lw=0)
+                if fld == "uavs" and min(xv) > 0 and max(xv) >= 4 * min(xv):
+                    ax.set_xscale("log", base=2)  # swarm sizes double
+                if fld is not None:
+                    ax.set_xticks(xv, [str(x) for x in xs])
+                    ax.minorticks_off()
                 ax.set_ylabel("targets destroyed" if measure == "targets_destroyed" else "coverage (%)")
                 ax.set_xlabel(fld or "")
                 ax.grid(alpha=0.3)
