@@ -158,7 +158,7 @@ def benchmark_table(result: dict, against: str | None = None) -> str:
         cells = [f"`{name}`" if name != FAMILY else _family_label(result)]
         for p in planners:
             t = data["planners"][p]["targets_destroyed"]
-            cells.append(f"{t['mean']:.2f} +- {t['std']:.2f}")
+            cells.append(f"{t['mean']:.2f} +- {t['std']:.2f}" if t["std"] is not None else f"{t['mean']:.2f} (n={t['n']})")
         for o in others:
             w = data["pairs"].get(f"{against} - {o}")
             if w is None:

@@ -44,13 +44,15 @@ import numpy as np
 
 from .kinematic import simulate
 from .outputs import write_json
-from .scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+from .scenario import MAX_STEPS, Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
 
 __all__ = ["CampaignSpec", "Sweep", "Job", "CampaignError", "RunStore", "place_uavs", "cell_scenarios", "jobs_of",
            "run_local", "run_dask", "run_kinematic", "row_of", "summarise", "write_results", "statistics",
-           "run_campaign", "worker_count", "parse_sweep", "TIMING", "MEASURES", "spec_from_toml", "campaign_table"]
+           "run_campaign", "worker_count", "cores", "check_spec", "scenario_digest", "parse_sweep", "TIMING", "MEASURES", "spec_from_toml", "campaign_table"]
 
 MEASURES = ("targets_destroyed", "coverage", "attack_value")
+DEFAULT_PLANNERS = ("disomp", "scan")
+DEFAULT_SEEDS = tuple(range(20))
 TIMING = ("wall_s", "decision_ms.median", "decision_ms.p99")  # columns that measure the machine, not the run
 KINDS = ("kinematic", "sitl")
 CONNECT_TIMEOUT_S = 10   # how long to look for a dask scheduler before saying it is not there
@@ -141,10 +143,13 @@ def spec_from_toml(path: str | Path) -> CampaignSpec:
     if extra:
         raise CampaignError(f"{path}: unknown key {extra[0]!r} (known: {', '.join(sorted(known))})")
     try:
-        seeds = d.get("seeds", [0])
+        seeds = d.get("seeds", list(DEFAULT_SEEDS))
         if isinstance(seeds, str):
             a, _, b = seeds.partition("-")
-            seeds = list(range(int(a), int(b or a) + 1))
+            lo, hi = int(a), int(b or a)
+            if not 0 <= lo <= hi < lo + MAX_SEEDS:
+                raise CampaignError(f"{path}: seeds: {seeds!r} is not A-B with 0 <= A <= B, at most {MAX_SEEDS:,} of them")
+            seeds = list(range(lo, hi + 1))
         vary = d.get("vary", {})
         if not isinstance(vary, dict):
             raise CampaignError(f"{path}: vary: expected a table of field = [values]")
@@ -157,9 +162,22 @@ def spec_from_toml(path: str | Path) -> CampaignSpec:
             else:
                 _check_field(k)
                 sweeps.append(Sweep(k, tuple(v if isinstance(v, list) else [v])))
-        planners = d.get("planners", ["disomp"])
-        return CampaignSpec(str(d.get("scenario", "paper")), tuple(planners), tuple(int(s) for s in seeds),
-                            int(d.get("steps", 500)), tuple(sweeps), str(d.get("kind", "kinematic")))
+        planners = d.get("planners", list(DEFAULT_PLANNERS))
+        scenario = str(d.get("scenario", "paper"))
+        steps = d.get("steps")
+        if steps is None:
+            try:
+                steps = load_scenario(scenario).steps
+            except ScenarioError as e:
+                raise CampaignError(str(e)) from None
+        if not isinstance(planners, list) or not isinstance(seeds, list):
+            raise CampaignError(f"{path}: planners and seeds: expected lists")
+        spec = CampaignSpec(scenario, tuple(planners), tuple(seeds), steps, tuple(sweeps), str(d.get("kind", "kinematic")))
+        try:
+            check_spec(spec)
+        except CampaignError as e:
+            raise CampaignError(f"{path}: {e}") from None
+        return spec
     except (TypeError, ValueError) as e:
         if isinstance(e, CampaignError):
             raise
@@ -239,11 +257,51 @@ def run_key(params: dict, planner: str, seed: int) -> str:
     return f"{_label(params)}|{planner}|{seed}"
 
 
-def jobs_of(spec: CampaignSpec) -> list[Job]:
+MAX_SEEDS = 100_000
+
+
+def check_spec(spec: CampaignSpec) -> None:
+    """What any campaign must be, from flags or a file: one line for the first thing that is not."""
+    from .agent import PLANNERS
+
     if spec.kind not in KINDS:
-        raise CampaignError(f"--kind: {spec.kind!r} is not one of {', '.join(KINDS)}")
+        raise CampaignError(f"kind: {spec.kind!r} is not one of {', '.join(KINDS)}")
     if not spec.planners or not spec.seeds:
-        raise CampaignError("a campaign needs at least one planner and one seed")
+        raise CampaignError("planners and seeds: a campaign needs at least one of each")
+    for name, items in (("planners", spec.planners), ("seeds", spec.seeds), ("vary", [w.field for w in spec.sweeps])):
+        dup = next((x for i, x in enumerate(items) if x in items[:i]), None)
+        if dup is not None:
+            raise CampaignError(f"{name}: {dup!r} given twice")
+    bad = [p for p in spec.planners if p not in PLANNERS]
+    if bad:
+        raise CampaignError(f"planners: unknown planner {bad[0]!r} (known: {', '.join(PLANNERS)})")
+    if len(spec.seeds) > MAX_SEEDS or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2**63
+                                              for x in spec.seeds):
+        raise CampaignError(f"seeds: at most {MAX_SEEDS:,} whole numbers, each 0..2^63-1")
+    if not (isinstance(spec.steps, int) and not isinstance(spec.steps, bool) and 1 <= spec.steps <= MAX_STEPS):
+        raise CampaignError(f"steps: {spec.steps!r} is not 1..{MAX_STEPS:,}")
+    for w in spec.sweeps:
+        if not w.values:
+            raise CampaignError(f"vary {w.field}: no values")
+        for v in w.values:
+            if isinstance(v, float) and not math.isfinite(v):
+                raise CampaignError(f"vary {w.field}: {v!r} is not a finite number")
+            if not isinstance(v, (int, float, str, bool)):
+                raise CampaignError(f"vary {w.field}: {v!r} is not a number, a word or true/false")
+        if len(set(map(repr, w.values))) < len(w.values):
+            raise CampaignError(f"vary {w.field}: a value given twice")
+
+
+def scenario_digest(spec: CampaignSpec) -> str:
+    """SHA-256 of the campaign's scenario as loaded: a scenario file edited between two starts
+    is another campaign."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(scenario_to_dict(load_scenario(spec.scenario)), sort_keys=True).encode()).hexdigest()
+
+
+def jobs_of(spec: CampaignSpec) -> list[Job]:
+    check_spec(spec)
     return [Job(run_key(params, p, seed), i, params, sc, p, seed, spec.steps, spec.kind)
             for i, (params, sc) in enumerate(cell_scenarios(spec)) for p in spec.planners for seed in spec.seeds]
 
@@ -281,23 +339,35 @@ def row_of(job: Job, summary: dict | None, error: str | None = None) -> dict:
 class RunStore:
     """The campaign's folder (see the module docstring)."""
 
-    def __init__(self, out: str | Path, spec: CampaignSpec):
+    def __init__(self, out: str | Path, spec: CampaignSpec, digest: str | None = None):
         self.out = Path(out)
         if self.out.exists() and not self.out.is_dir():
             raise CampaignError(f"--out {self.out}: exists and is not a folder")
         self.out.mkdir(parents=True, exist_ok=True)
+        self._lock = (self.out / ".lock").open("a")
+        try:
+            import fcntl
+
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:
+            pass
+        except OSError:
+            self._lock.close()
+            raise CampaignError(f"--out {self.out}: another campaign is running in it") from None
         self.spec_path = self.out / "campaign-spec.json"
         self.log_path = self.out / "runs.jsonl"
-        want = spec.to_json()
+        want = {**spec.to_json(), "scenario_sha256": digest}
         if self.spec_path.exists():
             try:
                 have = json.loads(self.spec_path.read_text(encoding="utf-8"))
             except (OSError, ValueError) as e:
                 raise CampaignError(f"{self.spec_path}: unreadable ({e}); use another --out") from None
             if have != want:
+                self._lock.close()
                 raise CampaignError(f"--out {self.out}: holds another campaign ({self.spec_path}); "
                                     "give the same arguments to resume it, or another --out")
         elif self.log_path.exists():
+            self._lock.close()
             raise CampaignError(f"--out {self.out}: holds runs.jsonl but no campaign-spec.json; use another --out")
         else:
             _atomic_write(self.spec_path, json.dumps(want, indent=2) + "\n")
@@ -328,13 +398,14 @@ class RunStore:
     def add(self, row: dict) -> None:
         if row["run"] in self.rows:
             return
-        self.rows[row["run"]] = row
         self._fh.write(json.dumps(row, allow_nan=True) + "\n")
         self._fh.flush()
         os.fsync(self._fh.fileno())
+        self.rows[row["run"]] = row  # only once it is on disk
 
     def close(self) -> None:
         self._fh.close()
+        self._lock.close()  # and with it the lock
 
     def write_table(self) -> Path:
         """runs.parquet, whole, through a temporary file and a rename."""
@@ -348,7 +419,7 @@ class RunStore:
             values = [r.get(name) for r in rows]
             try:
                 columns[name] = pa.array(values)
-            except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed kinds (a swept value given as 1 and 0.5): as text
+            except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):  # mixed kinds (1 and "a"), or beyond int64: as text
                 columns[name] = pa.array([None if v is None else str(v) for v in values])
         path = self.out / "runs.parquet"
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
@@ -366,28 +437,39 @@ def _atomic_write(path: Path, text: str) -> None:
 # ---------------------------------------------------------------------------- engines
 
 
+def cores() -> int:
+    """The cores this process may use (its CPU affinity, where the system says it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def worker_count(requested: int | None, jobs: int) -> int:
     """Processes for ``jobs`` runs: as asked (default: one per core), never more than the runs."""
-    return max(1, min(requested or os.cpu_count() or 1, jobs))
+    return max(1, min(requested or cores(), jobs))
 
 
-def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> None:
+def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> int:
     """Every job on local processes (``workers``, default one per core), ``on_result(job,
     summary, error)`` as each ends. A worker that dies takes its pool's unfinished runs with it:
-    they are run again in a new pool, up to MAX_RESTARTS times."""
+    they are run again in a new pool; after MAX_RESTARTS deaths in a row with no run ending in
+    between, the campaign stops (what ended is kept). Returns how many pools were started again."""
     pending = {j.key: j for j in jobs}
-    restarts = 0
+    restarts = in_a_row = 0
     while pending:
         n = worker_count(workers, len(pending))
         if n == 1 and workers == 1:
             for job in list(pending.values()):
                 _call(run, job, on_result)
                 del pending[job.key]
-            return
+            return restarts
         ex = ProcessPoolExecutor(max_workers=n, initializer=_quiet_worker)
-        futures = {ex.submit(run, job): job for job in pending.values()}
         broken = False
         try:
+            futures = {}
+            for job in pending.values():
+                futures[ex.submit(run, job)] = job
             for fut in as_completed(futures):
                 job = futures[fut]
                 try:
@@ -400,14 +482,21 @@ def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> No
                 else:
                     on_result(job, summary, None)
                 del pending[job.key]
+                in_a_row = 0
+            ex.shutdown(wait=True, cancel_futures=True)
+        except BrokenProcessPool:
+            broken = True
+            _stop(ex)
         except BaseException:
             _stop(ex)
             raise
-        ex.shutdown(wait=True, cancel_futures=True)
         if broken:
             restarts += 1
-            if restarts > MAX_RESTARTS:
-                raise CampaignError(f"local workers died {restarts} times; {len(pending)} runs left (run again to resume)")
+            in_a_row += 1
+            if in_a_row > MAX_RESTARTS:
+                raise CampaignError(f"local workers died {in_a_row} times in a row with no run ending; {len(pending)} "
+                                    "runs left (run again to resume)")
+    return restarts
 
 
 def _quiet_worker() -> None:
@@ -416,6 +505,7 @@ def _quiet_worker() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the campaign's own handler, inherited by fork
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -454,7 +544,11 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
     """Every job as one task on a dask.distributed cluster (``scheduler``: its address, or a
     ``Client``), ``on_result`` as each ends. The cluster runs a task again when its worker dies
     (its ``allowed-failures``); a task it gives up on is recorded with the error."""
+    from concurrent.futures import CancelledError
+
     from distributed import Client, as_completed as dask_completed
+    from distributed.client import FutureCancelledError
+    from distributed.scheduler import KilledWorker
 
     own = not isinstance(scheduler, Client)
     try:
@@ -470,11 +564,14 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
             fut = client.submit(run, job, key=key, pure=False)
             by_key[fut.key] = job
             futures.append(fut)
+        lost = 0
         try:
             for fut in dask_completed(futures):
                 job = by_key[fut.key]
                 try:
                     summary = fut.result()
+                except (CancelledError, FutureCancelledError, KilledWorker, OSError):
+                    lost += 1  # the cluster's failure, not the run's: left unrecorded, to run again
                 except Exception as e:
                     on_result(job, None, _one_line(e))
                 else:
@@ -483,6 +580,9 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
         except BaseException:
             client.cancel(futures)
             raise
+        if lost:
+            raise CampaignError(f"the dask cluster lost {lost} runs (a scheduler gone, or workers killed too often); "
+                                "run again to resume")
     finally:
         if own:
             client.close()
@@ -492,12 +592,15 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
 
 
 def statistics(values: list[float]) -> dict:
-    """Mean, sample standard deviation and a 95% confidence interval of the mean (Student t)."""
+    """Mean, sample standard deviation and a 95% confidence interval of the mean (Student t).
+    One value has no spread and no interval (None), and no value no mean either."""
     a = np.asarray(values, dtype=float)
     n = len(a)
-    mean = float(a.mean()) if n else math.nan
-    std = float(a.std(ddof=1)) if n > 1 else 0.0
-    half = _t95(n - 1) * std / math.sqrt(n) if n > 1 else 0.0
+    if n < 2:
+        return {"mean": float(a.mean()) if n else None, "std": None, "ci95": None, "n": n}
+    mean = float(a.mean())
+    std = float(a.std(ddof=1))
+    half = _t95(n - 1) * std / math.sqrt(n)
     return {"mean": mean, "std": std, "ci95": [mean - half, mean + half], "n": n}
 
 
@@ -524,7 +627,7 @@ def summarise(spec: CampaignSpec, rows: list[dict]) -> dict:
             cell["planners"][p] = {m: statistics([r[m] for r in rs]) for m in MEASURES}
         for a, b in itertools.combinations(spec.planners, 2):
             seeds = sorted(set(by[a]) & set(by[b]))
-            if seeds:
+            if len(seeds) > 1:
                 cell["pairs"][f"{a} - {b}"] = {m: paired([by[a][s][m] for s in seeds], [by[b][s][m] for s in seeds])
                                                for m in ("targets_destroyed", "coverage")}
         out["cells"].append(cell)
@@ -563,6 +666,9 @@ def campaign_table(result: dict) -> str:
                 v = st[p]
                 if not v["n"]:
                     row.append("-")
+                    continue
+                if v["ci95"] is None:  # one run: no interval to compare
+                    row.append(f"{fmt.format(v['mean'] * scale)} (n=1)")
                     continue
                 text = f"{fmt.format(v['mean'] * scale)} [{fmt.format(v['ci95'][0] * scale)}, {fmt.format(v['ci95'][1] * scale)}]"
                 row.append(f"**{text}**" if v["ci95"][1] >= best else text)
@@ -606,8 +712,9 @@ def plot_sweeps(spec: CampaignSpec, result: dict, out: Path) -> list[Path]:
                             continue
                         n = sum(s["n"] for s in stats)
                         m = sum(s["mean"] * s["n"] for s in stats) / n
-                        half = max((s["ci95"][1] - s["ci95"][0]) / 2 for s in stats) if len(stats) == 1 else \
-                            math.sqrt(sum(((s["ci95"][1] - s["ci95"][0]) / 2) ** 2 * s["n"] ** 2 for s in stats)) / n
+                        halves = [(s["ci95"][1] - s["ci95"][0]) / 2 if s["ci95"] else math.nan for s in stats]
+                        # pooled cells: the interval of the mean of independent means, weighted by runs
+                        half = math.sqrt(sum((h * s["n"]) ** 2 for h, s in zip(halves, stats))) / n
                         scale = 100.0 if measure == "coverage" else 1.0
                         mean.append(m * scale), lo.append((m - half) * scale), hi.append((m + half) * scale)
                     xv = [float(x) if isinstance(x, (int, float)) else i for i, x in enumerate(xs)]

@@ -295,6 +295,16 @@ def test_a_hostile_mission_message_is_refused_in_one_line(tmp_path):
     with pytest.raises(AnalysisError) as err:
         analyze_logs([log("huge.tlog")])
     assert "\n" not in str(err.value) and "area.cell_m" in str(err.value) and "over the budget" in str(err.value)
+    # a clock 10^7 s before its telemetry: the mission's grid would not fit in memory
+    far = dict(step0_s=-3.0e7, step_s=8.0, steps=10, lat=-353632610, lon=1491652300, width_m=20000.0, height_m=20000.0,
+               cell_m=20.0, detect_radius_m=600.0, fingerprint=0, scenario=b"far")
+    uav = D.MAVLink(None, srcSystem=1, srcComponent=1)
+    planner = D.MAVLink(None, srcSystem=1, srcComponent=191)
+    raws = [pack(mav.disomp_mission_encode(0, **far), mav),
+            pack(uav.global_position_int_encode(1000, -353600000, 1491700000, 600000, 100000, 0, 0, 0, 0), uav),
+            pack(planner.disomp_step_intent_encode(1000, -353600000, 1491700000, 0.0, 0), planner)]
+    with pytest.raises(AnalysisError, match="does not fit its telemetry"):
+        analyze_logs([_write([(base + k * 1_000_000, raw) for k, raw in enumerate(raws)], tmp_path / "far.tlog")])
     for name, over in (("nan.tlog", {"step_s": float("nan")}), ("long.tlog", {"steps": 4_000_000_000}),
                        ("instant.tlog", {"step_s": 1e-300})):
         report = analyze_logs([log(name, **over)])

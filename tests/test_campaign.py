@@ -120,19 +120,19 @@ def test_a_local_worker_killed_midway_and_every_run_still_ends_once(tmp_path):
     store = RunStore(tmp_path / "k", spec)
     jobs = jobs_of(spec)
     got, killed = [], []
+    me = open(f"/proc/{os.getpid()}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
 
     def on_result(job, summary, error):
         got.append(job.key)
         store.add(row_of(job, summary, error))
         if len(got) == 3 and not killed:
-            workers = children_of(os.getpid())
-            assert workers, "no worker process to kill"
-            pid = sorted(workers)[0]
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+            workers = [pid for pid, cmd in children_of(os.getpid()).items() if cmd == me]  # the pool's forks of this process
+            assert len(workers) == 2, workers
+            os.kill(workers[0], signal.SIGKILL)
+            killed.append(workers[0])
 
-    run_local(jobs, run_kinematic, on_result, workers=2)
-    assert killed
+    restarts = run_local(jobs, run_kinematic, on_result, workers=2)
+    assert killed and restarts == 1
     assert sorted(got) == sorted(j.key for j in jobs)  # every run, once
     assert all(r["error"] is None for r in store.rows.values())
     store.close()
@@ -184,14 +184,14 @@ def test_a_dask_worker_killed_midway_and_every_run_still_ends_once(tmp_path, clu
 
 def _campaign_proc(out, *extra):
     return subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "campaign", "--scenario", "paper", "--planners",
-                             "disomp,random", "--seeds", "0-5", "--vary", "comm.loss_prob=0,0.5", "--steps", "120",
+                             "disomp,random", "--seeds", "0-5", "--vary", "comm.loss_prob=0,0.5", "--steps", "400",
                              "--workers", "2", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _lines(out):
     p = out / "runs.jsonl"
-    return len(p.read_bytes().splitlines()) if p.exists() else 0
+    return p.read_bytes().count(b"\n") if p.exists() else 0  # whole lines only
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])
@@ -229,7 +229,7 @@ def test_an_interrupted_campaign_started_again_runs_every_run_exactly_once(tmp_p
     assert len(rows) == 24 and {r["error"] for r in rows.values()} == {None}
     if first is not None:
         assert all(rows[k] == v for k, v in first.items())  # nothing finished was lost or changed
-    assert summarise(_spec(120), list(rows.values()))["runs"] == 24
+    assert summarise(_spec(400), list(rows.values()))["runs"] == 24
     assert not processes_mentioning(str(out))
 
 
@@ -260,3 +260,39 @@ def test_a_sitl_campaign_flies_each_run_in_lockstep_sitl(tmp_path):
     assert one["sitl.step_s"] == alone["sitl"]["step_s"] and one["mode"] == "lockstep"
     for key in ("targets_destroyed", "coverage", "min_separation_m", "max_turn_deg"):
         assert one[key] == alone[key], key
+
+
+def test_what_no_campaign_may_be_is_one_line(tmp_path, capsys):
+    for flags, said in ((["--seeds", "1,1"], "--seeds: 1 given twice"), (["--planners", "disomp,disomp"], "--planners: 'disomp' given twice"),
+                        (["--vary", "comm.loss_prob=nan"], "--vary comm.loss_prob: nan is not a finite number")):
+        assert main(["campaign", "--steps", "5", *flags, "--out", str(tmp_path / "x")]) == 2
+        assert capsys.readouterr().err.strip() == f"disomp: error: {said}"
+    f = tmp_path / "c.toml"
+    f.write_text('steps = 0\n')
+    assert main(["campaign", str(f), "--out", str(tmp_path / "y")]) == 2
+    assert capsys.readouterr().err.strip() == f"disomp: error: {f}: steps: 0 is not 1..1,000,000"
+    f.write_text('seeds = "0-99999999999"\n')
+    assert main(["campaign", str(f), "--out", str(tmp_path / "y")]) == 2
+    assert "at most 100,000 of them" in capsys.readouterr().err
+    f.write_text('planners = ["disomp"]\nseeds = [3]\nsteps = 5\n')  # one run: no spread, no interval
+    assert main(["campaign", str(f), "--out", str(tmp_path / "z"), "--no-plot"]) == 0
+    st = json.loads((tmp_path / "z" / "campaign.json").read_text())["cells"][0]["planners"]["disomp"]["targets_destroyed"]
+    assert st["n"] == 1 and st["std"] is None and st["ci95"] is None
+    assert "(one run)" in capsys.readouterr().out
+
+
+def test_one_folder_holds_one_campaign_at_a_time_and_an_edited_scenario_is_another(tmp_path, capsys):
+    spec = CampaignSpec("paper", ("disomp",), (0,), 5)
+    first = RunStore(tmp_path / "a", spec)
+    with pytest.raises(CampaignError, match="another campaign is running in it"):
+        RunStore(tmp_path / "a", spec)
+    first.close()
+    RunStore(tmp_path / "a", spec).close()  # free again once the first has closed
+    sc = tmp_path / "mine.toml"
+    sc.write_text('base = "paper"\n[comm]\nloss_prob = 0.1\n')
+    args = ["campaign", "--scenario", str(sc), "--planners", "disomp", "--seeds", "0", "--steps", "5", "--out",
+            str(tmp_path / "b"), "--no-plot"]
+    assert main(args) == 0
+    sc.write_text('base = "paper"\n[comm]\nloss_prob = 0.2\n')
+    assert main(args) == 2
+    assert "holds another campaign" in capsys.readouterr().err

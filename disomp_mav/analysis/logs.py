@@ -43,9 +43,11 @@ class SourceStats:
     """What one (sysid, compid) sent, as the log holds it.
 
     The sequence number counts modulo 256, so across a silence longer than 256 frames' time
-    it cannot say how many were lost: there the loss is the count that the source's own mean
-    rate (outside its silences) expects, to the nearest number the sequence allows, and is
-    counted in ``lost_estimated`` too (:meth:`settle`, at the end of the log)."""
+    it cannot say how many were lost: where it says some were (it does not follow on), the
+    loss is the count that the source's own mean rate (outside its silences) expects, to the
+    nearest number the sequence allows, and is counted in ``lost_estimated`` too (:meth:`settle`,
+    at the end of the log). A source that went quiet and numbers on lost nothing; one that
+    rebooted across a silence (its numbers start again) is counted as if it had lost frames."""
 
     messages: int = 0
     lost: int = 0                       # frames the sequence numbers skip
@@ -96,16 +98,15 @@ class SourceStats:
             return
         rate = frames / talking
         for index, stamp, dt in self._silences:
-            seq_gap = self.losses[index][1] if index >= 0 else 0
+            if index < 0:
+                continue  # the numbers follow on: the source was silent, nothing was lost
+            seq_gap = self.losses[index][1]
             wraps = max(0, round((dt / 1e6 * rate - 1 - seq_gap) / 256))
             if wraps:
                 extra = 256 * wraps
                 self.lost += extra
                 self.lost_estimated += extra
-                if index >= 0:
-                    self.losses[index] = (stamp, seq_gap + extra)
-                else:
-                    self.losses.append((stamp, extra))
+                self.losses[index] = (stamp, seq_gap + extra)
         self.losses.sort()
         self._silences = []
 

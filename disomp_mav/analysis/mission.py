@@ -36,13 +36,16 @@ from ..geodesy import LocalFrame
 from ..mavlink.framing import Frame
 from ..mavlink.ids import CAMERA_COMPID, WORLD_SYSID
 from ..physical import MissionClock, uav_spans
-from ..scenario import MAX_STEPS, Scenario, ScenarioError, Threat, is_builtin, load_scenario, mission_fingerprint, scenario_from_dict
+from ..scenario import MAX_AREA_M, MAX_STEPS, Scenario, ScenarioError, Threat, is_builtin, load_scenario, mission_fingerprint, scenario_from_dict
 from ..world.metrics import StepRow, Track, mission_metrics, threat_clearances
 from ..world.telemetry import TelemetryRecorder
 
 __all__ = ["MissionCollector", "MissionSpec", "MissionSeries", "AnalysisError", "mission_of", "GRID_DT_S", "ADSB_BASE"]
 
 GRID_DT_S = 0.25        # the separation's time grid, as a SITL run's summary takes it
+MAX_WINDOW_S = 2.5e6    # the longest mission measured: 10^7 points of that grid (29 days)
+MAX_ROWS = 10_000_000   # step positions (steps x UAVs) a mission may have
+MAX_THREATS = 1000      # threats taken from camera reports
 ADSB_BASE = 0xD15000    # the world's ADSB_VEHICLE ICAO address of target i is ADSB_BASE + i
 _RECORDED = frozenset((0, 30, 33))  # what the telemetry recorder takes from the vehicles
 
@@ -118,7 +121,8 @@ class MissionCollector:
             else:
                 self.refused += 1
         elif kind == "DISOMP_THREAT_REPORT" and fr.compid == CAMERA_COMPID:
-            if math.isfinite(msg.radius_m) and msg.radius_m > 0:
+            if (math.isfinite(msg.radius_m) and 0 < msg.radius_m <= MAX_AREA_M and abs(msg.lat) <= 900_000_000
+                    and abs(msg.lon) <= 1_800_000_000 and (msg.threat_id in self.threats or len(self.threats) < MAX_THREATS)):
                 self.threats.setdefault(msg.threat_id, (msg.lat / 1e7, msg.lon / 1e7, float(msg.radius_m)))
         elif kind == "DISOMP_STEP_INTENT" and msg.step <= MAX_STEPS:
             self.intents.setdefault(fr.sysid, []).append(msg.step)
@@ -221,9 +225,19 @@ def _with_dialect(spec: MissionSpec, offset_us: int, col: MissionCollector, sc: 
         spans = uav_spans(sc, steps)
     else:
         spans = {u: (min(s), min(steps, max(s) + 1)) for u, s in sorted(col.intents.items())}
+    if steps * max(1, len(spans)) > MAX_ROWS:
+        raise AnalysisError(f"the log's mission has {steps:,} steps for {len(spans)} UAVs, more than the analysis takes "
+                            f"({MAX_ROWS:,} step positions)")
     rec = TelemetryRecorder(LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg))
     for stamp, fr in col.frames:
         rec.feed((stamp - offset_us) / 1e6, fr)
+    heard = [t for u in rec.uavs.values() for t in (u.t_s[:1] + u.t_s[-1:])]
+    if spans and heard:
+        first, last = clock.time_of(min(f for f, _ in spans.values())), clock.time_of(max(b for _, b in spans.values()))
+        if last - first > MAX_WINDOW_S or first < min(heard) - MAX_WINDOW_S or last > max(heard) + MAX_WINDOW_S:
+            raise AnalysisError(f"the log's mission clock (steps {min(f for f, _ in spans.values())}..{steps} from "
+                                f"{first:.0f} s to {last:.0f} s) does not fit its telemetry ({min(heard):.0f} s to "
+                                f"{max(heard):.0f} s of mission time)")
     rows = rec.rows(clock, spans)
     tracks = rec.tracks(clock, spans)
     events = rec.events(clock)
@@ -260,7 +274,7 @@ def _clock_rate(uavs) -> float:
         num += float(db[ok].sum())
         den += float(ds[ok].sum())
     rate = num / den if den > 0 else 1.0
-    return rate if math.isfinite(rate) and rate > 0 else 1.0
+    return min(1000.0, max(1e-3, rate)) if math.isfinite(rate) and rate > 0 else 1.0  # SITL runs at most ~1000x
 
 
 def _from_tracks(sc: Scenario, uavs) -> tuple[dict, MissionSeries]:
@@ -278,6 +292,10 @@ def _from_tracks(sc: Scenario, uavs) -> tuple[dict, MissionSeries]:
         t, xy = t[keep], xy[keep]
         tracks[u.sysid] = Track(t, xy[:, 0], xy[:, 1])
         along = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
+        if along[-1] / d > MAX_STEPS or t[-1] - t[0] > MAX_WINDOW_S:
+            raise AnalysisError(f"UAV {u.sysid}'s track ({along[-1] / 1000:,.0f} km over {t[-1] - t[0]:,.0f} s) is more "
+                                f"than the analysis takes over a scenario ({MAX_STEPS:,} steps of {d:g} m, "
+                                f"{MAX_WINDOW_S:,.0f} s)")
         marks = np.arange(0.0, along[-1] + 1e-9, d)
         tk = np.interp(marks, along, t)
         xk, yk = np.interp(marks, along, xy[:, 0]), np.interp(marks, along, xy[:, 1])

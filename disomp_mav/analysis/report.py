@@ -20,7 +20,7 @@ import numpy as np
 
 from ..geodesy import LocalFrame
 from .logs import LogScan, scan_tlog
-from .mission import MissionCollector, MissionSeries, mission_of
+from .mission import MAX_WINDOW_S, MissionCollector, MissionSeries, mission_of
 
 __all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S", "REBOOT_S"]
 
@@ -127,8 +127,8 @@ class _Collector:
         t = u.now_s
         if kind == "GLOBAL_POSITION_INT":
             lat, lon = msg.lat / 1e7, msg.lon / 1e7
-            if abs(lat) < _NO_FIX_DEG and abs(lon) < _NO_FIX_DEG:
-                return  # no fix yet: not a place
+            if (abs(lat) < _NO_FIX_DEG and abs(lon) < _NO_FIX_DEG) or abs(lat) > 90.0 or abs(lon) > 180.0:
+                return  # no fix yet, or no place on earth
             u.fixes.append((stamp_us, t, lat, lon, msg.relative_alt / 1000.0))
             u.amsl.append(msg.alt / 1000.0)
         elif kind == "ATTITUDE":
@@ -248,15 +248,19 @@ def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -
         t, xy, alt = t[keep], xy[keep], alt[keep]
         if window is not None:
             lo, hi = window
-            inside = (t > lo) & (t < hi)
             if t[0] > hi or t[-1] < lo:
                 continue
-            ts = np.concatenate(([max(lo, t[0])], t[inside], [min(hi, t[-1])]))
+            a, b = max(lo, t[0]), min(hi, t[-1])
+            inside = (t > a) & (t < b)
+            ts = np.concatenate(([a], t[inside], [b])) if b > a else np.array([a])
             xy = np.stack([np.interp(ts, t, xy[:, 0]), np.interp(ts, t, xy[:, 1])], axis=-1)
             t, alt = ts, np.interp(ts, t, alt)
         series[u.sysid] = (t, xy, alt)
     if len(series) < 2:
         return None, None
+    span = max(float(t[-1]) for t, _, _ in series.values()) - min(float(t[0]) for t, _, _ in series.values())
+    if span > MAX_WINDOW_S:
+        return None, None  # the time grid would not fit in memory (a hostile log's stamps)
     horizontal = min_separation({s: Track(t, xy[:, 0], xy[:, 1]) for s, (t, xy, _) in series.items()}, SEPARATION_GRID_S)
     best3 = math.inf
     ids = sorted(series)

@@ -4,7 +4,6 @@ processes or a dask.distributed cluster; resumable, into one table (runs.parquet
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import time
@@ -63,7 +62,7 @@ def add_parser(sub) -> None:
 
 
 def spec_of(args):
-    from disomp_mav.campaign import CampaignError, CampaignSpec, spec_from_toml
+    from disomp_mav.campaign import DEFAULT_PLANNERS, DEFAULT_SEEDS, CampaignError, CampaignSpec, check_spec, spec_from_toml
     from disomp_mav.scenario import ScenarioError, load_scenario
 
     if args.file is not None:
@@ -74,11 +73,6 @@ def spec_of(args):
             spec = spec_from_toml(args.file)
         except CampaignError as e:
             raise UserError(str(e)) from None
-        from disomp_mav.agent import PLANNERS
-
-        bad = [p for p in spec.planners if p not in PLANNERS]
-        if bad:
-            raise UserError(f"{args.file}: unknown planner {bad[0]!r} (known: {', '.join(PLANNERS)})")
         return spec
     if args.seeds is not None and args.runs is not None:
         raise UserError("--seeds and --runs: give one of them")
@@ -87,17 +81,23 @@ def spec_of(args):
         steps = args.steps or load_scenario(scenario).steps
     except ScenarioError as e:
         raise UserError(str(e)) from None
-    seeds = args.seeds if args.seeds is not None else list(range(args.runs if args.runs is not None else 20))
+    seeds = args.seeds if args.seeds is not None else (list(range(args.runs)) if args.runs is not None else list(DEFAULT_SEEDS))
     sweeps = tuple(args.vary or ())
     names = [s.field for s in sweeps]
     if len(set(names)) < len(names):
         raise UserError(f"--vary {next(n for n in names if names.count(n) > 1)}: swept twice")
-    return CampaignSpec(scenario, tuple(args.planners or ("disomp", "scan")), tuple(seeds), steps, sweeps,
+    spec = CampaignSpec(scenario, tuple(args.planners or DEFAULT_PLANNERS), tuple(seeds), steps, sweeps,
                         args.kind or "kinematic")
+    try:
+        check_spec(spec)
+    except CampaignError as e:
+        raise UserError(f"--{e}") from None
+    return spec
 
 
 def main(args) -> int:
-    from disomp_mav.campaign import CampaignError, RunStore, jobs_of, row_of, run_dask, run_kinematic, run_local, write_results
+    from disomp_mav.campaign import (CampaignError, RunStore, cores, jobs_of, row_of, run_dask, run_kinematic, run_local,
+                                     scenario_digest, write_results)
 
     if args.engine == "dask" and args.scheduler is None:
         raise UserError("--engine dask: needs --scheduler tcp://HOST:PORT")
@@ -106,14 +106,14 @@ def main(args) -> int:
     spec = spec_of(args)
     try:
         jobs = jobs_of(spec)
-        store = RunStore(args.out, spec)
+        store = RunStore(args.out, spec, scenario_digest(spec))
     except CampaignError as e:
         raise UserError(str(e)) from None
     todo = [j for j in jobs if not store.done(j.key)]
-    cores = os.cpu_count() or 1
+    n_cores = cores()
     workers = args.workers
-    if workers is not None and workers > MAX_WORKERS_PER_CORE * cores:
-        workers = MAX_WORKERS_PER_CORE * cores
+    if workers is not None and workers > MAX_WORKERS_PER_CORE * n_cores:
+        workers = MAX_WORKERS_PER_CORE * n_cores
         print(f"campaign: --workers {args.workers} capped at {workers} ({MAX_WORKERS_PER_CORE} per core)", file=sys.stderr)
     if spec.kind == "sitl":
         from ..sitl import sitl_summary as run
@@ -175,8 +175,13 @@ def main(args) -> int:
         label = ", ".join(f"{k}={v}" for k, v in cell["params"].items()) or spec.scenario
         for p, st in cell["planners"].items():
             t, c = st["targets_destroyed"], st["coverage"]
-            print(f"{label}: {p:>9}: targets destroyed {t['mean']:.2f} +- {t['std']:.2f} (95% CI {t['ci95'][0]:.2f}.."
-                  f"{t['ci95'][1]:.2f}), coverage {100 * c['mean']:.1f}% +- {100 * c['std']:.1f}")
+            if not t["n"]:
+                print(f"{label}: {p:>9}: no run ended")
+            elif t["ci95"] is None:
+                print(f"{label}: {p:>9}: targets destroyed {t['mean']:.2f}, coverage {100 * c['mean']:.1f}% (one run)")
+            else:
+                print(f"{label}: {p:>9}: targets destroyed {t['mean']:.2f} +- {t['std']:.2f} (95% CI {t['ci95'][0]:.2f}.."
+                      f"{t['ci95'][1]:.2f}), coverage {100 * c['mean']:.1f}% +- {100 * c['std']:.1f}")
     print(f"-> {args.out} ({len(store.rows)} runs, {result['errors']} failed)")
     return 0
 
