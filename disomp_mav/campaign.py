@@ -11,8 +11,10 @@ before any run starts.
 
 What a campaign leaves in its folder:
 
-- ``campaign-spec.json``: what it is. Started again on the same folder with the same
-  arguments, it runs only what is missing; with other arguments it is refused.
+- ``campaign-spec.json``: what it is, with the SHA-256 of its scenario as loaded. Started
+  again on the same folder with the same arguments (and the same scenario), it runs only
+  what is missing; otherwise it is refused. ``.lock`` keeps a second campaign out of a
+  folder while one runs in it.
 - ``runs.jsonl``: one line per finished run, appended and flushed as each one ends. It is the
   record of what is done: a line cut short by a killed client is dropped when read back, and
   that run is run again; a run is never recorded twice.
