@@ -296,3 +296,16 @@ def test_one_folder_holds_one_campaign_at_a_time_and_an_edited_scenario_is_anoth
     sc.write_text('base = "paper"\n[comm]\nloss_prob = 0.2\n')
     assert main(args) == 2
     assert "holds another campaign" in capsys.readouterr().err
+
+
+def test_the_readmes_campaign_file_is_its_command(pytestconfig, tmp_path):
+    text = (pytestconfig.rootpath / "README.md").read_text()
+    section = text.split("## Campaigns", 1)[1]
+    block = next(b.split("```", 1)[0] for b in section.split("```toml\n")[1:] if "[vary]" in b)
+    command = section.split("    disomp campaign ", 1)[1].split("\n\n", 1)[0].replace("\\\n", " ").split()
+    f = tmp_path / "sweep.toml"
+    f.write_text(block)
+    from sim_bridge.cli import parse_args
+    from sim_bridge.cli.campaign import spec_of
+
+    assert spec_from_toml(f) == spec_of(parse_args(["campaign", *command]))

@@ -251,7 +251,7 @@ def test_the_readme_router_config_loads(pytestconfig, tmp_path):
     from sim_bridge.drivers import load_config
 
     text = (pytestconfig.rootpath / "README.md").read_text()
-    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    block = next(b.split("```", 1)[0] for b in text.split("```toml\n")[1:] if "[[endpoint]]" in b)
     path = tmp_path / "router.toml"
     path.write_text(block)
     cfg = load_config(path)
