@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sim_bridge.linkmodel import LinkModel, LinkSettings
@@ -212,6 +212,9 @@ def test_tlogs_per_link_and_merged_read_back_by_mavlogdump(tmp_path):
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.sampled_from(["valid", "noise", "mutant"]), st.integers(0, 2**32 - 1)), min_size=1, max_size=60),
        st.booleans())
+# found by this test: noise holding a v1 header of an unknown id whose claimed length covers
+# the start of the next valid frame, the stream cut so that the valid frame was not whole yet
+@example(parts=[("valid", 0), ("valid", 0), ("valid", 0), ("noise", 33685), ("noise", 1), ("valid", 0)], stream=True)
 def test_fuzz_never_raises_and_every_valid_frame_is_delivered(parts, stream):
     r = Router()
     a, b = r.add_link("a"), r.add_link("b")

@@ -179,7 +179,10 @@ class Framer:
             if frame is None:  # no frame starts here
                 i += 1
                 continue
-            if not frame.known and self._known_frame_inside(buf, i + 1, i + total, n):
+            inside = False if frame.known else self._known_frame_inside(buf, i + 1, i + total, n)
+            if inside is None and not datagram:
+                break  # a frame that may be a checked one starts inside it and runs on: wait for the rest
+            if inside:
                 # An unknown id cannot be checked; when a checked frame starts inside it,
                 # the unknown one was noise that happened to start with a start byte.
                 self.junk_bytes += 1
@@ -191,13 +194,23 @@ class Framer:
         del buf[:i]
         return out
 
-    def _known_frame_inside(self, buf, start: int, end: int, n: int) -> bool:
+    def _known_frame_inside(self, buf, start: int, end: int, n: int) -> bool | None:
+        """Whether a checked frame starts in ``buf[start:end]``; None when one may, but runs
+        past the bytes we have (its id is known, or not yet in them)."""
+        undecided = False
         for j in range(start, min(end, n)):
             if buf[j] in (STX_V1, STX_V2):
                 got = self._frame_at(buf, j, n, count=False)
-                if got is not None and got[0] is not None and got[0].known:
+                if got is None:
+                    head = 10 if buf[j] == STX_V2 else 6
+                    if n - j < head:
+                        undecided = True
+                    else:
+                        msgid = buf[j + 7] | (buf[j + 8] << 8) | (buf[j + 9] << 16) if head == 10 else buf[j + 5]
+                        undecided = undecided or msgid in MESSAGE_INFO
+                elif got[0] is not None and got[0].known:
                     return True
-        return False
+        return None if undecided else False
 
     def frame_at(self, buf, i: int, n: int):
         """(frame or None, length) for a frame starting at ``buf[i]``, without counting what
