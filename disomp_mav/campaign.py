@@ -549,8 +549,12 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
     from concurrent.futures import CancelledError
 
     from distributed import Client, as_completed as dask_completed
-    from distributed.client import FutureCancelledError
     from distributed.scheduler import KilledWorker
+
+    try:
+        from distributed.client import FutureCancelledError
+    except ImportError:  # older distributed: a cancelled future raises CancelledError
+        FutureCancelledError = CancelledError
 
     own = not isinstance(scheduler, Client)
     try:
