@@ -17,9 +17,10 @@ a sysid in only on that UAV's own links). The world resolves the strike as soon 
 that UAV is within R_A of the target while its claim is fresh, once, and tells the striker's
 planner (DISOMP_TARGET_STATUS DESTROYED from sysid 251, addressed to it); the planner tells
 the others, as in the kinematic simulator. Ground stations see the live targets as
-ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251. Once a second the world
-says which mission this is (DISOMP_MISSION: its clock, steps, area, sensor radius and scenario
-name), so that a log of the run can be read back on the mission's own steps.
+ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251. Once a second from mission
+time 0 the world says which mission this is (DISOMP_MISSION: its clock, steps, area, sensor
+radius, scenario name and :func:`~disomp_mav.scenario.mission_fingerprint`), so that a log of
+the run can be read back on the mission's own steps.
 """
 
 from __future__ import annotations
