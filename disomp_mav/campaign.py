@@ -372,7 +372,7 @@ class RunStore:
             self._lock.close()
             raise CampaignError(f"--out {self.out}: holds runs.jsonl but no campaign-spec.json; use another --out")
         else:
-            _atomic_write(self.spec_path, json.dumps(want, indent=2) + "\n")
+            write_json(self.spec_path, want)
         self.rows: dict[str, dict] = {}
         self.torn = 0
         if self.log_path.exists():
@@ -428,12 +428,6 @@ class RunStore:
         pq.write_table(pa.table(columns), tmp)
         os.replace(tmp, path)
         return path
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + f".{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------------- engines
