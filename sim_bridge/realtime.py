@@ -19,7 +19,6 @@ statistics, as in lockstep.
 
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import signal
@@ -40,6 +39,7 @@ from disomp_mav.scenario import ScenarioError, scenario_to_toml
 from disomp_mav.world.metrics import coverage_of
 from disomp_mav.world.telemetry import TelemetryRecorder
 
+from .children import die_with_parent
 from .router import SEND_ONLY
 from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
 
@@ -54,15 +54,6 @@ class SitlProcessError(ScenarioError):
     """A process of the run ended when it should not have (one line, naming it and its log)."""
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
-    """Ask the kernel to kill this child when its parent dies (Linux prctl PR_SET_PDEATHSIG)."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    except OSError:
-        pass
-
-
 @dataclass
 class _Proc:
     name: str
@@ -74,7 +65,7 @@ class _Proc:
     def start(self) -> None:
         fh = self.log.open("w", encoding="utf-8")
         self.popen = subprocess.Popen(self.argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      start_new_session=True, preexec_fn=_die_with_parent)
+                                      start_new_session=True, preexec_fn=die_with_parent)
         fh.close()
 
     @property
