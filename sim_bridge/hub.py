@@ -75,12 +75,21 @@ class Hub:
             self._cores.pop(link, None)
         self._order = [c for c in self._order if c is not core]
 
+    def remove_link(self, name: str) -> None:
+        """Detach the outside link ``name`` (it stays in the router, carrying nothing more)."""
+        for rl in [rl for rl in self._external if self.router.name_of(rl) == name]:
+            del self._external[rl]
+
     def step(self, now_s: float) -> None:
+        self.read(now_s)
+        self.deliver(now_s)
+        self.poll(now_s)
+
+    def read(self, now_s: float) -> None:
+        """What the outside links received, into the router."""
         for link, ext in self._external.items():
             for data in ext.recv_all():
                 self.router.receive(link, data, now_s, datagram=ext.datagram)
-        self.deliver(now_s)
-        self.poll(now_s)
 
     def deliver(self, now_s: float) -> None:
         """What the router lets through by ``now_s``, to its cores and outside links."""
