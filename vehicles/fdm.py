@@ -189,6 +189,11 @@ class Fdm:
         self.dt_s = fdm.get_delta_t()
         self._cos_lat = math.cos(math.radians(home_lat_deg))
 
+    @property
+    def raw(self):
+        """The JSBSim ``FGFDMExec`` itself, for properties the state does not carry."""
+        return self._fdm
+
     def step(self, controls: Controls) -> None:
         """Advance one flight-model step with the given commands."""
         f = self._fdm
