@@ -48,15 +48,19 @@ from disomp_mav.world.telemetry import TelemetryRecorder
 from disomp_mav.world.truth import TargetTruth
 from vehicles.autopilot import bank_limit_for_turn
 from vehicles.fdm import AIRFRAMES
+from vehicles.json_physics import PhysicsError
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.vehicle import Vehicle
 
+from .arduplane import ArduPlaneError
+from .firmware import FirmwareConfig, FirmwareLost, FirmwareUav
 from .linkmodel import LinkModel, LinkSettings
 from .hub import Hub, VehicleCore
 from .router import SEND_ONLY, OutFilter, Router
 from .world import WORLD_LINK, World, camera_link
 
-__all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings", "sitl_summary"]
+__all__ = ["SitlPlan", "UavLife", "plan_sitl", "run_lockstep", "SitlResult", "SETUP_S", "link_settings", "sitl_summary",
+           "AUTOPILOTS"]
 
 SETUP_S = 3.0           # from a vehicle's air start to its planner's first decision
 TRACK_MARGIN_M = 100.0  # room the planner leaves for the aircraft's tracking error (measured: up to ~50 m)
@@ -69,6 +73,7 @@ TICK_S = 0.01          # the flight model's step (100 Hz)
 PLANNER_IN = OutFilter(frozenset({0, 2, 33, 47, 77, 53100, 53101, 53102, 53103}))
 WORLD_IN = OutFilter(frozenset({33, 53101}))
 VEHICLE_IN = OutFilter(addressed_only=True)
+AUTOPILOTS = ("ours", "arduplane")
 BACKOFF = True         # start each vehicle behind its start point, so it is there at its first step
 
 
@@ -103,6 +108,7 @@ class SitlPlan:
     slot_s: float
     uavs: tuple[UavLife, ...]
     vehicle_params: dict = field(default_factory=dict)  # more ArduPlane parameters for every vehicle
+    autopilot: str = "ours"       # who flies the JSBSim airframes: our autopilot, or "arduplane" (the firmware)
 
     @property
     def end_t_s(self) -> float:
@@ -120,7 +126,7 @@ class SitlPlan:
 
     def describe(self) -> dict:
         m = self.flown.uav_model
-        return {"airframe": self.airframe, "airspeed_mps": self.airspeed_mps, "step_s": round(self.clock.step_s, 6),
+        return {"autopilot": self.autopilot, "airframe": self.airframe, "airspeed_mps": self.airspeed_mps, "step_s": round(self.clock.step_s, 6),
                 "step_m": m.step_m, "scenario_max_turn_deg": self.scenario.uav_model.max_turn_deg,
                 "planner_max_turn_deg": round(m.max_turn_deg, 3), "roll_limit_deg": round(self.roll_limit_deg, 3),
                 "vehicle_params": dict(self.vehicle_params), "track_margin_m": m.track_margin_m,
@@ -131,9 +137,12 @@ class SitlPlan:
 def plan_sitl(scenario: Scenario, *, planner: str = "disomp", steps: int | None = None, seed: int = 0,
               airframe: str = "disomp_uav", airspeed_mps: float | None = None, lead_steps: float = 0.5,
               turn_fraction: float = 1.0, track_margin_m: float = TRACK_MARGIN_M,
-              vehicle_params: dict | None = None) -> SitlPlan:
+              vehicle_params: dict | None = None, autopilot: str = "ours") -> SitlPlan:
     """Everything a SITL run of ``scenario`` needs to know before it starts; ``airspeed_mps``
-    (default: the airframe's cruise airspeed) is what the aircraft fly at."""
+    (default: the airframe's cruise airspeed) is what the aircraft fly at; ``autopilot``
+    is who flies them, ``"ours"`` or ``"arduplane"`` (the real firmware, on our airframe)."""
+    if autopilot not in AUTOPILOTS:
+        raise ScenarioError(f"--autopilot: {autopilot!r} is not one of {', '.join(AUTOPILOTS)}")
     if airframe not in AIRFRAMES:
         raise ScenarioError(f"--airframe: unknown airframe {airframe!r} (known: {', '.join(AIRFRAMES)})")
     steps = scenario.steps if steps is None else steps
@@ -180,7 +189,7 @@ def plan_sitl(scenario: Scenario, *, planner: str = "disomp", steps: int | None 
             clock.time_of(lost) if lost_here else None,
             lat, lon, (90.0 - heads[u.id]) % 360.0, ids.index(u.id)))
     return SitlPlan(scenario, flown, planner, steps, seed, airframe, v, roll, clock, lead_steps, slot_s, tuple(lives),
-                    dict(vehicle_params or {}))
+                    dict(vehicle_params or {}), autopilot)
 
 
 def link_settings(sc: Scenario, step_s: float) -> LinkSettings:
@@ -270,12 +279,14 @@ def prediction_errors(decisions: list[dict], rows) -> None:
 
 
 class _UavNode:
-    """One UAV in the lockstep loop: its vehicle (as a core) and its agent."""
+    """One UAV in the lockstep loop: its vehicle (ours, as a core, or a firmware flying our
+    physics) and its agent."""
 
-    def __init__(self, plan: SitlPlan, life: UavLife, timer):
+    def __init__(self, plan: SitlPlan, life: UavLife, timer, firmware=None):
         self.life = life
-        self.vehicle = make_vehicle(plan, life)
-        self.vcore = VehicleCore(self.vehicle, VehicleMavlink(self.vehicle, boot_s=life.start_t_s))
+        self.firmware = firmware      # a sim_bridge.firmware.FirmwareUav, or None: our vehicle
+        self.vehicle = None if firmware else make_vehicle(plan, life)
+        self.vcore = None if firmware else VehicleCore(self.vehicle, VehicleMavlink(self.vehicle, boot_s=life.start_t_s))
         self.agent = make_agent_link(plan, life.uav, timer=timer)
         self.agent_on = True
         self.vehicle_on = True
@@ -338,24 +349,53 @@ class MissionHub:
                           tlog=self.tlog(f"camera{uav}"))
 
 
+def firmware_config(plan: SitlPlan, out_dir: str | Path | None, binary):
+    """Where a run's firmware works: ``out_dir/arduplane`` (each UAV's logs and parameter
+    files stay there), or a temporary folder when the run writes no output."""
+    import tempfile
+
+    work = Path(out_dir) / "arduplane" if out_dir is not None else Path(tempfile.mkdtemp(prefix="disomp-arduplane-"))
+    return FirmwareConfig(Path(binary), work, TICK_S)
+
+
 def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bool = False, timer=time.perf_counter,
-                 on_tick=None) -> SitlResult:
+                 on_tick=None, arduplane=None) -> SitlResult:
     """Fly ``plan`` in one process on a virtual clock (see the module docstring).
 
     ``out_dir`` gets the router's tlogs (``tlogs/``); ``on_tick(now_s, nodes)`` runs after
-    every tick (tests use it to watch the vehicles)."""
+    every tick (tests use it to watch the vehicles). With ``plan.autopilot == "arduplane"``
+    each UAV is the ArduPlane SITL executable ``arduplane`` flying our airframe
+    (:mod:`sim_bridge.firmware`); its firmware boots ``PREROLL_S`` before the UAV starts, so
+    the clock begins that much before mission time 0."""
     wall0 = time.perf_counter()
     mh = MissionHub(plan, out_dir)
     hub, recorder = mh.hub, mh.recorder
     pending = sorted(plan.uavs, key=lambda u: (u.start_t_s, u.uav))
     nodes: dict[int, _UavNode] = {}
     notes: list[tuple[float, str]] = []
+    firmware: dict[int, object] = {}   # uav -> FirmwareUav, from its boot
+    fw_waiting = []                    # not booted yet, by boot time
+    if plan.autopilot == "arduplane":
+        config = firmware_config(plan, out_dir, arduplane)
+        fw_waiting = sorted((FirmwareUav(plan, life, config, i) for i, life in enumerate(pending)),
+                            key=lambda f: (f.boot_tick, f.uav))
 
     def add(life: UavLife) -> None:
         i = life.uav
-        node = nodes[i] = _UavNode(plan, life, timer)
-        hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
+        node = nodes[i] = _UavNode(plan, life, timer, firmware.get(i))
+        if node.vcore is not None:
+            hub.add_core(f"vehicle{i}", node.vcore, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
         mh.add_planner(i, node.agent)
+
+    def lose(node: _UavNode, now: float, why: str) -> None:
+        if node.agent_on:
+            node.agent_on = False
+            hub.remove_core(node.agent)
+        if node.vehicle_on:
+            node.vehicle_on = False
+            if node.vcore is not None:
+                hub.remove_core(node.vcore)
+        notes.append((now, why))
 
     bar = None
     if progress:
@@ -365,37 +405,84 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                    file=sys.stderr)
     shown_step = 0
     end_t = plan.end_t_s + TICK_S
-    for tick in range(int(math.ceil(end_t / TICK_S)) + 1):
-        now = tick * TICK_S
-        while pending and pending[0].start_t_s <= now + 1e-9:
-            add(pending.pop(0))
-        for node in nodes.values():
-            life = node.life
-            if node.agent_on and life.agent_stop_t_s is not None and now >= life.agent_stop_t_s - 1e-9:
-                node.agent_on = False
-                hub.remove_core(node.agent)
-                notes.append((now, f"UAV {life.uav}: lost at step {life.last_step} (planner stopped)"))
-            if node.vehicle_on and life.vehicle_stop_t_s is not None and now >= life.vehicle_stop_t_s - 1e-9:
-                node.vehicle_on = False
-                hub.remove_core(node.vcore)
-                notes.append((now, f"UAV {life.uav}: lost at step {life.last_step} (vehicle stopped)"))
-        hub.deliver(now)
-        for node in nodes.values():
-            if node.vehicle_on:
-                node.vehicle.step()
-                node.max_bank_deg = max(node.max_bank_deg, abs(node.vehicle.state.roll_deg))
-        hub.poll(now)
-        if on_tick is not None:
-            on_tick(now, nodes)
-        if bar is not None:
-            step = int(max(0.0, min(plan.steps, plan.clock.step_at(now))))
-            if step > shown_step:
-                bar.update(step - shown_step)
-                shown_step = step
-                if step % 10 == 0 or step == plan.steps:
-                    cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), step)
-                    bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, coverage {100 * cov:.1f}%, "
-                                        f"destroyed {len(recorder.destructions)}")
+    first_tick = min([0] + [f.boot_tick for f in fw_waiting])
+    try:
+        for tick in range(first_tick, int(math.ceil(end_t / TICK_S)) + 1):
+            now = tick * TICK_S
+            while fw_waiting and fw_waiting[0].boot_tick <= tick:
+                fw = fw_waiting.pop(0)
+                firmware[fw.uav] = fw
+                fw.start()
+                notes.append((now, f"UAV {fw.uav}: ArduPlane started (pid {fw.proc.pid}, in {fw.dir})"))
+            while pending and pending[0].start_t_s <= now + 1e-9:
+                add(pending.pop(0))
+            for node in nodes.values():
+                life = node.life
+                if node.agent_on and life.agent_stop_t_s is not None and now >= life.agent_stop_t_s - 1e-9:
+                    node.agent_on = False
+                    hub.remove_core(node.agent)
+                    notes.append((now, f"UAV {life.uav}: lost at step {life.last_step} (planner stopped)"))
+                if node.vehicle_on and life.vehicle_stop_t_s is not None and now >= life.vehicle_stop_t_s - 1e-9:
+                    lose(node, now, f"UAV {life.uav}: lost at step {life.last_step} (vehicle stopped)")
+                    if node.firmware is not None:
+                        _stop_firmware(hub, node.firmware)
+            # Every firmware's next frame, then its MAVLink to the router (or its bring-up),
+            # the router's frames to it, and only then the physics' answer (the module
+            # docstring of sim_bridge.firmware says why).
+            for i, fw in sorted(firmware.items()):
+                if not fw.on:
+                    continue
+                try:
+                    fw.wait_frame()
+                except FirmwareLost as exc:
+                    _stop_firmware(hub, fw)
+                    node = nodes.get(i)
+                    if node is not None:
+                        lose(node, now, f"{exc}: UAV {i} is lost, the others fly on")
+                    else:
+                        raise ArduPlaneError(str(exc)) from None
+            hub.read(now)
+            for i, fw in sorted(firmware.items()):
+                if fw.on and not fw.attached:
+                    fw.bring_up(now)
+                    if fw.bringup.ready:
+                        fw.attached = True
+                        hub.add_link(f"vehicle{i}", fw.link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
+                        notes.append((now, f"UAV {i}: ArduPlane armed, in LOITER, flying our {plan.airframe}"))
+            if now >= 0.0:
+                hub.deliver(now)
+            for fw in firmware.values():
+                if fw.on:
+                    try:
+                        fw.answer()
+                    except (FirmwareLost, PhysicsError) as exc:
+                        _stop_firmware(hub, fw)
+                        node = nodes.get(fw.uav)
+                        if node is None:
+                            raise ArduPlaneError(str(exc)) from None
+                        lose(node, now, f"UAV {fw.uav}: {exc}: UAV {fw.uav} is lost, the others fly on")
+            for node in nodes.values():
+                if node.vehicle_on and node.vehicle is not None:
+                    node.vehicle.step()
+                    node.max_bank_deg = max(node.max_bank_deg, abs(node.vehicle.state.roll_deg))
+                elif node.firmware is not None:
+                    node.max_bank_deg = node.firmware.max_bank_deg
+            if now >= 0.0:
+                hub.poll(now)
+            if on_tick is not None:
+                on_tick(now, nodes)
+            if bar is not None:
+                step = int(max(0.0, min(plan.steps, plan.clock.step_at(now))))
+                if step > shown_step:
+                    bar.update(step - shown_step)
+                    shown_step = step
+                    if step % 10 == 0 or step == plan.steps:
+                        cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), step)
+                        bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, coverage {100 * cov:.1f}%, "
+                                            f"destroyed {len(recorder.destructions)}")
+    finally:
+        for fw in list(firmware.values()) + fw_waiting:
+            fw.stop()
     if bar is not None:
         bar.close()
     hub.router.flush_tlogs(end_t)
@@ -410,9 +497,25 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
         notes += node.agent.log
     notes.sort(key=lambda n: n[0])
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
-    run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra={"mode": "lockstep"})
+    extra = {"mode": "lockstep"}
+    if firmware:
+        extra["firmware"] = {str(i): _firmware_record(fw) for i, fw in sorted(firmware.items())}
+    run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
     return SitlResult(run, plan, recorder, decisions, notes, {i: n.max_bank_deg for i, n in nodes.items()},
                       {i: n.agent for i, n in nodes.items()}, warnings)
+
+
+def _stop_firmware(hub: Hub, fw) -> None:
+    """A firmware's process and sockets stopped, its link off the router."""
+    if fw.attached:
+        hub.remove_link(f"vehicle{fw.uav}")
+    fw.stop()
+
+
+def _firmware_record(fw) -> dict:
+    st = fw.physics.stats
+    return {"frames": st.frames, "resent": st.resent, "restarts": st.restarts, "bad_packets": st.bad,
+            "max_bank_deg": round(fw.max_bank_deg, 3), "workdir": str(fw.dir)}
 
 
 def sitl_summary(job) -> dict:
