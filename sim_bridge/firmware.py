@@ -165,7 +165,7 @@ class FirmwareUav:
 
     def _lost_words(self) -> str:
         how = self.proc.ended() if not self.proc.running else f"silent for {FRAME_WALL_S:g} s"
-        last = self.proc.last_words()
+        last = self.proc.last_words() if not self.proc.running and not self.proc.killed else ""
         return (f"UAV {self.uav}: ArduPlane stopped answering ({how})"
                 + (f"; it last said: {last}" if last else "") + f" (log: {self.proc.log})")
 

@@ -375,6 +375,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     notes: list[tuple[float, str]] = []
     firmware: dict[int, object] = {}   # uav -> FirmwareUav, from its boot
     fw_waiting = []                    # not booted yet, by boot time
+    fw_lost: list[str] = []            # a firmware that stopped answering, in one line each
     if plan.autopilot == "arduplane":
         config = firmware_config(plan, out_dir, arduplane)
         fw_waiting = sorted((FirmwareUav(plan, life, config, i) for i, life in enumerate(pending)),
@@ -439,6 +440,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                     node = nodes.get(i)
                     if node is not None:
                         lose(node, now, f"{exc}: UAV {i} is lost, the others fly on")
+                        fw_lost.append(notes[-1][1])
                     else:
                         raise ArduPlaneError(str(exc)) from None
             hub.read(now)
@@ -457,10 +459,12 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                         fw.answer()
                     except (FirmwareLost, PhysicsError) as exc:
                         _stop_firmware(hub, fw)
+                        why = str(exc) if isinstance(exc, FirmwareLost) else f"UAV {fw.uav}: our physics: {exc}"
                         node = nodes.get(fw.uav)
                         if node is None:
-                            raise ArduPlaneError(str(exc)) from None
-                        lose(node, now, f"UAV {fw.uav}: {exc}: UAV {fw.uav} is lost, the others fly on")
+                            raise ArduPlaneError(why) from None
+                        lose(node, now, f"{why}: UAV {fw.uav} is lost, the others fly on")
+                        fw_lost.append(notes[-1][1])
             for node in nodes.values():
                 if node.vehicle_on and node.vehicle is not None:
                     node.vehicle.step()
@@ -490,6 +494,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     hub.close()
     warnings = list(hub.router.warnings)
     notes += [(end_t, f"router: {w}") for w in warnings]
+    warnings += fw_lost
 
     decisions = []
     for i, node in sorted(nodes.items()):

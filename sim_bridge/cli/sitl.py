@@ -8,7 +8,7 @@ import time
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import URL_HELP, add_clock_args, steps_int, seed_int, url
+from .common import URL_HELP, UserError, add_clock_args, steps_int, seed_int, url
 
 
 def add_parser(sub) -> None:
@@ -18,6 +18,12 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
+    p.add_argument("--autopilot", choices=("ours", "arduplane"), default="ours",
+                   help="who flies each JSBSim aircraft: our autopilot, or the real ArduPlane SITL firmware "
+                        "through ArduPilot's JSON physics interface (lockstep)")
+    p.add_argument("--arduplane", metavar="PATH", default=None,
+                   help="the ArduPlane SITL executable (default: $DISOMP_ARDUPLANE), e.g. an ArduPilot "
+                        "build's build/sitl/bin/arduplane")
     p.add_argument("--out", default="runs/sitl", help="output folder")
     p.add_argument("--realtime", action="store_true",
                    help="router, world, each vehicle and each agent as processes on UDP, paced to the wall clock")
@@ -34,10 +40,22 @@ def main(args) -> int:
 
     from disomp_mav.outputs import RECORD_FILES, prepare_out
 
+    binary = None
+    if args.autopilot == "arduplane":
+        from ..arduplane import airframe_params, find_arduplane
+
+        if args.realtime:
+            raise UserError("--realtime: the real ArduPlane flies in lockstep only (drop --realtime, "
+                            "or use --autopilot ours)")
+        binary = find_arduplane(args.arduplane)
+        airframe_params(args.airframe)
+    elif args.arduplane:
+        raise UserError("--arduplane: only with --autopilot arduplane")
     sc = load_scenario(args.scenario)
     prepare_out(args.out, RECORD_FILES + ("decisions.csv", "sitl.log")
                 + (() if args.no_plot else ("mission.png",)))
-    plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe)
+    plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
+                     autopilot=args.autopilot)
     progress = sys.stderr.isatty() and not args.quiet
     t0 = time.perf_counter()
     if args.realtime:
@@ -46,7 +64,7 @@ def main(args) -> int:
         result = run_realtime(plan, args.out, speedup=args.speedup, gcs=args.gcs, progress=progress,
                               log=None if args.quiet else print)
     else:
-        result = run_lockstep(plan, args.out, progress=progress)
+        result = run_lockstep(plan, args.out, progress=progress, arduplane=binary)
     out = write_sitl(result, args.out, plot=not args.no_plot)
     for w in result.warnings:
         print(f"disomp sitl: warning: {w}", file=sys.stderr)
@@ -55,7 +73,8 @@ def main(args) -> int:
         wall = time.perf_counter() - t0
         flight = plan.steps * plan.clock.step_s
         sep = s["min_separation_m"]
-        print(f"{s['scenario']} / {s['planner']} SITL ({plan.airframe}, {s['mode']}) seed {s['seed']}: {s['steps']} steps "
+        who = "ArduPlane" if plan.autopilot == "arduplane" else "our autopilot"
+        print(f"{s['scenario']} / {s['planner']} SITL ({plan.airframe}, {s['mode']}, {who}) seed {s['seed']}: {s['steps']} steps "
               f"({flight:.0f} s of flight, x{flight / wall:.0f} real time), {s['targets_destroyed']} targets destroyed "
               f"(value {s['attack_value']:g}), coverage {100 * s['coverage']:.1f}%, "
               f"min separation {'-' if sep is None else f'{sep:.0f} m'}, max bank {max((v['max_bank_deg'] for v in s['sitl']['vehicles'].values()), default=0):.1f} deg "
