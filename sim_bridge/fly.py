@@ -16,12 +16,73 @@ import time
 from pathlib import Path
 
 from disomp_mav.mavlink.clock import Pacer
+from disomp_mav.mavlink.core import Outgoing
+from disomp_mav.mavlink.framing import Framer, pack
+from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, MONITOR_SYSID
 from disomp_mav.mavlink.links import open_link
 from disomp_mav.scenario import ScenarioError
 
 from .sitl import MissionHub, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, prediction_errors
 
-__all__ = ["run_fly"]
+__all__ = ["run_fly", "VehicleCheck", "SILENT_WALL_S"]
+
+SILENT_WALL_S = 10.0   # wall seconds without a heartbeat from an autopilot before it is said, and again
+ROLL_PARAM = "ROLL_LIMIT_DEG"
+
+
+class VehicleCheck:
+    """A ground core of ``disomp fly`` (sysid ``MONITOR_SYSID``): which autopilots heartbeat,
+    and each one's ``ROLL_LIMIT_DEG``, asked with PARAM_REQUEST_READ once it is heard (again
+    each second until it answers). :attr:`warnings` gets one line for a vehicle allowed to
+    bank more than ``roll_limit_deg``, the bank the scenario's turn limit needs."""
+
+    def __init__(self, uavs, roll_limit_deg: float, airspeed_mps: float):
+        from disomp_mav import dialect
+
+        self.D = dialect.load()
+        self.mav = self.D.MAVLink(None, srcSystem=MONITOR_SYSID, srcComponent=191)
+        self._rx = self.D.MAVLink(None)
+        self._framer = Framer()
+        self.uavs = set(uavs)
+        self.roll_limit_deg = roll_limit_deg
+        self.airspeed_mps = airspeed_mps
+        self.heard_s: dict[int, float] = {}           # sysid -> when its last HEARTBEAT came (driver's clock)
+        self.roll_limits: dict[int, float] = {}       # sysid -> its ROLL_LIMIT_DEG
+        self.warnings: list[str] = []
+        self._asked: dict[int, float] = {}
+
+    def receive(self, link: str, data: bytes, now_s: float, datagram: bool = True) -> None:
+        for fr in self._framer.feed(data, datagram=datagram):
+            if fr.sysid not in self.uavs or fr.compid != AUTOPILOT_COMPID:
+                continue
+            if fr.msgid == 0:
+                self.heard_s[fr.sysid] = now_s
+            elif fr.msgid == 22 and fr.sysid not in self.roll_limits:  # PARAM_VALUE
+                try:
+                    msg = self._rx.decode(bytearray(fr.raw))
+                except self.D.MAVError:
+                    continue
+                name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else ""
+                if name == ROLL_PARAM and math.isfinite(msg.param_value):
+                    self._got(fr.sysid, float(msg.param_value))
+
+    def _got(self, sysid: int, value: float) -> None:
+        self.roll_limits[sysid] = value
+        if value > self.roll_limit_deg + 0.05:
+            self.warnings.append(
+                f"UAV {sysid}: {ROLL_PARAM} is {value:g}: it lets the aircraft bank more than the "
+                f"{self.roll_limit_deg:.1f} deg that the scenario's turn limit allows at {self.airspeed_mps:g} m/s "
+                f"(set {ROLL_PARAM} {self.roll_limit_deg:.1f})")
+
+    def poll(self, now_s: float) -> list[Outgoing]:
+        out = []
+        for sysid in sorted(self.heard_s):
+            if sysid in self.roll_limits or now_s < self._asked.get(sysid, -math.inf) + 1.0:
+                continue
+            self._asked[sysid] = now_s
+            msg = self.mav.param_request_read_encode(sysid, AUTOPILOT_COMPID, ROLL_PARAM.encode(), -1)
+            out.append(Outgoing("mavlink", pack(msg, self.mav)))
+        return out
 
 
 def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None = None, speedup: float = 1.0,
@@ -38,10 +99,15 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     mh = MissionHub(plan, out_dir)
     hub, recorder = mh.hub, mh.recorder
     agents = {}
+    check = VehicleCheck(connects, plan.roll_limit_deg, plan.airspeed_mps)
+    links = {}
+    said = 0
     try:
         for i, url in sorted(connects.items()):
-            link = open_link(url)
+            link = links[i] = open_link(url)
             hub.add_link(f"vehicle{i}", link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"))
+        hub.add_core("check", check, "ground")
+        silent = _SilenceWatch(connects, time.monotonic())
         if gcs:
             hub.add_link("gcs", open_link(gcs), "ground", tlog=mh.tlog("gcs"))
         for u in plan.uavs:
@@ -67,6 +133,15 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
                     del running[i]
                     say(f"t {now:8.1f} s  UAV {i}: lost at step {plan.life(i).last_step}: its planner stops")
             hub.step(now)
+            for text in check.warnings[said:]:
+                say(f"fly: warning: {text}")
+            said = len(check.warnings)
+            for i, t_hb in check.heard_s.items():
+                if silent.seen.get(i) != t_hb:
+                    silent.seen[i] = t_hb
+                    silent.heard(i, time.monotonic())
+            for text in silent.due(time.monotonic(), links):
+                say(f"fly: {text}")
             for i, a in agents.items():
                 for t, text in a.log[shown.get(i, 0):]:
                     say(f"t {t:8.1f} s  {text}")
@@ -81,5 +156,38 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     decisions = [{"uav": i, **d} for i, a in sorted(agents.items()) for d in a.decisions]
     notes = sorted(n for a in agents.values() for n in a.log)
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
-    run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra={"mode": "fly", "speedup": speedup})
-    return SitlResult(run, plan, recorder, decisions, notes, agents=agents)
+    extra = {"mode": "fly", "speedup": speedup,
+             "roll_limit_deg": {str(i): (None if check.roll_limits.get(i) is None else round(check.roll_limits[i], 3))
+                                for i in sorted(connects)}}
+    run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
+    return SitlResult(run, plan, recorder, decisions, notes, agents=agents, warnings=list(check.warnings))
+
+
+class _SilenceWatch:
+    """Says, every ``SILENT_WALL_S`` wall seconds, which autopilot has sent no heartbeat for
+    that long (never since the start, or not since it was last heard), with its link's last
+    error."""
+
+    def __init__(self, connects: dict[int, str], t0: float):
+        self.connects = connects
+        self.last = {i: t0 for i in connects}
+        self.ever: set[int] = set()
+        self.seen: dict[int, float] = {}   # sysid -> the heartbeat time last taken
+        self.next_say = {i: t0 + SILENT_WALL_S for i in connects}
+
+    def heard(self, sysid: int, t: float) -> None:
+        self.last[sysid] = t
+        self.ever.add(sysid)
+        self.next_say[sysid] = t + SILENT_WALL_S
+
+    def due(self, t: float, links: dict) -> list[str]:
+        out = []
+        for i, url in sorted(self.connects.items()):
+            if t < self.next_say[i]:
+                continue
+            self.next_say[i] = t + SILENT_WALL_S
+            quiet = t - self.last[i]
+            err = getattr(links.get(i), "last_error", None)
+            what = "no heartbeat" if i not in self.ever else "no heartbeat since the last one"
+            out.append(f"UAV {i}: {what} on {url} after {quiet:.0f} s" + (f": {err}" if err else ""))
+        return out

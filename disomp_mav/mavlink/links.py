@@ -23,6 +23,7 @@ cannot be opened (a port in use, a missing device) raises :class:`LinkError`, on
 from __future__ import annotations
 
 import errno
+import os
 import socket
 import time
 
@@ -84,6 +85,7 @@ class UdpLink:
             raise LinkError(f"{u}: {exc.strerror or exc}") from None
         self.rx_datagrams = 0
         self.tx_datagrams = 0
+        self.last_error: str | None = None  # why nothing comes back (an ICMP refusal), until something does
 
     @property
     def local_port(self) -> int:
@@ -100,7 +102,9 @@ class UdpLink:
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:  # an ICMP error for an earlier send: keep going
+                self.last_error = "connection refused"
                 continue
+            self.last_error = None
             if self.answer_last:
                 self.peer = addr
                 if self.recent:
@@ -130,8 +134,10 @@ class UdpLink:
         try:
             self.sock.sendto(chunk, peer)
             self.tx_datagrams += 1
-        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
-            pass  # nobody listening yet, or a full buffer: MAVLink resends what matters
+        except ConnectionRefusedError:
+            self.last_error = "connection refused"  # nobody listening yet: MAVLink resends what matters
+        except (BlockingIOError, InterruptedError):
+            pass  # a full buffer: MAVLink resends what matters
         except OSError as exc:
             if exc.errno not in (errno.ENETUNREACH, errno.EHOSTUNREACH, errno.EPERM):
                 raise
@@ -148,6 +154,7 @@ class _StreamLink:
     def __init__(self):
         self.sock: socket.socket | None = None
         self._out = bytearray()
+        self.last_error: str | None = None  # why it is not connected (the last refusal), until it is
 
     def fileno(self) -> int:
         return self.sock.fileno() if self.sock is not None else -1
@@ -165,9 +172,11 @@ class _StreamLink:
                 data = self.sock.recv(65536)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:
+            except OSError as exc:
+                self.last_error = (exc.strerror or str(exc)).lower()
                 data = b""
             if not data:  # the peer left
+                self.last_error = self.last_error or "the connection was closed"
                 self._drop()
                 break
             out.append(data)
@@ -216,6 +225,7 @@ class TcpClientLink(_StreamLink):
         err = s.connect_ex((self.url.host, self.url.port))
         if err not in (0, errno.EINPROGRESS, errno.EWOULDBLOCK):
             s.close()
+            self.last_error = os.strerror(err).lower()
             return
         self.sock, self._connecting = s, err != 0
 
@@ -231,7 +241,9 @@ class TcpClientLink(_StreamLink):
                 except OSError:
                     return False  # still connecting
                 self._connecting = False
+                self.last_error = None
                 return True
+            self.last_error = os.strerror(err).lower()
             self._drop()
             return False
         return True
