@@ -42,7 +42,8 @@ from disomp_mav.scenario import ScenarioError
 
 from .children import die_with_parent
 
-__all__ = ["ArduPlaneError", "ArduPlaneProcess", "Bringup", "BringupState", "ENV", "find_arduplane",
+__all__ = ["ArduPlaneError", "ArduPlaneProcess", "Airborne", "Bringup", "BringupState", "ENV", "find_arduplane",
+           "launch_fleet", "stop_fleet", "free_udp_port", "plane_defaults",
            "airframe_params", "params_text"]
 
 ENV = "DISOMP_ARDUPLANE"
@@ -70,6 +71,18 @@ def find_arduplane(path: str | os.PathLike | None = None, flag: str = "--ardupla
     if not os.access(p, os.X_OK):
         raise ArduPlaneError(f"{source}: {p}: not executable")
     return p.resolve()
+
+
+def plane_defaults(binary: Path) -> tuple[Path, ...]:
+    """ArduPilot's defaults for its built-in ``plane`` model: ``plane.parm`` beside the
+    executable, or in the ArduPilot tree it was built in (``build/sitl/bin/arduplane`` ->
+    ``Tools/autotest/models/plane.parm``); none if neither is there."""
+    b = Path(binary).resolve()
+    for p in (b.parent / "plane.parm", b.parents[3] / "Tools" / "autotest" / "models" / "plane.parm"
+              if len(b.parents) > 3 else None):
+        if p is not None and p.is_file():
+            return (p,)
+    return ()
 
 
 def airframe_params(airframe: str) -> Path:
@@ -145,6 +158,11 @@ class ArduPlaneProcess:
     @property
     def pid(self) -> int | None:
         return None if self.popen is None else self.popen.pid
+
+    @property
+    def killed(self) -> bool:
+        """It ended by a signal (its last words are then only what it said before)."""
+        return self.popen is not None and (self.popen.poll() or 0) < 0
 
     def last_words(self) -> str:
         """The last line it printed, for a one-line error."""
@@ -381,3 +399,99 @@ class Bringup:
         out, self._out = self._out, []
         return [Outgoing("mavlink", f) for f in out]
 
+
+
+# ---------------------------------------------------------------------------- a flying fleet
+
+@dataclass
+class Airborne:
+    """One ArduPlane of :func:`launch_fleet`, in LOITER above its home: its SERIAL0 sends
+    to ``port`` on 127.0.0.1, where a client (``disomp fly --connect N=udpin:...``, MAVProxy
+    ``--master udpin:...``) listens."""
+
+    uav: int
+    process: ArduPlaneProcess
+    port: int
+    bringup: Bringup
+
+    @property
+    def url(self) -> str:
+        return f"udpin:127.0.0.1:{self.port}"
+
+
+def free_udp_port() -> int:
+    """A UDP port of 127.0.0.1 that nothing holds now."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def launch_fleet(binary: Path, homes: dict[int, tuple[float, float, float, float]], workdir: Path, *,
+                 speedup: float = 10.0, params: dict[int, dict[str, float]] | None = None,
+                 takeoff_alt_m: float = 100.0, timeout_wall_s: float = 120.0, defaults: tuple[Path, ...] = ()
+                 ) -> list[Airborne]:
+    """ArduPlanes on their built-in ``plane`` model, one per ``homes`` entry (sysid -> lat, lon,
+    alt AMSL, runway heading), each in ``workdir/uavN``, taken off and in LOITER above
+    ``takeoff_alt_m``. ``defaults``: parameter files loaded first (ArduPilot's ``plane.parm``
+    for the model, say); ``params[sysid]`` on top of them. Their SERIAL1 is the bring-up
+    client's, closed once they fly; SERIAL0 is left for the user. On any failure every
+    instance started is stopped and ArduPlaneError says which UAV and why, in one line."""
+    import socket
+    import time
+
+    from disomp_mav.mavlink.links import UdpLink
+
+    fleet: list[Airborne] = []
+    links: list[UdpLink] = []
+    try:
+        for k, (uav, home) in enumerate(sorted(homes.items())):
+            d = Path(workdir) / f"uav{uav}"
+            d.mkdir(parents=True, exist_ok=True)
+            extra = {"TKOFF_ALT": takeoff_alt_m, "THR_FAILSAFE": 0, **((params or {}).get(uav, {}))}
+            run_parm = d / "run.parm"
+            run_parm.write_text(params_text(extra, "this fleet's values"))
+            link = UdpLink("udpin:127.0.0.1:0")
+            links.append(link)
+            port = free_udp_port()
+            proc = ArduPlaneProcess(binary, d, uav, k, home, tuple(defaults) + (run_parm,),
+                                    serial=(port, link.local_port), model="plane", speedup=speedup)
+            proc.start()
+            up = Bringup(uav, "takeoff", home[:3], takeoff_alt_m=takeoff_alt_m, timeout_s=timeout_wall_s * speedup)
+            fleet.append(Airborne(uav, proc, port, up))
+        t0 = time.monotonic()
+        while not all(a.bringup.ready for a in fleet):
+            t = time.monotonic() - t0
+            if t > timeout_wall_s:
+                late = next(a for a in fleet if not a.bringup.ready)
+                raise ArduPlaneError(f"UAV {late.uav}: ArduPlane not flying after {timeout_wall_s:g} s "
+                                     f"(log: {late.process.log})")
+            for a, link in zip(fleet, links):
+                if not a.process.running:
+                    raise ArduPlaneError(f"UAV {a.uav}: ArduPlane ended at start ({a.process.ended()})"
+                                         + (f"; it last said: {a.process.last_words()}" if a.process.last_words() else "")
+                                         + f" (log: {a.process.log})")
+                now = t * speedup
+                for data in link.recv_all():
+                    a.bringup.receive("mavlink", data, now)
+                link.send([o.data for o in a.bringup.poll(now)])
+                if a.bringup.failed:
+                    raise ArduPlaneError(f"{a.bringup.error} (log: {a.process.log})")
+            time.sleep(0.01)
+    except BaseException:
+        stop_fleet(fleet)
+        raise
+    finally:
+        for link in links:
+            try:
+                link.close()
+            except socket.error:
+                pass
+    return fleet
+
+
+def stop_fleet(fleet: list[Airborne]) -> None:
+    """Every instance stopped and waited for."""
+    for a in fleet:
+        a.process.stop()

@@ -76,3 +76,44 @@ def paper_home():
     sc = load_scenario("paper")
     frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
     return lambda x, y: (*frame.to_global(x, y), sc.area.origin_alt_m)
+
+
+# ---------------------------------------------------------------------------- real ArduPlane
+
+ARDUPLANE_SKIP = ("set DISOMP_ARDUPLANE to an ArduPlane SITL executable (ArduPilot's build/sitl/bin/arduplane) "
+                  "to run the tests against the real ArduPlane")
+
+
+@pytest.fixture(scope="session")
+def arduplane_binary():
+    """The ArduPlane SITL executable named by DISOMP_ARDUPLANE; the test is skipped, saying
+    what to set, when it is not set (a set but unusable one fails the test)."""
+    from sim_bridge.arduplane import ENV, find_arduplane
+
+    if not os.environ.get(ENV):
+        pytest.skip(ARDUPLANE_SKIP)
+    return find_arduplane()
+
+
+@pytest.fixture
+def arduplane_fleet(arduplane_binary, tmp_path):
+    """``start(homes, params=None, speedup=10)``: real ArduPlanes on their built-in model, each
+    in its own folder under the test's tmp_path, every serial port a UDP client on loopback,
+    flying in LOITER above their homes (:func:`sim_bridge.arduplane.launch_fleet`); all
+    stopped with the test, and none left running."""
+    from sim_bridge.arduplane import launch_fleet, plane_defaults, stop_fleet
+
+    fleets = []
+    root = tmp_path / "arduplane"
+
+    def start(homes, params=None, speedup=10.0, takeoff_alt_m=100.0):
+        fleet = launch_fleet(arduplane_binary, homes, root / f"fleet{len(fleets)}", speedup=speedup, params=params,
+                             takeoff_alt_m=takeoff_alt_m, defaults=plane_defaults(arduplane_binary))
+        fleets.append(fleet)
+        return fleet
+
+    yield start
+    for fleet in fleets:
+        stop_fleet(fleet)
+    left = processes_mentioning(str(root))
+    assert not left, f"ArduPlane left running: {left}"
