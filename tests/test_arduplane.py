@@ -1,0 +1,262 @@
+"""The real ArduPlane SITL in the loop: flying our JSBSim airframe through its JSON physics
+interface (``disomp sitl --autopilot arduplane``), and flying its own built-in model under
+``disomp fly``. These tests need the executable (``DISOMP_ARDUPLANE``; skipped, saying so,
+without it), except those of a binary that is missing, not executable or ends at once."""
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from disomp_mav.scenario import Event, load_scenario
+from sim_bridge.cli import main as cli
+from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
+
+from conftest import processes_mentioning
+
+BANK_TOLERANCE_DEG = 3.0   # the firmware's own roll controller may pass ROLL_LIMIT_DEG by this
+TURN_LIMIT_DEG = 45.0
+TIMING = ("wall_s", "decision_ms")
+
+
+def _without_timing(d):
+    """A summary without what depends on the wall clock (how long the work took)."""
+    if isinstance(d, dict):
+        return {k: _without_timing(v) for k, v in d.items() if k not in TIMING}
+    if isinstance(d, list):
+        return [_without_timing(v) for v in d]
+    return d
+
+
+def _check_flight(plan, summary):
+    m = plan.scenario.uav_model
+    assert summary["max_turn_deg"] <= TURN_LIMIT_DEG
+    assert summary["min_border_clearance_m"] >= 0.0, "a UAV left the area"
+    if summary["min_separation_m"] is not None:
+        assert summary["min_separation_m"] >= m.min_separation_m
+
+
+# ---------------------------------------------------------------------------- disomp sitl
+
+@pytest.fixture(scope="module")
+def flown(arduplane_binary, tmp_path_factory):
+    """``disomp sitl --autopilot arduplane`` on paper, twice with the same seed."""
+    outs = []
+    for k in range(2):
+        out = tmp_path_factory.mktemp(f"arduplane{k}")
+        rc = cli(["sitl", "--scenario", "paper", "--planner", "disomp+", "--autopilot", "arduplane",
+                  "--arduplane", str(arduplane_binary), "--steps", "40", "--seed", "3", "--out", str(out),
+                  "--no-plot", "--quiet"])
+        assert rc == 0
+        outs.append(out)
+    return outs
+
+
+def test_arduplane_flies_the_planners_steps_on_our_airframe_within_the_limits(flown):
+    out = flown[0]
+    s = json.loads((out / "summary.json").read_text())
+    plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=40, seed=3, autopilot="arduplane")
+    assert s["steps"] == 40 and s["sitl"]["autopilot"] == "arduplane"
+    _check_flight(plan, s)
+    for uav, v in s["sitl"]["vehicles"].items():  # from its own telemetry (ATTITUDE)
+        assert 15 in v["modes"], f"UAV {uav} never took GUIDED"
+        assert v["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG, f"UAV {uav} banked {v['max_bank_deg']}"
+        assert v["max_bank_deg"] > 0.5 * plan.roll_limit_deg  # it did turn
+    for uav, fw in s["firmware"].items():  # and in our flight model's truth
+        assert fw["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG
+        assert fw["frames"] > 100 * (45 + 40 * plan.clock.step_s) * 0.99   # every frame of 100 Hz answered
+        assert fw["resent"] == 0 and fw["restarts"] == 0 and fw["bad_packets"] == 0
+        assert (out / "arduplane" / f"uav{uav}" / "arduplane.log").is_file()
+    for name in ("summary.json", "trajectory.csv", "targets.csv", "decisions.csv", "sitl.log",
+                 "tlogs/vehicle1.tlog", "tlogs/vehicle2.tlog", "tlogs/merged.tlog"):
+        assert (out / name).is_file(), name
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 41
+    log = (out / "sitl.log").read_text()
+    assert "UAV 1: ArduPlane armed, in LOITER, flying our disomp_uav" in log
+
+
+def test_its_tlog_is_the_firmware_flying_our_flight_model(flown):
+    """ArduPlane SITL reports the physics it was given (SIMSTATE) beside its own estimate
+    (GLOBAL_POSITION_INT, ATTITUDE): ours, as our flight model had it."""
+    import math
+
+    from pymavlink import mavutil
+
+    s = json.loads((flown[0] / "summary.json").read_text())
+    m = mavutil.mavlink_connection(str(flown[0] / "tlogs" / "vehicle1.tlog"))
+    kinds, sim_roll, gaps, last_pos = {}, 0.0, [], None
+    while True:
+        msg = m.recv_match()
+        if msg is None:
+            break
+        kind = msg.get_type()
+        if kind == "BAD_DATA" or msg.get_srcSystem() != 1:
+            continue
+        kinds[kind] = kinds.get(kind, 0) + 1
+        if kind == "GLOBAL_POSITION_INT":
+            last_pos = (msg.lat / 1e7, msg.lon / 1e7)
+        elif kind == "SIMSTATE":
+            sim_roll = max(sim_roll, abs(math.degrees(msg.roll)))
+            if last_pos is not None:
+                dn = (msg.lat / 1e7 - last_pos[0]) * 111_320.0
+                de = (msg.lng / 1e7 - last_pos[1]) * 111_320.0 * math.cos(math.radians(last_pos[0]))
+                gaps.append(math.hypot(dn, de))
+    assert kinds["HEARTBEAT"] > 300 and kinds["ATTITUDE"] > 300 and kinds["SIMSTATE"] > 300
+    assert sim_roll <= s["firmware"]["1"]["max_bank_deg"] + 0.05  # SIMSTATE is our flight model's roll
+    assert sim_roll > 0.5 * s["sitl"]["roll_limit_deg"]
+    assert max(gaps) < 60.0  # its estimate sits on our flight model (under a second of flight apart)
+
+
+def test_the_same_seed_flies_the_same_mission(flown):
+    a, b = (_without_timing(json.loads((out / "summary.json").read_text())) for out in flown)
+    for s in (a, b):
+        for fw in s["firmware"].values():
+            fw.pop("workdir")
+    assert a == b
+    assert (flown[0] / "trajectory.csv").read_text() == (flown[1] / "trajectory.csv").read_text()
+
+
+def test_a_uav_joins_and_one_is_lost_as_with_our_vehicles(arduplane_binary, tmp_path):
+    sc = load_scenario("paper-case1")
+    sc = dataclasses.replace(sc, uav=sc.uav[:2] + (dataclasses.replace(sc.uav[2], join_step=4),),
+                             event=(Event(step=8, uav=2, kind="lost"),))
+    plan = plan_sitl(sc, planner="disomp+", steps=14, seed=0, autopilot="arduplane")
+    pids = {}
+
+    def watch(now, nodes):
+        for i, n in nodes.items():
+            if n.firmware is not None and n.firmware.proc is not None:
+                pids[i] = n.firmware.proc.pid
+        if 2 in nodes and not nodes[2].vehicle_on:
+            assert not nodes[2].firmware.proc.running  # its firmware stops with it
+
+    result = run_lockstep(plan, tmp_path, on_tick=watch, arduplane=arduplane_binary)
+    write_sitl(result, tmp_path, plot=False)
+    steps = {}
+    for r in result.run.trajectory:
+        steps.setdefault(r.uav, []).append(r.step)
+    assert steps[1] == list(range(15)) and steps[2] == list(range(9)) and steps[3] == list(range(4, 15))
+    texts = [t for _, t in result.notes]
+    assert "UAV 2: lost at step 8 (vehicle stopped)" in texts
+    assert "UAV 3: ArduPlane armed, in LOITER, flying our disomp_uav" in texts
+    assert min(d["step"] for d in result.decisions if d["uav"] == 3) == 4
+    _check_flight(plan, result.run.summary)
+    assert not processes_mentioning(str(tmp_path))
+
+
+def test_an_arduplane_killed_mid_run_is_said_in_one_line_and_the_others_fly_on(arduplane_binary, tmp_path):
+    plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=12, seed=1, autopilot="arduplane")
+    killed = []
+
+    def watch(now, nodes):
+        if now >= plan.clock.time_of(4) and not killed:
+            os.kill(nodes[2].firmware.proc.pid, signal.SIGKILL)
+            killed.append(now)
+
+    result = run_lockstep(plan, tmp_path, on_tick=watch, arduplane=arduplane_binary)
+    lost = [w for w in result.warnings if w.startswith("UAV 2:")]
+    assert len(lost) == 1 and "\n" not in lost[0]
+    assert "ArduPlane stopped answering (killed by SIGKILL)" in lost[0] and "UAV 2 is lost, the others fly on" in lost[0]
+    last = {}
+    for r in result.run.trajectory:
+        last[r.uav] = max(last.get(r.uav, 0), r.step)
+    assert last[1] == 12 and last[2] <= 5
+    assert not processes_mentioning(str(tmp_path))
+
+
+# ---------------------------------------------------------------------------- bad binaries
+
+def _written(path):
+    path.write_text("not a program")
+    return path
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda d: d / "nothing-here", "no such file"),
+    (lambda d: _written(d / "plain"), "not executable"),
+    (lambda d: d, "not a file"),
+])
+def test_a_binary_that_is_missing_or_not_executable_is_said_in_one_line(tmp_path, capsys, make, words):
+    rc = cli(["sitl", "--autopilot", "arduplane", "--arduplane", str(make(tmp_path)), "--steps", "2",
+              "--out", str(tmp_path / "out"), "--no-plot"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.startswith("disomp: error: --arduplane: ") and err.endswith(words) and "\n" not in err
+
+
+def test_no_binary_at_all_says_what_to_set(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISOMP_ARDUPLANE", raising=False)
+    rc = cli(["sitl", "--autopilot", "arduplane", "--steps", "2", "--out", str(tmp_path), "--no-plot"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "set DISOMP_ARDUPLANE=PATH or give --arduplane PATH" in err and "\n" not in err
+
+
+def test_a_binary_that_exits_at_once_is_said_in_one_line_and_nothing_is_left(tmp_path, capsys):
+    fake = tmp_path / "arduplane"
+    fake.write_text("#!/bin/sh\necho 'error while loading shared libraries: libfoo.so' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    t0 = time.monotonic()
+    rc = cli(["sitl", "--autopilot", "arduplane", "--arduplane", str(fake), "--steps", "2",
+              "--out", str(tmp_path / "out"), "--no-plot"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "\n" not in err
+    assert err.startswith("disomp: error: UAV 1: ArduPlane did not start (exit code 3); it last said: "
+                          "error while loading shared libraries: libfoo.so")
+    assert time.monotonic() - t0 < 10.0
+    assert not processes_mentioning(str(tmp_path))
+
+
+# ---------------------------------------------------------------------------- disomp fly
+
+def test_disomp_fly_flies_two_arduplanes_in_guided_and_reads_their_roll_limit(arduplane_fleet, tmp_path):
+    plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=30, seed=0)
+    homes = {u.uav: (u.lat_deg, u.lon_deg, plan.flown.area.origin_alt_m, u.heading_deg) for u in plan.uavs}
+    wide = round(plan.roll_limit_deg + 8.0, 1)
+    params = {1: {"ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 2), "AIRSPEED_CRUISE": plan.airspeed_mps},
+              2: {"ROLL_LIMIT_DEG": wide, "AIRSPEED_CRUISE": plan.airspeed_mps}}
+    fleet = arduplane_fleet(homes, params=params, takeoff_alt_m=plan.flown.uav_model.cruise_alt_m)
+    out = tmp_path / "fly"
+    argv = [sys.executable, "-m", "sim_bridge.cli", "fly", "--planner", "disomp+", "--steps", "30", "--speedup", "10",
+            "--out", str(out), "--no-plot"] + [a for p in fleet for a in ("--connect", f"{p.uav}={p.url}")]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    said = done.stdout.splitlines()
+    warned = [ln for ln in said if "ROLL_LIMIT_DEG" in ln and "warning" in ln]
+    assert len(warned) == 1 and warned[0].startswith(f"fly: warning: UAV 2: ROLL_LIMIT_DEG is {wide:g}")
+    for i in (1, 2):
+        assert f"UAV {i}: taking -> flying" in done.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] == 30 and s["mode"] == "fly"
+    assert s["roll_limit_deg"]["1"] == pytest.approx(plan.roll_limit_deg, abs=0.01)
+    for uav, v in s["sitl"]["vehicles"].items():
+        assert v["modes"][-1] == 15, f"UAV {uav} is not in GUIDED at the end"
+    _check_flight(plan, s)
+    for name in ("trajectory.csv", "tlogs/vehicle1.tlog", "tlogs/vehicle2.tlog"):
+        assert (out / name).is_file()
+
+
+def test_disomp_fly_says_which_autopilot_is_silent_and_keeps_saying_it(tmp_path):
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()  # nothing listens on it: TCP connections are refused
+    argv = [sys.executable, "-m", "sim_bridge.cli", "fly", "--connect", f"1=tcp:127.0.0.1:{port}", "--steps", "5",
+            "--out", str(tmp_path), "--no-plot"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines, t0 = [], time.monotonic()
+    try:
+        while len([ln for ln in lines if "no heartbeat" in ln]) < 2 and time.monotonic() - t0 < 40:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append(line.strip())
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=10)
+    silent = [ln for ln in lines if "no heartbeat" in ln]
+    assert silent[:2] == [f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 10 s: connection refused",
+                          f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 20 s: connection refused"]
