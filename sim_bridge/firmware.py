@@ -56,7 +56,8 @@ class FirmwareConfig:
 
     binary: Path
     workdir: Path            # uav<N>/ under it for each UAV (logs/, eeprom.bin, the parameter files)
-    tick_s: float = 0.01     # one physics frame per lockstep tick
+    tick_s: float = 0.01     # the lockstep tick: our flight model's step
+    frame_ticks: int = 2     # ticks per physics frame: SIM_RATE_HZ is 1 / (frame_ticks * tick_s)
 
 
 class FirmwareUav:
@@ -68,8 +69,9 @@ class FirmwareUav:
         self.config = config
         sc = plan.flown
         tick = config.tick_s
-        # the firmware boots a whole number of ticks before the UAV's start
-        self.boot_tick = int(round((life.start_t_s - PREROLL_S) / tick))
+        # the firmware boots on a tick that starts a frame of every firmware (a multiple of
+        # frame_ticks), so that all of them exchange their frames on the same ticks
+        self.boot_tick = int(math.floor((life.start_t_s - PREROLL_S) / tick / config.frame_ticks)) * config.frame_ticks
         self.boot_t_s = self.boot_tick * tick
         lead_m = plan.airspeed_mps * (life.start_t_s - self.boot_t_s)
         h = math.radians(life.heading_deg)  # compass
@@ -80,14 +82,15 @@ class FirmwareUav:
         far = lead_m + 1e5
         self._line = NavCommand((0.0, 0.0), (far * math.cos(h), far * math.sin(h)), alt, plan.airspeed_mps)
         self._hold_ap = Autopilot(self.fdm.airframe, roll_limit_deg=plan.roll_limit_deg)
-        self.physics = JsonPhysics(self.fdm, hold=self._hold)
+        self.frame_ticks = config.frame_ticks
+        self.physics = JsonPhysics(self.fdm, hold=self._hold, substeps=config.frame_ticks)
         self.dir = config.workdir / f"uav{self.uav}"
         self._phys_sock: socket.socket | None = None
         self.link: UdpLink | None = None
         self._peer = None
         self.bringup = Bringup(self.uav, "air", (life.lat_deg, life.lon_deg, sc.area.origin_alt_m),
                                release_t_s=life.start_t_s, timeout_s=BRINGUP_TIMEOUT_S)
-        self.params = {"SIM_RATE_HZ": round(1.0 / tick), "ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 3),
+        self.params = {"SIM_RATE_HZ": round(1.0 / (tick * config.frame_ticks)), "ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 3),
                        "AIRSPEED_CRUISE": plan.airspeed_mps, **plan.vehicle_params}
         self.proc: ArduPlaneProcess | None = None
         self._instance = instance

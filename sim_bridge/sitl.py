@@ -251,6 +251,7 @@ def build_result(plan: SitlPlan, recorder: TelemetryRecorder, decisions: list[di
     vehicles = {str(u): {"max_bank_deg": round(t.max_bank_deg, 3), "modes": [m for _, m in t.modes]}
                 for u, t in sorted(recorder.uavs.items())}
     pred = [d["prediction_error_m"] for d in decisions if d.get("prediction_error_m") is not None]
+    xtrack = cross_track_m(decisions, recorder, clock)
     summary = summarize(
         plan.scenario, planner=plan.planner, seed=plan.seed, steps=plan.steps, rows=rows, tracks=tracks, events=events,
         decision_ms=dec_ms, phase_steps=phase_steps, comm=comm, sim_time_s=plan.steps * clock.step_s, wall_s=wall_s,
@@ -259,12 +260,48 @@ def build_result(plan: SitlPlan, recorder: TelemetryRecorder, decisions: list[di
                                         "decisions": len(decisions),
                                         "pose_prediction_error_m": {
                                             "median": round(float(np.median(pred)), 3) if pred else None,
-                                            "max": round(float(np.max(pred)), 3) if pred else None}},
+                                            "max": round(float(np.max(pred)), 3) if pred else None},
+                                        "cross_track_m": xtrack},
                **(extra or {})},
     )
     destroyed = {e["target"]: e["step"] for e in events if e["kind"] == "destroyed"}
     start, end, paths, at = target_history(plan, destroyed)
     return RunResult(plan.scenario, summary, rows, start, end, at, paths, tracks)
+
+
+def cross_track_m(decisions: list[dict], recorder: TelemetryRecorder, clock) -> dict:
+    """How far the aircraft strayed from the planned steps: every telemetry position during
+    step k (from ``clock.time_of(k)`` to ``time_of(k + 1)``), its distance from that step's
+    planned segment (the end of step k - 1 to the end of step k, as the agent sent them);
+    the median, 95th percentile and largest over every UAV, in metres."""
+    ends: dict[int, dict[int, tuple[float, float]]] = {}
+    for d in decisions:
+        if d.get("to_x_m") is not None:
+            ends.setdefault(d["uav"], {})[d["step"]] = (d["to_x_m"], d["to_y_m"])
+    errs = []
+    for uav, by_step in ends.items():
+        u = recorder.uavs.get(uav)
+        if u is None or not u.t_s:
+            continue
+        t, x, y = np.asarray(u.t_s), np.asarray(u.x_m), np.asarray(u.y_m)
+        for k, b in by_step.items():
+            a = by_step.get(k - 1)
+            if a is None:
+                continue
+            sel = (t >= clock.time_of(k)) & (t < clock.time_of(k + 1))
+            if not sel.any():
+                continue
+            ax, ay = a
+            dx, dy = b[0] - ax, b[1] - ay
+            L2 = dx * dx + dy * dy
+            px, py = x[sel] - ax, y[sel] - ay
+            f = np.clip((px * dx + py * dy) / L2, 0.0, 1.0) if L2 > 0 else np.zeros_like(px)
+            errs.append(np.hypot(px - f * dx, py - f * dy))
+    if not errs:
+        return {"median": None, "p95": None, "max": None}
+    e = np.concatenate(errs)
+    return {"median": round(float(np.median(e)), 2), "p95": round(float(np.percentile(e, 95)), 2),
+            "max": round(float(e.max()), 2)}
 
 
 def prediction_errors(decisions: list[dict], rows) -> None:
@@ -375,6 +412,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     notes: list[tuple[float, str]] = []
     firmware: dict[int, object] = {}   # uav -> FirmwareUav, from its boot
     fw_waiting = []                    # not booted yet, by boot time
+    config = None
     fw_lost: list[str] = []            # a firmware that stopped answering, in one line each
     if plan.autopilot == "arduplane":
         config = firmware_config(plan, out_dir, arduplane)
@@ -430,8 +468,13 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
             # Every firmware's next frame, then its MAVLink to the router (or its bring-up),
             # the router's frames to it, and only then the physics' answer (the module
             # docstring of sim_bridge.firmware says why).
+            # Frames come every frame_ticks ticks, on the same ticks for every firmware; the
+            # router takes their MAVLink and gives them its own only on those ticks, while
+            # each firmware waits for its answer, so that it reads them at the same point of
+            # its own time in every run.
+            exchange = not firmware or tick % config.frame_ticks == 0
             for i, fw in sorted(firmware.items()):
-                if not fw.on:
+                if not fw.on or not exchange:
                     continue
                 try:
                     fw.wait_frame()
@@ -443,18 +486,19 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                         fw_lost.append(notes[-1][1])
                     else:
                         raise ArduPlaneError(str(exc)) from None
-            hub.read(now)
+            if exchange:
+                hub.read(now)
             for i, fw in sorted(firmware.items()):
-                if fw.on and not fw.attached:
+                if fw.on and not fw.attached and exchange:
                     fw.bring_up(now)
                     if fw.bringup.ready:
                         fw.attached = True
                         hub.add_link(f"vehicle{i}", fw.link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
                         notes.append((now, f"UAV {i}: ArduPlane armed, in LOITER, flying our {plan.airframe}"))
-            if now >= 0.0:
+            if now >= 0.0 and exchange:
                 hub.deliver(now)
             for fw in firmware.values():
-                if fw.on:
+                if fw.on and exchange:
                     try:
                         fw.answer()
                     except (FirmwareLost, PhysicsError) as exc:
@@ -519,7 +563,7 @@ def _stop_firmware(hub: Hub, fw) -> None:
 
 def _firmware_record(fw) -> dict:
     st = fw.physics.stats
-    return {"frames": st.frames, "resent": st.resent, "restarts": st.restarts, "bad_packets": st.bad,
+    return {"frame_rate_hz": round(1.0 / (fw.config.tick_s * fw.frame_ticks), 3), "frames": st.frames, "resent": st.resent, "restarts": st.restarts, "bad_packets": st.bad,
             "max_bank_deg": round(fw.max_bank_deg, 3), "workdir": str(fw.dir)}
 
 

@@ -15,6 +15,7 @@ import pytest
 
 from disomp_mav.scenario import Event, load_scenario
 from sim_bridge.cli import main as cli
+from sim_bridge.firmware import PREROLL_S
 from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
 
 from conftest import processes_mentioning
@@ -69,7 +70,9 @@ def test_arduplane_flies_the_planners_steps_on_our_airframe_within_the_limits(fl
         assert v["max_bank_deg"] > 0.5 * plan.roll_limit_deg  # it did turn
     for uav, fw in s["firmware"].items():  # and in our flight model's truth
         assert fw["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG
-        assert fw["frames"] > 100 * (45 + 40 * plan.clock.step_s) * 0.99   # every frame of 100 Hz answered
+        parm = (out / "arduplane" / f"uav{uav}" / "run.parm").read_text().split()
+        assert fw["frame_rate_hz"] == float(parm[parm.index("SIM_RATE_HZ") + 1])
+        assert fw["frames"] > fw["frame_rate_hz"] * (PREROLL_S + plan.end_t_s) * 0.99   # every frame answered
         assert fw["resent"] == 0 and fw["restarts"] == 0 and fw["bad_packets"] == 0
         assert (out / "arduplane" / f"uav{uav}" / "arduplane.log").is_file()
     for name in ("summary.json", "trajectory.csv", "targets.csv", "decisions.csv", "sitl.log",

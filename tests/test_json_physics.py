@@ -111,3 +111,14 @@ def test_held_the_airframe_flies_our_controller_and_released_the_servos():
     phys.receive("physics", _packet(2, (2000, 1500, 1000, 1500)), 0.0)
     phys.poll(0.0)
     assert len(held) == 1 and phys.controls.aileron == 1.0 and not phys.held
+
+
+def test_a_frame_of_several_steps_holds_the_servos_over_it():
+    fdm = Fdm("disomp_uav", *HOME, 90.0, 100.0, airspeed_mps=25.0, rate_hz=100.0)
+    phys = JsonPhysics(fdm, substeps=2)
+    t0 = phys.state.t_s
+    phys.receive("physics", _packet(1), 0.0)
+    d = json.loads(phys.poll(0.0)[0].data)
+    assert phys.state.t_s - t0 == pytest.approx(2 * fdm.dt_s) and d["timestamp"] == pytest.approx(2 * fdm.dt_s, abs=1e-6)
+    with pytest.raises(ValueError, match="substeps"):
+        JsonPhysics(fdm, substeps=0)

@@ -12,7 +12,7 @@ the time the answers give, so the physics owns the clock: that is the lockstep.
     phys.receive("physics", packet, now_s)     # one servo packet (a UDP datagram)
     phys.poll(now_s) -> [Outgoing]             # the answer: the state one frame later
 
-One frame per call: each new ``frame_count`` steps the flight model by one ``dt_s`` with the
+One frame per call: each new ``frame_count`` steps the flight model by ``substeps`` of its ``dt_s`` with the
 controls the servo outputs ask for (:class:`ServoMap`: which SERVOn carries aileron,
 elevator, throttle and rudder, as the firmware's SERVOn_FUNCTION says), and answers with the
 state after it. A packet the firmware sent again (the same ``frame_count``: it resends after
@@ -131,9 +131,15 @@ class JsonPhysics:
     """One aircraft answering one ArduPilot SITL's physics frames (see the module docstring)."""
 
     def __init__(self, fdm: Fdm, servos: ServoMap = ServoMap(),
-                 hold: Callable[[AircraftState, float], Controls] | None = None, boot_t_s: float | None = None):
+                 hold: Callable[[AircraftState, float], Controls] | None = None, boot_t_s: float | None = None,
+                 substeps: int = 1):
         """``hold(state, dt_s)``: the controller that flies until :meth:`release`.
-        ``boot_t_s``: the flight-model time that is the firmware's time 0 (default: now)."""
+        ``boot_t_s``: the flight-model time that is the firmware's time 0 (default: now).
+        ``substeps``: flight-model steps per frame (a frame is ``substeps * fdm.dt_s``; the
+        servo outputs hold over the frame, as the firmware's do between two of its loops)."""
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f"substeps: a whole number >= 1, not {substeps!r}")
+        self.substeps = substeps
         self.fdm = fdm
         self.servos = servos
         self.hold = hold
@@ -184,15 +190,19 @@ class JsonPhysics:
         self.servo_frame = frame
 
     def poll(self, now_s: float) -> list[Outgoing]:
-        """The answer to the newest new packet: one step of the flight model."""
+        """The answer to the newest new packet: one frame of the flight model."""
         if self._pending is None:
             return []
         frame, self._pending = self._pending, None
         self._last_count = frame.frame_count
         dt = self.fdm.dt_s
-        controls = self.hold(self._state, dt) if self.hold is not None else self.servos.controls(frame.pwm)
-        self.fdm.step(controls)
-        self.controls = controls
+        controls = None if self.hold is not None else self.servos.controls(frame.pwm)
+        for k in range(self.substeps):
+            c = self.hold(self._state, dt) if controls is None else controls
+            self.fdm.step(c)
+            self.controls = c
+            if controls is None and k < self.substeps - 1:
+                self._state = self.fdm.state()  # our controller reads the state at every step
         self._state = self.fdm.state()
         self.stats.frames += 1
         return [Outgoing(LINK, self.encode(self._state))]
