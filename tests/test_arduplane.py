@@ -125,6 +125,19 @@ def test_the_same_seed_flies_the_same_mission(flown):
     assert (flown[0] / "trajectory.csv").read_text() == (flown[1] / "trajectory.csv").read_text()
 
 
+def test_arduplane_flies_the_c172x_too(arduplane_binary, tmp_path):
+    plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=20, seed=2, airframe="c172x",
+                     autopilot="arduplane")
+    result = run_lockstep(plan, tmp_path, arduplane=arduplane_binary)
+    s = result.run.summary
+    _check_flight(plan, s)
+    assert s["steps"] == 20
+    for uav, v in s["sitl"]["vehicles"].items():
+        assert 15 in v["modes"]
+        assert 0.5 * plan.roll_limit_deg < v["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG
+    assert not processes_mentioning(str(tmp_path))
+
+
 def test_a_uav_joins_and_one_is_lost_as_with_our_vehicles(arduplane_binary, tmp_path):
     sc = load_scenario("paper-case1")
     sc = dataclasses.replace(sc, uav=sc.uav[:2] + (dataclasses.replace(sc.uav[2], join_step=4),),

@@ -122,3 +122,12 @@ def test_a_frame_of_several_steps_holds_the_servos_over_it():
     assert phys.state.t_s - t0 == pytest.approx(2 * fdm.dt_s) and d["timestamp"] == pytest.approx(2 * fdm.dt_s, abs=1e-6)
     with pytest.raises(ValueError, match="substeps"):
         JsonPhysics(fdm, substeps=0)
+
+
+def test_rc_input_goes_with_the_answer_when_set(phys):
+    phys.receive("physics", _packet(1), 0.0)
+    assert "rc" not in json.loads(phys.poll(0.0)[0].data)
+    phys.rc = (1000, 2000, 1250, 1500)
+    phys.receive("physics", _packet(2), 0.0)
+    line = phys.poll(0.0)[0].data.decode()
+    assert line.endswith("}}\n") and json.loads(line)["rc"] == {"rc_1": 1000, "rc_2": 2000, "rc_3": 1250, "rc_4": 1500}

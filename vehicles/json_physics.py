@@ -30,7 +30,8 @@ Frames and units, as ArduPilot reads them: body axes forward-right-down; gyro in
 ``accel_body`` the specific force in m/s^2 (about (0, 0, -9.8) in level flight: JSBSim's
 acceleration at the pilot's eyepoint); latitude and longitude in degrees and altitude AMSL in
 metres (ArduPilot then places the vehicle itself, exactly); velocity NED in m/s; attitude
-(roll, pitch, yaw) in radians; airspeed in m/s. Errors: :class:`PhysicsError`, one line,
+(roll, pitch, yaw) in radians; airspeed in m/s; ``rc`` (when :attr:`JsonPhysics.rc` is set) the
+sticks of a radio, in PWM. Errors: :class:`PhysicsError`, one line,
 for a packet that is no servo packet and for a flight model that is no longer finite.
 """
 
@@ -149,6 +150,7 @@ class JsonPhysics:
         self._last_count: int | None = None
         self._pending: ServoFrame | None = None
         self.controls = Controls()   # what the airframe flew in the last step
+        self.rc: tuple[int, ...] | None = None  # RC input sent with each answer (PWM, channel 1 first; up to 12)
         self.servo_frame: ServoFrame | None = None  # the firmware's last servo outputs
 
     @property
@@ -219,4 +221,8 @@ class JsonPhysics:
         bad = [k for k, v in values.items() if not math.isfinite(v)]
         if bad:
             raise PhysicsError(f"the flight model is no longer finite ({', '.join(bad)}) at t {s.t_s:.2f} s")
-        return _STATE.format(**values).encode("ascii")
+        line = _STATE.format(**values)
+        if self.rc:
+            rc = ",".join(f'"rc_{i + 1}":{int(v)}' for i, v in enumerate(self.rc[:12]))
+            line = line[:-2] + f',"rc":{{{rc}}}}}\n'
+        return line.encode("ascii")
