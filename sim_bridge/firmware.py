@@ -195,3 +195,51 @@ class FirmwareUav:
             raise ArduPlaneError(self.bringup.error + f" (log: {self.proc.log})")
         if self.bringup.ready and self.physics.held:
             self.physics.release()
+
+
+# ---------------------------------------------------------------------------- realtime
+
+def fly_paced(fw: FirmwareUav, router_link, start_pacer, say=print, now_pacer=None) -> None:
+    """One firmware UAV of a realtime run, until interrupted or lost (FirmwareLost).
+
+    The pre-roll runs as fast as the firmware answers, up to the UAV's start (its bring-up
+    READY); then ``start_pacer()`` (the launcher's clock: this process says it is ready and
+    waits for the origin) paces every next frame to the wall clock: a frame of mission time
+    T is answered once the clock reaches T. A UAV that joins when the clock already runs
+    (``now_pacer``, the clock given at once) is paced from its boot. From READY on, the
+    firmware's MAVLink and the router's (``router_link``) are relayed both ways."""
+    fw.start()
+    pacer = now_pacer
+    frame_s = fw.config.tick_s * fw.frame_ticks
+    while True:
+        t_next = fw.boot_t_s + fw.physics.firmware_time_s + frame_s   # the mission time the answer will give
+        if pacer is None and fw.bringup.ready:
+            pacer = start_pacer()
+        if pacer is not None:
+            while True:
+                lag = t_next - pacer.now()
+                if lag <= 0.0:
+                    break
+                _relay(fw, router_link)
+                time.sleep(min(lag / pacer.speedup, 0.002))
+        fw.wait_frame()
+        if not fw.attached:
+            fw.bring_up(fw.boot_t_s + fw.physics.firmware_time_s)
+            if fw.bringup.ready:
+                fw.attached = True
+                say(f"UAV {fw.uav}: ArduPlane armed, in LOITER, flying our {fw.fdm.airframe.name}; "
+                    f"its MAVLink now goes to the router")
+        else:
+            _relay(fw, router_link)
+        fw.answer()
+
+
+def _relay(fw: FirmwareUav, router_link) -> None:
+    if not fw.attached:
+        return
+    frames = fw.link.recv_all()
+    if frames:
+        router_link.send(frames)
+    back = router_link.recv_all()
+    if back:
+        fw.link.send(back)

@@ -40,6 +40,7 @@ from disomp_mav.world.metrics import coverage_of
 from disomp_mav.world.telemetry import TelemetryRecorder
 
 from .children import die_with_parent
+from .firmware import PREROLL_S
 from .router import SEND_ONLY
 from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
 
@@ -131,8 +132,11 @@ def _wait_ready(procs: list[_Proc], logs: Path) -> None:
 
 
 def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs: str = "udpout:127.0.0.1:14550",
-                 progress: bool = False, log=None) -> SitlResult:
-    """Fly ``plan`` as processes on loopback UDP (see the module docstring)."""
+                 progress: bool = False, log=None, arduplane=None) -> SitlResult:
+    """Fly ``plan`` as processes on loopback UDP (see the module docstring). With
+    ``plan.autopilot == "arduplane"`` each vehicle process is ``disomp arduplane``: the
+    ArduPlane SITL executable ``arduplane`` on our airframe, booted ``PREROLL_S`` before its
+    UAV starts, its folder under ``out_dir/arduplane``."""
     wall0 = time.perf_counter()
     parse_url(gcs)
     out = Path(out_dir).resolve()
@@ -171,23 +175,32 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
         world.start()
         for u in plan.uavs:
             i = u.uav
-            veh = _Proc(f"vehicle{i}", _disomp(
-                "vehicle", "--sysid", str(i), "--airframe", plan.airframe,
-                f"--home={u.lat_deg!r},{u.lon_deg!r},{plan.flown.area.origin_alt_m!r}", "--heading-deg", repr(u.heading_deg),
-                "--alt-agl-m", repr(plan.flown.uav_model.cruise_alt_m), "--connect", f"udpout:127.0.0.1:{ports[f'vehicle{i}']}",
-                "--param", f"ROLL_LIMIT_DEG={plan.roll_limit_deg!r}",
-                *[a for k, v in plan.vehicle_params.items() for a in ("--param", f"{k}={v!r}")],
-                "--start-s", repr(u.start_t_s), *clock(f"vehicle{i}")), logs / f"vehicle{i}.log")
+            lead_s = JOIN_LEAD_WALL_S * speedup
+            if plan.autopilot == "arduplane":
+                lead_s += PREROLL_S
+                veh = _Proc(f"vehicle{i}", _disomp(
+                    "arduplane", "--sysid", str(i), *common, "--connect", f"udpout:127.0.0.1:{ports[f'vehicle{i}']}",
+                    "--arduplane", str(arduplane), "--workdir", str(out / "arduplane"), *clock(f"vehicle{i}")),
+                    logs / f"vehicle{i}.log")
+            else:
+                veh = _Proc(f"vehicle{i}", _disomp(
+                    "vehicle", "--sysid", str(i), "--airframe", plan.airframe,
+                    f"--home={u.lat_deg!r},{u.lon_deg!r},{plan.flown.area.origin_alt_m!r}", "--heading-deg", repr(u.heading_deg),
+                    "--alt-agl-m", repr(plan.flown.uav_model.cruise_alt_m), "--connect", f"udpout:127.0.0.1:{ports[f'vehicle{i}']}",
+                    "--param", f"ROLL_LIMIT_DEG={plan.roll_limit_deg!r}",
+                    *[a for k, v in plan.vehicle_params.items() for a in ("--param", f"{k}={v!r}")],
+                    "--start-s", repr(u.start_t_s), *clock(f"vehicle{i}")), logs / f"vehicle{i}.log")
+            boot_s = u.start_t_s - lead_s
             agt = _Proc(f"agent{i}", _disomp(
                 "agent", "--sysid", str(i), "--planner", plan.planner, "--connect", f"udpout:127.0.0.1:{ports[f'planner{i}']}",
                 "--record", str(logs / f"agent{i}.jsonl"), *common, *clock(f"agent{i}")), logs / f"agent{i}.log")
             agt.expected_end = True  # an agent ends by itself when its steps are over
-            for p in (veh, agt):
+            for p, t_start in ((veh, boot_s), (agt, u.start_t_s - JOIN_LEAD_WALL_S * speedup)):
                 procs.append(p)
                 if u.start_t_s <= 0.0:
                     p.start()
                 else:
-                    pending.append((u.start_t_s - JOIN_LEAD_WALL_S * speedup, p))
+                    pending.append((t_start, p))
             if u.agent_stop_t_s is not None:
                 kills.append((u.agent_stop_t_s, agt))
                 kills.append((u.vehicle_stop_t_s, veh))

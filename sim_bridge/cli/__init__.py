@@ -12,11 +12,11 @@ from disomp_mav.scenario import ScenarioError
 
 from ..drivers import ConfigError
 from .common import OneLineParser
-from . import agent, analyze, benchmark, campaign, export, fly, plan, router, run, scenario, sitl, upload, vehicle, world
+from . import agent, analyze, arduplane, benchmark, campaign, export, fly, plan, router, run, scenario, sitl, upload, vehicle, world
 
 __all__ = ["main", "parse_args"]
 
-_COMMANDS = (run, campaign, benchmark, plan, export, upload, analyze, sitl, fly, agent, vehicle, router, world, scenario)
+_COMMANDS = (run, campaign, benchmark, plan, export, upload, analyze, sitl, fly, agent, vehicle, arduplane, router, world, scenario)
 
 
 def _parser() -> argparse.ArgumentParser:

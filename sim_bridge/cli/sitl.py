@@ -44,9 +44,6 @@ def main(args) -> int:
     if args.autopilot == "arduplane":
         from ..arduplane import airframe_params, find_arduplane
 
-        if args.realtime:
-            raise UserError("--realtime: the real ArduPlane flies in lockstep only (drop --realtime, "
-                            "or use --autopilot ours)")
         binary = find_arduplane(args.arduplane)
         airframe_params(args.airframe)
     elif args.arduplane:
@@ -62,7 +59,7 @@ def main(args) -> int:
         from ..realtime import run_realtime
 
         result = run_realtime(plan, args.out, speedup=args.speedup, gcs=args.gcs, progress=progress,
-                              log=None if args.quiet else print)
+                              log=None if args.quiet else print, arduplane=binary)
     else:
         result = run_lockstep(plan, args.out, progress=progress, arduplane=binary)
     out = write_sitl(result, args.out, plot=not args.no_plot)
