@@ -10,8 +10,9 @@ and lockstep SITL with ArduPlane, one after the other (so the speeds are measure
 side on the same machine): targets destroyed, coverage, the largest bank (flight-model
 truth), the largest turn per step and the cross-track error (from the telemetry), and the
 speed in simulated seconds per wall second (ArduPlane's includes its 45 s pre-roll).
-speed: lockstep SITL of ``paper`` (2 UAVs) with ArduPlane, ``--repeats`` times, with the
-spread of the summaries between repeats (how reproducible a seed is).
+speed: lockstep SITL of ``paper`` (2 UAVs) with ArduPlane, ``--repeats`` times, and whether
+the summaries are the same but for timing (how reproducible a seed is); if not, which keys
+differ and how much.
 """
 
 from __future__ import annotations
@@ -119,6 +120,10 @@ def speed(args) -> None:
     same = sum(json.dumps(_strip(r["summary"]), sort_keys=True) == base for r in runs)
     print(f"summaries identical to the first but for timing: {same} of {len(runs)}")
     if same < len(runs):
+        first = _strip(runs[0]["summary"])
+        for r in runs[1:]:
+            other = _strip(r["summary"])
+            print("  differing keys:", sorted(k for k in first if first[k] != other.get(k)))
         for key in ("coverage", "targets_destroyed", "min_separation_m", "max_turn_deg"):
             vals = [r["summary"][key] for r in runs]
             print(f"  {key}: {vals}")
@@ -126,7 +131,7 @@ def speed(args) -> None:
 
 def _strip(d):
     if isinstance(d, dict):
-        return {k: _strip(v) for k, v in d.items() if k not in ("wall_s", "decision_ms")}
+        return {k: _strip(v) for k, v in d.items() if k not in ("wall_s", "decision_ms", "workdir")}
     if isinstance(d, list):
         return [_strip(v) for v in d]
     return d

@@ -276,3 +276,45 @@ def test_disomp_fly_says_which_autopilot_is_silent_and_keeps_saying_it(tmp_path)
     silent = [ln for ln in lines if "no heartbeat" in ln]
     assert silent[:2] == [f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 10 s: connection refused",
                           f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 20 s: connection refused"]
+
+
+# ---------------------------------------------------------------------------- realtime
+
+def test_realtime_flies_arduplanes_paced_and_a_lost_ones_firmware_dies_with_it(arduplane_binary, tmp_path):
+    scen = tmp_path / "lost.toml"
+    scen.write_text('base = "paper"\n[[event]]\nstep = 5\nuav = 2\nkind = "lost"\n')
+    out = tmp_path / "rt"
+    firmware_of_2 = []
+
+    def watch():
+        firmware_of_2[:] = [pid for pid, cmd in processes_mentioning(str(out / "arduplane" / "uav2"))]
+        return firmware_of_2
+
+    argv = [sys.executable, "-m", "sim_bridge.cli", "sitl", "--realtime", "--autopilot", "arduplane", "--arduplane",
+            str(arduplane_binary), "--speedup", "10", "--steps", "10", "--scenario", str(scen), "--out", str(out),
+            "--gcs", "udpin:127.0.0.1:0", "--quiet", "--no-plot"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        from conftest import wait_for
+
+        wait_for(watch, 60.0, "UAV 2's ArduPlane")
+        wait_for(lambda: not watch(), 60.0, "UAV 2's ArduPlane to end with its lost UAV")
+        assert p.poll() is None  # the others fly on
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mode"] == "realtime" and s["sitl"]["autopilot"] == "arduplane"
+    last = {}
+    for r in (out / "trajectory.csv").read_text().splitlines()[1:]:
+        step, _, uav = r.split(",")[:3]
+        last[int(uav)] = max(last.get(int(uav), 0), int(step))
+    assert last == {1: 10, 2: 5}
+    assert 15 in s["sitl"]["vehicles"]["1"]["modes"]
+    plan = plan_sitl(load_scenario("paper"), steps=10, autopilot="arduplane")
+    assert s["sitl"]["vehicles"]["1"]["max_bank_deg"] <= plan.roll_limit_deg + BANK_TOLERANCE_DEG
+    _check_flight(plan, s)
+    assert "ArduPlane armed, in LOITER" in (out / "logs" / "vehicle1.log").read_text()
+    assert not processes_mentioning(str(out))

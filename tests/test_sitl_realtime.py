@@ -164,9 +164,10 @@ def test_a_uav_lost_in_realtime_has_its_processes_killed_and_the_run_completes(t
                              "--out", str(out), "--gcs", "udpin:127.0.0.1:0", "--quiet", "--no-plot"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        kids = wait_for(lambda: len(children_of(proc.pid)) == 6 and children_of(proc.pid), 30.0, "every process")
+        # every child started and past its exec (a child still forking shows its parent's command line)
+        kids = wait_for(lambda: (k := children_of(proc.pid)) and len(k) == 6
+                        and sum("--sysid 2 " in cmd for cmd in k.values()) == 2 and k, 30.0, "every process")
         uav2 = [pid for pid, cmd in kids.items() if "--sysid 2 " in cmd]
-        assert len(uav2) == 2
         wait_for(lambda: alive(uav2) == [], 60.0, "UAV 2's vehicle and agent to be killed at step 10")
         assert proc.poll() is None  # the others carry on
         _, stderr = proc.communicate(timeout=60)
