@@ -1,13 +1,17 @@
-"""A UAV of the lockstep SITL flown by the real ArduPlane firmware on our JSBSim airframe.
+"""A UAV of the SITL flown by the real ArduPlane firmware on our JSBSim airframe.
 
 One :class:`FirmwareUav` is an ArduPlane SITL process (:mod:`sim_bridge.arduplane`) whose
 physics is ours (:class:`vehicles.json_physics.JsonPhysics` on the plan's airframe), with two
 UDP sockets on 127.0.0.1: the physics frames, and its MAVLink (its SERIAL0, a UDP client of
-ours). The lockstep driver owns the clock: each tick it waits for every firmware's servo
-packet (:meth:`FirmwareUav.wait_frame`), hands their MAVLink to the router, delivers the
-router's frames to them, and only then answers the physics (:meth:`FirmwareUav.answer`), so
-each firmware reads what was sent to it at the same point of its own time in every run,
-and the firmwares compute their next frames in parallel while the driver does the rest.
+ours). A physics frame is ``frame_ticks`` ticks of the lockstep (two 10 ms flight-model
+steps: SIM_RATE_HZ 50), and every firmware's frames fall on the same ticks. The lockstep
+driver owns the clock: on those ticks it waits for every firmware's servo packet
+(:meth:`FirmwareUav.wait_frame`), hands their MAVLink to the router, delivers the router's
+frames to them, and only then answers the physics (:meth:`FirmwareUav.answer`), so each
+firmware reads what was sent to it at the same point of its own time in every run, and the
+firmwares compute their next frames in parallel while the driver does the rest. In a
+realtime run, :func:`fly_paced` is the same UAV paced to the wall clock in a process of its
+own, relaying its MAVLink to the router.
 
 Its life (DESIGN.md's UAV life, :class:`sim_bridge.sitl.UavLife`): the firmware boots
 ``PREROLL_S`` before the UAV's start, on an aircraft already flying straight and level

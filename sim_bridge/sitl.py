@@ -19,7 +19,10 @@ mapping of :mod:`disomp_mav.physical`):
 the agents in one process on one virtual clock, linked in memory through the router core
 (:class:`MissionHub`, which ``disomp fly`` shares): per flight-model tick (100 Hz) it delivers
 what the router let through, steps every vehicle, polls every core and hands their frames
-to the router. Deterministic for a seed. The realtime mode (:mod:`sim_bridge.realtime`) runs
+to the router. Deterministic for a seed. With ``autopilot="arduplane"`` each vehicle is the
+real ArduPlane SITL firmware flying our airframe (:mod:`sim_bridge.firmware`), booted a
+pre-roll before its UAV starts, its physics frames exchanged on the same ticks for every
+firmware (also deterministic for a seed: measured). The realtime mode (:mod:`sim_bridge.realtime`) runs
 the same pieces as processes on UDP. Either way the summary comes from the telemetry the
 router saw (:func:`build_result`).
 """
