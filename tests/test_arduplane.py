@@ -318,3 +318,27 @@ def test_realtime_flies_arduplanes_paced_and_a_lost_ones_firmware_dies_with_it(a
     _check_flight(plan, s)
     assert "ArduPlane armed, in LOITER" in (out / "logs" / "vehicle1.log").read_text()
     assert not processes_mentioning(str(out))
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["fly"], "--connect SYSID=URL for each autopilot, or --launch-arduplane (not both)"),
+    (["fly", "--launch-arduplane", "--connect", "1=udpin:127.0.0.1:14551"], "(not both)"),
+    (["fly", "--connect", "1=udpin:127.0.0.1:14551", "--arduplane", "/bin/true"], "--arduplane: only with --launch-arduplane"),
+    (["sitl", "--arduplane", "/bin/true"], "--arduplane: only with --autopilot arduplane"),
+])
+def test_arduplane_options_that_do_not_go_together_are_refused_in_one_line(argv, words, capsys, tmp_path):
+    rc = cli(argv + ["--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and words in err and "\n" not in err
+
+
+def test_fly_can_launch_its_own_arduplanes(arduplane_binary, tmp_path):
+    out = tmp_path / "fly"
+    done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "fly", "--launch-arduplane", "--arduplane",
+                           str(arduplane_binary), "--planner", "disomp+", "--steps", "10", "--speedup", "10",
+                           "--out", str(out), "--no-plot"], capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert "fly: UAV 1: ArduPlane in LOITER" in done.stdout and "fly: UAV 2: ArduPlane in LOITER" in done.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] == 10 and all(v["modes"][-1] == 15 for v in s["sitl"]["vehicles"].values())
+    assert not processes_mentioning(str(out))

@@ -13,8 +13,13 @@ from .common import URL_HELP, UserError, positive_float, seed_int, speedup, step
 def add_parser(sub) -> None:
     p = sub.add_parser("fly", help="run the agents and the world against autopilots that are already flying")
     p.add_argument("--scenario", default="paper")
-    p.add_argument("--connect", action="append", type=sysid_url, default=[], metavar="SYSID=URL", required=True,
+    p.add_argument("--connect", action="append", type=sysid_url, default=[], metavar="SYSID=URL",
                    help=f"UAV SYSID's autopilot: {URL_HELP} (ArduPilot SITL: tcp:127.0.0.1:5760 + 10 x instance)")
+    p.add_argument("--launch-arduplane", action="store_true",
+                   help="start one ArduPlane SITL (its built-in plane model) per UAV at its start point, take it off "
+                        "to LOITER and fly it; stopped at the end")
+    p.add_argument("--arduplane", metavar="PATH", default=None,
+                   help="with --launch-arduplane: the ArduPlane SITL executable (default: $DISOMP_ARDUPLANE)")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
     p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
@@ -40,8 +45,16 @@ def main(args) -> int:
         if sid in connects:
             raise UserError(f"--connect: UAV {sid} given twice")
         connects[sid] = addr
+    if args.launch_arduplane == bool(connects):
+        raise UserError("--connect SYSID=URL for each autopilot, or --launch-arduplane (not both)")
+    if args.arduplane and not args.launch_arduplane:
+        raise UserError("--arduplane: only with --launch-arduplane")
     plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
                      airspeed_mps=args.airspeed_mps)
+    fleet = []
+    if args.launch_arduplane:
+        fleet = _launch(plan, args)
+        connects = {a.uav: a.url for a in fleet}
     print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s "
           f"(turn limit {plan.scenario.uav_model.max_turn_deg:g} deg per step: ROLL_LIMIT_DEG {plan.roll_limit_deg:.1f} needed), "
           f"x{args.speedup:g}", flush=True)
@@ -53,7 +66,32 @@ def main(args) -> int:
     except KeyboardInterrupt:
         print("fly: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if fleet:
+            from ..arduplane import stop_fleet
+
+            stop_fleet(fleet)
     write_sitl(result, args.out, plot=not args.no_plot)
     s = result.run.summary
     print(f"fly: {s['steps']} steps, {s['targets_destroyed']} targets destroyed, coverage {100 * s['coverage']:.1f}% -> {args.out}")
     return 0
+
+
+def _launch(plan, args):
+    """One ArduPlane per UAV of the plan, on its built-in model, flying in LOITER above its
+    start point at the cruise altitude, with the mission's ROLL_LIMIT_DEG and airspeed."""
+    from pathlib import Path
+
+    from ..arduplane import find_arduplane, launch_fleet, plane_defaults
+
+    binary = find_arduplane(args.arduplane)
+    alt = plan.flown.area.origin_alt_m
+    homes = {u.uav: (u.lat_deg, u.lon_deg, alt, u.heading_deg) for u in plan.uavs}
+    params = {u: {"ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 2), "AIRSPEED_CRUISE": plan.airspeed_mps} for u in homes}
+    print(f"fly: starting {len(homes)} ArduPlanes ({binary}) at the UAVs' start points, x{args.speedup:g}", flush=True)
+    fleet = launch_fleet(binary, homes, Path(args.out) / "arduplane", speedup=args.speedup, params=params,
+                         takeoff_alt_m=plan.flown.uav_model.cruise_alt_m, defaults=plane_defaults(binary))
+    for a in fleet:
+        print(f"fly: UAV {a.uav}: ArduPlane in LOITER at {a.bringup.rel_alt_m:.0f} m, MAVLink on {a.url} "
+              f"(log: {a.process.log})", flush=True)
+    return fleet
