@@ -80,7 +80,7 @@ def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
     rows = list(csv.DictReader((out / "trajectory.csv").open()))
     assert len(rows) == 2 * 16 and [float(r["t_s"]) for r in rows if r["uav"] == "1"][:2] == [0.0, 8.0]
     said = capsys.readouterr().out
-    assert "paper / disomp SITL (disomp_uav, lockstep) seed 2: 15 steps (120 s of flight" in said
+    assert "paper / disomp SITL (disomp_uav, lockstep, our autopilot) seed 2: 15 steps (120 s of flight" in said
     assert "max bank 12.3 deg (limit 12.3)" in said
 
 
