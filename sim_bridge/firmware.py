@@ -42,9 +42,10 @@ from vehicles.json_physics import JsonPhysics, PhysicsError
 
 from .arduplane import ArduPlaneError, ArduPlaneProcess, Bringup, airframe_params, params_text
 
-__all__ = ["FirmwareConfig", "FirmwareUav", "FirmwareLost", "PREROLL_S"]
+__all__ = ["FirmwareConfig", "FirmwareUav", "FirmwareLost", "PREROLL_S", "FIRMWARE_LOST_EXIT", "fly_paced"]
 
 PREROLL_S = 45.0             # mission seconds from the firmware's boot to its UAV's start
+FIRMWARE_LOST_EXIT = 3       # disomp arduplane's exit status when its firmware stopped answering
 FIRST_FRAME_WALL_S = 30.0    # wall seconds a starting firmware gets to send its first frame
 FRAME_WALL_S = 10.0          # and then each next one
 BRINGUP_TIMEOUT_S = 120.0    # mission seconds each step of its bring-up may take

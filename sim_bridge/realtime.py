@@ -40,7 +40,7 @@ from disomp_mav.world.metrics import coverage_of
 from disomp_mav.world.telemetry import TelemetryRecorder
 
 from .children import die_with_parent
-from .firmware import PREROLL_S
+from .firmware import FIRMWARE_LOST_EXIT, PREROLL_S
 from .router import SEND_ONLY
 from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
 
@@ -163,6 +163,7 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     pending: list[tuple[float, _Proc]] = []
     kills: list[tuple[float, _Proc]] = []
     monitor = None
+    lost: list[str] = []   # a firmware that stopped answering: one line each
     recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
     interrupted = False
     try:
@@ -214,7 +215,7 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
         say(f"sitl: router, world, {len(plan.uavs)} vehicles and agents on 127.0.0.1, x{speedup:g} real time; "
             f"ground station on {gcs_note}; logs in {logs}")
         monitor = UdpLink(f"udpout:127.0.0.1:{ports['monitor']}")
-        _supervise(plan, pacer, procs, pending, kills, monitor, recorder, progress)
+        _supervise(plan, pacer, procs, pending, kills, monitor, recorder, progress, lost)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -223,10 +224,11 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
         _stop_all(procs)
     if interrupted:
         raise KeyboardInterrupt
-    return _result(plan, out, logs, time.perf_counter() - wall0, speedup)
+    return _result(plan, out, logs, time.perf_counter() - wall0, speedup, lost)
 
 
-def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: UdpLink, recorder, progress: bool) -> None:
+def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: UdpLink, recorder, progress: bool,
+               lost: list[str]) -> None:
     from disomp_mav import dialect
 
     D = dialect.load()
@@ -255,6 +257,19 @@ def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: Udp
                     p.popen.kill()
                     kills.remove((t_kill, p))
             for p in procs:
+                if (p.popen is not None and not p.running and not p.expected_end
+                        and p.popen.returncode == FIRMWARE_LOST_EXIT and p.name.startswith("vehicle")):
+                    # its firmware stopped answering: the UAV is lost, its agent stops, the others fly on
+                    p.expected_end = True
+                    agent = next(q for q in procs if q.name == "agent" + p.name[len("vehicle"):])
+                    if agent.running:
+                        agent.expected_end = True
+                        agent.popen.kill()
+                    kills[:] = [(t, q) for t, q in kills if q is not agent and q is not p]
+                    pending[:] = [(t, q) for t, q in pending if q is not agent]
+                    said = [ln for ln in p.log.read_text(errors="replace").splitlines() if "error: " in ln]
+                    why = said[-1].split("error: ", 1)[1] if said else f"the {p.name} process ended"
+                    lost.append(f"{why}: UAV {p.name[len('vehicle'):]} is lost, the others fly on")
                 if p.popen is not None and not p.running and not p.expected_end:
                     raise SitlProcessError(f"the {p.name} process ended (exit {p.popen.returncode}) at mission time "
                                            f"{now:.1f} s: see {p.log}")
@@ -298,7 +313,7 @@ def _stop_all(procs: list[_Proc]) -> None:
                 p.popen.wait()
 
 
-def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float) -> SitlResult:
+def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float, lost: list[str]) -> SitlResult:
     recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
     merged = out / "tlogs" / "merged.tlog"
     if merged.exists():
@@ -326,4 +341,5 @@ def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float
     notes = []
     for f in sorted(logs.glob("*.log")):
         notes.append((0.0, f"log {f.name}: {f.stat().st_size} bytes"))
-    return SitlResult(run, plan, recorder, decisions, notes)
+    notes += [(0.0, text) for text in lost]
+    return SitlResult(run, plan, recorder, decisions, notes, warnings=list(lost))

@@ -342,3 +342,39 @@ def test_fly_can_launch_its_own_arduplanes(arduplane_binary, tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["steps"] == 10 and all(v["modes"][-1] == 15 for v in s["sitl"]["vehicles"].values())
     assert not processes_mentioning(str(out))
+
+
+def test_realtime_an_arduplane_killed_mid_run_is_a_lost_uav_and_the_others_fly_on(arduplane_binary, tmp_path):
+    from conftest import wait_for
+
+    out = tmp_path / "rt"
+    argv = [sys.executable, "-m", "sim_bridge.cli", "sitl", "--realtime", "--autopilot", "arduplane", "--arduplane",
+            str(arduplane_binary), "--speedup", "10", "--steps", "10", "--out", str(out),
+            "--gcs", "udpin:127.0.0.1:0", "--quiet", "--no-plot"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: "ArduPlane armed" in _read(out / "logs" / "vehicle2.log"), 60.0, "UAV 2 to fly")
+        time.sleep(2.0)
+        for pid, _ in processes_mentioning(str(out / "arduplane" / "uav2")):
+            os.kill(pid, signal.SIGKILL)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    said = [ln for ln in err.splitlines() if "UAV 2" in ln]
+    assert len(said) == 1 and "ArduPlane stopped answering (killed by SIGKILL)" in said[0]
+    assert said[0].endswith("UAV 2 is lost, the others fly on")
+    last = {}
+    for r in (out / "trajectory.csv").read_text().splitlines()[1:]:
+        step, _, uav = r.split(",")[:3]
+        last[int(uav)] = max(last.get(int(uav), 0), int(step))
+    assert last[1] == 10 and last[2] < 10
+    assert not processes_mentioning(str(out))
+
+
+def _read(path):
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""

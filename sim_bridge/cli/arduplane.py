@@ -30,7 +30,7 @@ def main(args) -> int:
     from disomp_mav.scenario import load_scenario
 
     from ..arduplane import airframe_params, find_arduplane
-    from ..firmware import FirmwareConfig, FirmwareLost, FirmwareUav, fly_paced
+    from ..firmware import FIRMWARE_LOST_EXIT, FirmwareConfig, FirmwareLost, FirmwareUav, fly_paced
     from ..sitl import TICK_S, plan_sitl
 
     binary = find_arduplane(args.arduplane)
@@ -57,7 +57,7 @@ def main(args) -> int:
         pass
     except FirmwareLost as exc:
         print(f"disomp arduplane: error: {exc}", file=sys.stderr, flush=True)
-        return 1
+        return FIRMWARE_LOST_EXIT
     finally:
         fw.stop()
         link.close()
