@@ -8,7 +8,10 @@ agents, each as a ``disomp`` command with its log in ``logs/``. All share one cl
 so their virtual times agree whenever each started: the launcher writes the origin (mission
 time 0, half a second ahead) to ``clock`` only once every process has said it is ready, so
 no process misses the start however long it took to load. A UAV that joins later is started
-in time for its first step; a UAV lost at a step has its processes killed then.
+in time for its first step; a UAV lost at a step has its processes killed then. With the
+real ArduPlane (``--autopilot arduplane``) each vehicle process is ``disomp arduplane``,
+started its pre-roll earlier; one whose firmware stops answering ends with
+``FIRMWARE_LOST_EXIT`` and its UAV is lost from then, the others flying on.
 
 It stops everything on completion, on Ctrl-C, and when any process ends that should not
 have (saying which, with its log); children also die with the launcher (the kernel's
