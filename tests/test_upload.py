@@ -2,6 +2,7 @@
 over links that lose frames, and with ``disomp upload``/``download`` over UDP; and the
 vehicle flying an exported mission in AUTO through every waypoint."""
 
+import dataclasses
 import math
 import random
 import threading
@@ -14,6 +15,7 @@ from disomp_mav.export.run_dir import load_run
 from disomp_mav.export.transfer import mission_from_raw, raw_items, upload_jobs, verify
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.kinematic import simulate
+from disomp_mav.mavlink.ardupilot_store import stored_frame
 from disomp_mav.mavlink.mission_client import ARDUPILOT, FENCE, MISSION, PX4, RALLY, MissionClient, as_stored
 from disomp_mav.outputs import write_run
 from disomp_mav.scenario import load_scenario
@@ -284,6 +286,7 @@ def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
     stored = v.missions[MISSION]
     assert len(stored) == len(mission.items) + 1
     for got, it in zip(stored[1:], mission.items):
-        assert (got.command, got.frame) == (it.command, it.frame)
+        # held as ArduPlane holds it: a command without a location in frame 0
+        assert (got.command, got.frame) == (it.command, stored_frame(dataclasses.replace(got, frame=it.frame)))
         if it.frame != 2:  # MAVProxy truncates degrees x 1e7, as its wp_to_mission_item_int does
             assert abs(got.x - it.lat_deg * 1e7) <= 1 and abs(got.y - it.lon_deg * 1e7) <= 1

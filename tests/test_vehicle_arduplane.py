@@ -149,7 +149,9 @@ def test_download_gives_home_in_item_0_and_the_float_frames():
     assert (home.x, home.y) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7))) and home.z == pytest.approx(HOME[2])
     assert down[1].frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT       # sent as GLOBAL_RELATIVE_ALT_INT (6)
     assert down[2].frame == M.MAV_FRAME_GLOBAL                    # sent as GLOBAL_INT (5)
-    assert down[3].frame == M.MAV_FRAME_MISSION and down[3].param2 == 22.0
+    # a command without a location comes back in frame GLOBAL with no position, its kept params as sent
+    assert (down[3].frame, down[3].x, down[3].y, down[3].z) == (M.MAV_FRAME_GLOBAL, 0, 0, 0.0)
+    assert (down[3].param1, down[3].param2, down[3].param3) == (0.0, 22.0, -1.0)
     assert [(d.x, d.y, d.z) for d in down[1:3]] == [(u[8], u[9], u[10]) for u in uploaded[1:3]]
 
 

@@ -10,8 +10,9 @@ which writes items as they arrive, the vehicle takes the new list only when the 
 in: an upload cut off midway leaves the list it had.
 
 Download: a mission always starts with home (item 0, frame GLOBAL, altitude AMSL), and items
-come back in the frames ArduPilot stores (GLOBAL_RELATIVE_ALT for GLOBAL_RELATIVE_ALT_INT, and
-so on). A guided go-to is a MISSION_ITEM_INT with current = 2, checked as an item is.
+come back as ArduPlane stores them (:func:`disomp_mav.mavlink.ardupilot_store.ardupilot_stored`:
+its frames, its packing of each command's parameters, altitudes in whole centimetres), and
+the vehicle flies what it stores, as ArduPlane does. A guided go-to is a MISSION_ITEM_INT with current = 2, checked as an item is.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as M
+
+from disomp_mav.mavlink.ardupilot_store import ardupilot_stored
 
 from .limits import alt_rel_ok, params_ok
 from .vehicle import _RELATIVE_FRAMES, FENCE, MISSION, RALLY, MissionItem
@@ -34,9 +37,6 @@ _ITEM_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION, M.MAV_FRAME_G
 _NO_POSITION = frozenset(c for c in _MAV_CMDS if 93 <= c < 5000 or c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 # Items each list holds. A count above is refused with MAV_MISSION_NO_SPACE before any item is sent.
 CAPACITY = {MISSION: 700, FENCE: 84, RALLY: 10}
-# How ArduPilot stores a frame, and so returns it on download: the _INT frames as their float twins.
-_STORED_FRAME = {M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                 M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: M.MAV_FRAME_GLOBAL_TERRAIN_ALT}
 UPLOAD_TIMEOUT_S = 1.0       # an item not received for this long is asked for again
 UPLOAD_GIVE_UP_S = 8.0       # and an upload that receives nothing for this long is cancelled (ArduPilot's figures)
 
@@ -49,10 +49,6 @@ class _Upload:
     items: list = field(default_factory=list)
     last_s: float = 0.0          # the last request sent
     received_s: float = 0.0      # the last item received (or the count)
-
-
-def _stored(item: MissionItem) -> MissionItem:
-    return replace(item, frame=_STORED_FRAME.get(item.frame, item.frame), current=0)
 
 
 class MissionProtocol:
@@ -141,7 +137,7 @@ class MissionProtocol:
         if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; what the vehicle held stays
             self._upload = None
             return self._mission_ack(peer, result, item.mission_type)
-        up.items.append(_stored(item))
+        up.items.append(ardupilot_stored(item))
         up.received_s = now_s
         if len(up.items) < up.count:
             return self._request_item(up, now_s)

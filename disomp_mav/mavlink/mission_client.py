@@ -17,10 +17,10 @@ INVALID_SEQUENCE (a duplicate or a skip, which ArduPilot answers and then waits 
 An upload whose final ACK never arrives is not failed for that: its verifying download
 decides.
 
-Stored forms (:func:`as_stored`): ArduPilot keeps its home in mission item 0 and returns the
-``_INT`` frames as their float twins (GLOBAL_RELATIVE_ALT_INT, 6, comes back as
-GLOBAL_RELATIVE_ALT, 3); fence and rally lists have no home item, fence items come back in
-frame GLOBAL (0). PX4 has no home item at all, and answers MISSION_REQUEST_INT with the
+Stored forms (:func:`as_stored`): ArduPilot keeps its home in mission item 0 and packs every
+item as :func:`.ardupilot_store.ardupilot_stored` says (its frames: the ``_INT`` ones as their
+float twins, GLOBAL for a command without a location; its packing of each command's
+parameters; altitudes in whole centimetres); fence and rally lists have no home item. PX4 has no home item at all, and answers MISSION_REQUEST_INT with the
 ``_INT`` frames (GLOBAL_RELATIVE_ALT, 3, comes back as 6), as its mavlink_mission.cpp
 writes them (read from its source; no PX4 SITL was at hand to try).
 """
@@ -31,6 +31,7 @@ import math
 import struct
 from dataclasses import dataclass, field, replace
 
+from .ardupilot_store import ardupilot_stored
 from .core import Outgoing
 from .framing import pack
 from .mission import FENCE, MISSION, RALLY, MissionItem
@@ -40,7 +41,6 @@ __all__ = ["MissionClient", "Job", "MissionItem", "as_stored", "same_item", "MIS
 
 ARDUPILOT, PX4 = 3, 12          # MAV_AUTOPILOT
 _ACCEPTED, _INVALID_SEQUENCE = 0, 13
-_INT_TWIN = {5: 0, 6: 3, 11: 10}  # the _INT frames and the float frames ArduPilot stores them as
 _FLOAT_TWIN = {0: 5, 3: 6, 10: 11}  # and the _INT frames PX4 returns to a MISSION_REQUEST_INT
 _TYPES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 
@@ -64,13 +64,12 @@ def _f32(v: float) -> float:
 
 
 def as_stored(item: MissionItem, autopilot: int) -> MissionItem:
-    """``item`` as the autopilot gives it back on download (floats as float32)."""
-    frame = item.frame
+    """``item`` as the autopilot gives it back on download (floats as float32): ArduPilot's
+    packing (:func:`.ardupilot_store.ardupilot_stored`), or PX4's frames."""
     if autopilot == ARDUPILOT:
-        frame = _INT_TWIN.get(frame, frame)
-        if item.mission_type == FENCE:
-            frame = 0
-    elif autopilot == PX4:
+        return ardupilot_stored(item)
+    frame = item.frame
+    if autopilot == PX4:
         frame = _FLOAT_TWIN.get(frame, frame)
     p = [_f32(v) for v in (item.param1, item.param2, item.param3, item.param4)]
     return replace(item, frame=frame, current=0, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=_f32(item.z))
@@ -82,11 +81,7 @@ def same_item(sent: MissionItem, got: MissionItem, autopilot: int) -> str | None
     for name in ("seq", "frame", "command", "x", "y", "mission_type"):
         if getattr(want, name) != getattr(got, name):
             return f"{name} {getattr(got, name)} (sent as {getattr(want, name)})"
-    if autopilot == ARDUPILOT and sent.mission_type != MISSION:
-        names = ("param1", "z") if sent.mission_type == FENCE else ("z",)  # the rest is not kept
-    else:
-        names = ("param1", "param2", "param3", "param4", "z")
-    for name in names:
+    for name in ("param1", "param2", "param3", "param4", "z"):
         a, b = getattr(want, name), getattr(got, name)
         if not (a == b or (math.isnan(a) and math.isnan(b)) or abs(a - b) <= 1e-3 * max(1.0, abs(a))):
             return f"{name} {b:g} (sent as {a:g})"
