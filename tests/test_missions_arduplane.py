@@ -1,0 +1,121 @@
+"""Missions the project writes, uploaded to the real ArduPlane SITL and read back: verified
+against what ArduPlane really stores (``disomp_mav.mavlink.ardupilot_store``). Needs the
+executable (``DISOMP_ARDUPLANE``; skipped, saying so, without it)."""
+
+import pytest
+
+from disomp_mav.agent import PLANNERS
+from disomp_mav.export.mission import ExportOptions, uav_mission
+from disomp_mav.export.run_dir import load_run
+from disomp_mav.export.transfer import raw_items
+from disomp_mav.kinematic import simulate
+from disomp_mav.mavlink.ardupilot_store import ardupilot_stored
+from disomp_mav.mavlink.mission import MissionItem
+from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION
+from disomp_mav.outputs import write_run
+from disomp_mav.scenario import BUILTIN_NAMES, load_scenario
+from sim_bridge.cli import main as cli
+
+from conftest import processes_mentioning
+
+
+@pytest.fixture(scope="module")
+def arduplane(arduplane_binary, tmp_path_factory):
+    """One ArduPlane on its built-in model, flying above the paper scenario's first UAV."""
+    from sim_bridge.arduplane import launch_fleet, plane_defaults, stop_fleet
+    from sim_bridge.sitl import plan_sitl
+
+    d = tmp_path_factory.mktemp("arduplane")
+    u = plan_sitl(load_scenario("paper")).uavs[0]
+    fleet = launch_fleet(arduplane_binary, {1: (u.lat_deg, u.lon_deg, 584.0, u.heading_deg)}, d, speedup=10.0,
+                         defaults=plane_defaults(arduplane_binary))
+    yield fleet[0]
+    stop_fleet(fleet)
+    assert not processes_mentioning(str(d))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("runs")
+    out = {}
+    for name in BUILTIN_NAMES:
+        for planner in PLANNERS:
+            run_dir = d / f"{name}-{planner}"
+            write_run(simulate(load_scenario(name), planner, steps=120, seed=3), run_dir, plot=False)
+            out[name, planner] = run_dir
+    return out
+
+
+@pytest.mark.parametrize("name", BUILTIN_NAMES)
+def test_every_export_of_every_planner_uploads_to_arduplane_verified(name, runs, arduplane, tmp_path, capsys):
+    for planner in PLANNERS:
+        for firmware, fmt in (("ardupilot", "plan"), ("px4", "plan"), ("ardupilot", "wpl")):
+            f = tmp_path / f"{planner}-{firmware}.{fmt}"
+            assert cli(["export", str(runs[name, planner]), "--uav", "1", "--format", fmt, "--firmware", firmware,
+                        "--out", str(f)]) == 0
+            capsys.readouterr()
+            rc = cli(["upload", str(f), "--connect", arduplane.url, "--timeout-s", "60"])
+            said = capsys.readouterr()
+            assert rc == 0, f"{name} {planner} {firmware} {fmt}: {said.err.strip()}"
+            assert "verified" in said.out
+
+
+def test_the_stored_form_is_what_arduplane_holds_item_by_item(runs, arduplane, tmp_path, capsys):
+    """The model, checked field by field: every item of a downloaded mission is the model's
+    stored form of what was sent, exactly (altitudes to float32)."""
+    from disomp_mav.export.mission import read_mission
+
+    run = load_run(runs["paper-case4", "disomp+"])
+    mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
+    sent = raw_items(mission, ARDUPILOT)[MISSION]
+    f = tmp_path / "m.plan"
+    assert cli(["export", str(runs["paper-case4", "disomp+"]), "--uav", "1", "--out", str(f)]) == 0
+    assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
+    back = tmp_path / "back.plan"
+    assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0
+    held = raw_items(read_mission(back), ARDUPILOT)[MISSION]
+    assert len(held) == len(sent)
+    for s, h in list(zip(sent, held))[1:]:
+        want = ardupilot_stored(s)
+        assert (h.command, h.frame, h.x, h.y) == (want.command, want.frame, want.x, want.y), s
+        assert (h.param1, h.param2, h.param3, h.param4) == pytest.approx(
+            (want.param1, want.param2, want.param3, want.param4), abs=1e-6), s
+        assert h.z == pytest.approx(want.z, abs=1e-4), s
+
+
+def test_the_model_packs_parameters_as_arduplane_does():
+    wp = MissionItem(1, 6, 16, 0, 1, 5.0, 30.7, -20.0, float("nan"), 1, 2, 100.537)
+    got = ardupilot_stored(wp)
+    assert (got.frame, got.param1, got.param2, got.param3, got.param4) == (3, 0.0, 30.0, 255.0, 0.0)
+    assert got.z == pytest.approx(100.53, abs=1e-5)  # whole centimetres, truncated
+    speed = ardupilot_stored(MissionItem(2, 2, 178, 0, 1, 0.0, 22.5, -1.0, 7.0, 5, 6, 9.0))
+    assert (speed.frame, speed.x, speed.y, speed.z, speed.param2, speed.param3, speed.param4) == (0, 0, 0, 0.0, 22.5, -1.0, 0.0)
+    land = ardupilot_stored(MissionItem(3, 3, 21, 0, 1, 0.0, 0.0, 0.0, float("nan"), 1, 2, 0.0))
+    assert land.param4 == 1.0
+    loiter = ardupilot_stored(MissionItem(4, 3, 19, 0, 1, 30.9, 0.0, -80.0, 1.0, 1, 2, 100.0))
+    assert (loiter.param1, loiter.param3, loiter.param4) == (30.0, -1.0, 1.0)
+
+
+PACKED_WPL = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t-35.2568\t149.2544\t584.000000\t1
+1\t0\t3\t22\t15.7\t0\t0\t0\t-35.2560\t149.2544\t80.123456\t1
+2\t0\t3\t16\t5\t30.7\t-20\t45\t-35.2550\t149.2550\t100.537000\t1
+3\t0\t2\t178\t0\t22.5\t-1\t7\t0\t0\t0\t1
+4\t0\t3\t19\t30.9\t0\t-80\t1\t-35.2540\t149.2560\t100\t1
+5\t0\t3\t18\t2.6\t0\t1234\t1\t-35.2530\t149.2570\t100\t1
+6\t0\t6\t17\t0\t0\t-75.4\t0\t-35.2520\t149.2580\t110\t1
+7\t0\t3\t31\t0\t-90.2\t0\t1\t-35.2510\t149.2590\t120\t1
+8\t0\t0\t177\t2\t3\t0\t0\t0\t0\t0\t1
+9\t0\t5\t21\t12.5\t0\t0\t-3\t-35.2500\t149.2600\t584\t1
+"""
+
+
+def test_commands_whose_parameters_arduplane_packs_upload_verified(arduplane, tmp_path, capsys):
+    """Radii, turns, times, directions and flags that ArduPlane truncates, caps or reduces to a
+    sign: the verifier expects what it holds, so the upload verifies."""
+    f = tmp_path / "packed.waypoints"
+    f.write_text(PACKED_WPL)
+    rc = cli(["upload", str(f), "--connect", arduplane.url])
+    said = capsys.readouterr()
+    assert rc == 0, said.err
+    assert "verified: 9 mission items" in said.out
