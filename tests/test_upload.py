@@ -237,7 +237,7 @@ def test_disomp_upload_and_download_over_udp(run, udp_vehicle, tmp_path, capsys)
     assert main(["upload", str(wpl), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "7"]) == 0
     assert main(["upload", str(wpl), "--connect", f"udpout:127.0.0.1:{port}", "--sysid", "9", "--timeout-s", "3"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err[-1] == f"disomp: error: --connect udpout:127.0.0.1:{port}: no HEARTBEAT from sysid 9 within 3 s"
+    assert err[-1] == f"disomp: error: no HEARTBEAT from sysid 9 on udpout:127.0.0.1:{port} within 3 s"
 
 
 def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
@@ -290,3 +290,27 @@ def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
         assert (got.command, got.frame) == (it.command, stored_frame(dataclasses.replace(got, frame=it.frame)))
         if it.frame != 2:  # MAVProxy truncates degrees x 1e7, as its wp_to_mission_item_int does
             assert abs(got.x - it.lat_deg * 1e7) <= 1 and abs(got.y - it.lon_deg * 1e7) <= 1
+
+
+@pytest.mark.parametrize("scheme", ["tcp"])  # UDP has no refusal to hear: an unconnected socket gets no ICMP error
+def test_an_upload_where_nothing_listens_says_connection_refused_at_once(run, tmp_path, capsys, scheme):
+    from sim_bridge.arduplane import free_udp_port
+
+    wpl = tmp_path / "m.waypoints"
+    write_wpl(uav_mission(run, 1, ExportOptions(speed_mps=25.0))[0], wpl)
+    port = free_udp_port()  # on loopback nothing holds it, for TCP either
+    t0 = time.monotonic()
+    assert main(["upload", str(wpl), "--connect", f"{scheme}:127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"disomp: error: {scheme}:127.0.0.1:{port}: connection refused (no autopilot listens there)"
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_a_download_from_a_silent_udp_port_says_no_heartbeat_there(tmp_path, capsys):
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()
+    assert main(["download", "--connect", f"udpin:127.0.0.1:{port}", "--out", str(tmp_path / "m.plan"),
+                 "--timeout-s", "2"]) == 2
+    assert capsys.readouterr().err.strip() == (f"disomp: error: no HEARTBEAT from an autopilot on "
+                                               f"udpin:127.0.0.1:{port} within 2 s")

@@ -50,10 +50,18 @@ def _connected(args):
     client = MissionClient(target_sysid=args.sysid, sysid=args.gcs_sysid,
                            heartbeat_timeout_s=min(10.0, args.timeout_s))
     link = open_link(args.connect)
-    run_client(client, link, client.heartbeat_timeout_s + 1.0, until=lambda: client.ready or client.error is not None)
+
+    def refused():  # nothing listens there: said at once, not after the heartbeat wait
+        return getattr(link, "last_error", None) == "connection refused"
+
+    run_client(client, link, client.heartbeat_timeout_s + 1.0,
+               until=lambda: client.ready or client.error is not None or refused())
     if not client.ready:
         link.close()
-        raise UserError(f"--connect {args.connect}: {client.error or 'no HEARTBEAT'}")
+        if refused():
+            raise UserError(f"{args.connect}: connection refused (no autopilot listens there)")
+        who = "an autopilot" if args.sysid is None else f"sysid {args.sysid}"
+        raise UserError(f"no HEARTBEAT from {who} on {args.connect} within {client.heartbeat_timeout_s:g} s")
     return client, link
 
 
