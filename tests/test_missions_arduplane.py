@@ -119,3 +119,44 @@ def test_commands_whose_parameters_arduplane_packs_upload_verified(arduplane, tm
     said = capsys.readouterr()
     assert rc == 0, said.err
     assert "verified: 9 mission items" in said.out
+
+
+SPLINE_WPL = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t-35.2568\t149.2544\t584.000000\t1
+1\t0\t3\t16\t0\t0\t0\t0\t-35.2560\t149.2544\t100\t1
+2\t0\t3\t16\t0\t0\t0\t0\t-35.2550\t149.2550\t100\t1
+3\t0\t3\t82\t0\t0\t0\t0\t-35.2540\t149.2560\t100\t1
+4\t0\t3\t16\t0\t0\t0\t0\t-35.2530\t149.2570\t100\t1
+"""
+
+
+def test_a_mission_refused_midway_names_the_item_and_is_cleared_unless_kept(arduplane, tmp_path, capsys):
+    """ArduPlane refuses a spline waypoint (Plane flies none) after taking the items before it:
+    the one line names the item and what the autopilot held; by default the partial mission is
+    cleared, with --keep-partial it stays."""
+    from disomp_mav.mavlink.mission_client import Job, MissionClient
+    from disomp_mav.mavlink.links import open_link
+    from sim_bridge.cli.upload import run_client
+
+    def held():
+        c = MissionClient()
+        c.start([Job("download", MISSION)])
+        link = open_link(arduplane.url)
+        try:
+            run_client(c, link, 20.0)
+        finally:
+            link.close()
+        return c.jobs[0].received
+
+    f = tmp_path / "spline.waypoints"
+    f.write_text(SPLINE_WPL)
+    assert cli(["upload", str(f), "--connect", arduplane.url, "--keep-partial"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"disomp: error: {f}: mission item 3 (command 82) refused: MAV_MISSION_UNSUPPORTED; the autopilot "
+                   "holds 2 of the 4 mission items sent (--keep-partial): the upload is not done")
+    assert [it.command for it in held()] == [16, 16, 16]  # home and items 1-2
+    assert cli(["upload", str(f), "--connect", arduplane.url]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("it held 2 of the 4 mission items sent: cleared, so that none of it is flown "
+                        "(--keep-partial keeps them); the upload is not done")
+    assert len(held()) <= 1  # nothing but, perhaps, home

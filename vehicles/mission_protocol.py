@@ -5,9 +5,9 @@ Upload: MISSION_COUNT (refused with MAV_MISSION_NO_SPACE above ``CAPACITY``, DEN
 another client uploads), then MISSION_REQUEST_INT for each item, re-sent after 1 s without an
 answer; the upload is cancelled after 8 s without an item. An item of the wrong sequence
 number gets MAV_MISSION_INVALID_SEQUENCE and the upload goes on; an item that fails its
-checks (:mod:`vehicles.limits`) ends the upload with its MAV_MISSION_RESULT. Unlike ArduPilot,
-which writes items as they arrive, the vehicle takes the new list only when the last item is
-in: an upload cut off midway leaves the list it had.
+checks (:mod:`vehicles.limits`) ends the upload with its MAV_MISSION_RESULT, and the vehicle
+then holds the items before it, as ArduPlane does (it writes items as they arrive: measured on
+4.8). An upload cut off midway (no item for 8 s) leaves the list it had.
 
 Download: a mission always starts with home (item 0, frame GLOBAL, altitude AMSL), and items
 come back as ArduPlane stores them (:func:`disomp_mav.mavlink.ardupilot_store.ardupilot_stored`:
@@ -134,8 +134,10 @@ class MissionProtocol:
         if peer != up.peer:
             return self._mission_ack(peer, M.MAV_MISSION_DENIED, item.mission_type)
         result = self._check_item(item)
-        if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; what the vehicle held stays
+        if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; as ArduPilot, the items before it are held
             self._upload = None
+            if up.items:
+                self.vehicle.set_mission(up.mission_type, up.items)
             return self._mission_ack(peer, result, item.mission_type)
         up.items.append(ardupilot_stored(item))
         up.received_s = now_s

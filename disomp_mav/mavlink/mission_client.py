@@ -56,6 +56,8 @@ class Job:
     error: str | None = None
     received: list[MissionItem] = field(default_factory=list)   # a download's items
     acknowledged: bool = False                              # an upload's final ACK arrived
+    refused_seq: int | None = None                          # the item an upload's refusing ACK answered
+    refusal: str | None = None                              # its MAV_MISSION_RESULT name
     retries: int = 0
 
 
@@ -192,7 +194,14 @@ class MissionClient:
                 self._finish(job, None, now_s)
             elif msg.type != _INVALID_SEQUENCE:
                 name = self.M.enums["MAV_MISSION_RESULT"].get(msg.type)
-                self._finish(job, f"{_TYPES[job.mission_type]} upload refused: {name.name if name else msg.type}", now_s)
+                job.refusal = name.name if name else str(msg.type)
+                if self._asked >= 0:  # the refusal answers the last item it asked for
+                    job.refused_seq = self._asked
+                    it = job.items[self._asked]
+                    why = f"{_TYPES[job.mission_type]} item {it.seq} (command {it.command}) refused: {job.refusal}"
+                else:
+                    why = f"{_TYPES[job.mission_type]} upload refused: {job.refusal}"
+                self._finish(job, why, now_s)
 
     def _on_download_msg(self, job: Job, kind: str, msg, now_s: float) -> None:
         if kind == "MISSION_COUNT" and self._count is None:

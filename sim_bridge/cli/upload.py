@@ -19,6 +19,11 @@ def _add_link_args(p) -> None:
 def add_parser(sub) -> None:
     p = sub.add_parser("upload", help="upload a WPL or .plan file (mission, fence, rally) and verify it by reading it back")
     p.add_argument("file", metavar="FILE", help="QGC WPL 110 (.waypoints, .txt) or QGroundControl .plan")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--atomic", dest="keep_partial", action="store_false", default=False,
+                   help="an upload the autopilot refuses midway is cleared, so it never flies half of it (the default)")
+    g.add_argument("--keep-partial", dest="keep_partial", action="store_true",
+                   help="leave the items the autopilot took before it refused one")
     _add_link_args(p)
     p.set_defaults(func=main_upload)
     p = sub.add_parser("download", help="write what an autopilot holds (mission, fence, rally) as WPL or .plan")
@@ -84,10 +89,44 @@ def main_upload(args) -> int:
     for line in client.log:
         print(f"upload: {line}")
     verdict = verify(client)
+    refused = next((j for j in client.jobs if j.refused_seq is not None), None)
+    if refused is not None:
+        raise UserError(f"{args.file}: {verdict.text}; " + _after_refusal(args, client, refused))
     if not verdict.ok:
         raise UserError(f"{args.file}: {verdict.text}; the upload is not done")
     print(f"upload: {args.file} -> sysid {client.target}: {verdict.text}")
     return 0
+
+
+def _after_refusal(args, client, job) -> str:
+    """What the autopilot holds of a list it refused midway (ArduPilot keeps the items it took),
+    and, unless --keep-partial, that list cleared: said in words for the one-line error."""
+    from disomp_mav.mavlink.links import open_link
+    from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION, Job, MissionClient
+
+    kind = {0: "mission", 1: "fence", 2: "rally"}[job.mission_type]
+    home = 1 if job.mission_type == MISSION and client.autopilot == ARDUPILOT else 0
+    sent = len(job.items) - home
+    check = MissionClient(target_sysid=client.target, sysid=args.gcs_sysid)
+    jobs = [Job("download", job.mission_type)]
+    if not args.keep_partial:
+        jobs += [Job("upload", job.mission_type, []), Job("download", job.mission_type)]
+    check.start(jobs)
+    link = open_link(args.connect)
+    try:
+        run_client(check, link, min(args.timeout_s, 30.0))
+    finally:
+        link.close()
+    if not jobs[0].done or jobs[0].error:
+        return f"what the autopilot holds of the {kind} now is not known: the upload is not done"
+    held = max(0, len(jobs[0].received) - home)
+    if args.keep_partial:
+        return f"the autopilot holds {held} of the {sent} {kind} items sent (--keep-partial): the upload is not done"
+    if all(j.done and not j.error for j in jobs) and len(jobs[2].received) <= home:  # ArduPilot: 0 items, not even home
+        return (f"it held {held} of the {sent} {kind} items sent: cleared, so that none of it is flown "
+                f"(--keep-partial keeps them); the upload is not done")
+    why = next((j.error for j in jobs if j.error), None) or "it still holds items"
+    return f"it held {held} of the {sent} {kind} items sent and could not be cleared ({why}): the upload is not done"
 
 
 def main_download(args) -> int:
