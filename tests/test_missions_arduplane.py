@@ -160,3 +160,45 @@ def test_a_mission_refused_midway_names_the_item_and_is_cleared_unless_kept(ardu
     assert err.endswith("it held 2 of the 4 mission items sent: cleared, so that none of it is flown "
                         "(--keep-partial keeps them); the upload is not done")
     assert len(held()) <= 1  # nothing but, perhaps, home
+
+
+def _plan(rally_points, circles=()):
+    import json
+
+    return json.dumps({
+        "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+        "mission": {"version": 2, "firmwareType": 3, "vehicleType": 1, "cruiseSpeed": 25, "hoverSpeed": 5,
+                    "plannedHomePosition": [-35.2568, 149.2544, 584],
+                    "items": [{"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 1, "autoContinue": True,
+                               "params": [0, 0, 0, None, -35.2560, 149.2544, 100]}]},
+        "geoFence": {"version": 2, "circles": list(circles), "polygons": []},
+        "rallyPoints": {"version": 3, "points": rally_points}})
+
+
+def test_a_rally_point_keeps_its_frame_amsl_stays_amsl(arduplane, tmp_path, capsys):
+    from disomp_mav.export.mission import read_mission
+
+    f = tmp_path / "rally.plan"
+    f.write_text(_plan([{"coordinate": [-35.2570, 149.2550, 650.5], "frame": 0},
+                        {"coordinate": [-35.2575, 149.2555, 80], "frame": 3}]))
+    m = read_mission(f)
+    assert [(r.frame, r.alt_m) for r in m.rally] == [(0, 650.5), (3, 80.0)]
+    assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
+    assert "2 rally items read back as sent" in capsys.readouterr().out
+    back = tmp_path / "back.plan"
+    assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0
+    got = read_mission(back)
+    assert [(r.frame, r.alt_m) for r in got.rally] == [(0, 650.0), (3, 80.0)]  # whole metres, AMSL still AMSL
+
+
+@pytest.mark.parametrize("doc, words", [
+    (_plan([{"coordinate": [-35.2570, 149.2550, 650.5], "frame": 2}]), "rallyPoints.points[0].frame: 2 is not a rally frame"),
+    (_plan([], circles=[{"circle": {"center": [-35.25, 149.25], "radius": 300}, "inclusion": True, "version": 1,
+                         "homeCentered": True}]), "geoFence.circles[0].homeCentered: a circle centred on the vehicle's home"),
+])
+def test_plan_fields_we_cannot_honour_are_refused_in_one_line(doc, words, tmp_path, capsys):
+    f = tmp_path / "m.plan"
+    f.write_text(doc)
+    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err

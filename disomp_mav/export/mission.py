@@ -71,6 +71,7 @@ class FRAME:
 
 
 _FRAMES = {0, 2, 3, 5, 6, 10, 11}
+_RALLY_FRAMES = {0, 3, 5, 6, 10, 11}
 _FIRMWARE = {"ardupilot": 3, "px4": 12}  # MAV_AUTOPILOT, as .plan's firmwareType
 _FIXED_WING = 1                          # MAV_TYPE
 
@@ -335,7 +336,7 @@ def plan_dict(mission: Mission) -> dict:
             "items": [_plan_item(it, seq) for seq, it in enumerate(mission.items, start=1)],
         },
         "geoFence": {"version": 2, "circles": circles, "polygons": polygons},
-        "rallyPoints": {"version": 2, "points": [[r.lat_deg, r.lon_deg, r.alt_m] for r in mission.rally]},
+        "rallyPoints": _rally_json(mission.rally),
     }
 
 
@@ -417,6 +418,9 @@ def parse_plan(text: str, source: str) -> Mission:
     fence = []
     for k, c in enumerate(_list_or_empty(fence_doc, "circles", "geoFence.", source)):
         where = f"geoFence.circles[{k}]"
+        if c.get("homeCentered"):
+            raise MissionFileError(f"{source}: {where}.homeCentered: a circle centred on the vehicle's home when it "
+                                   "is uploaded is not supported: give the circle a fixed centre")
         circle = _get(c, "circle", f"{where}.", dict, source)
         lat, lon = _lat_lon(circle.get("center"), f"{where}.circle.center", source)
         r = _number(circle.get("radius"), f"{where}.circle.radius", source)
@@ -443,18 +447,31 @@ def parse_plan(text: str, source: str) -> Mission:
     rally = []
     for k, pt in enumerate(_list_or_empty(rally_doc, "points", "rallyPoints.", source)):
         where = f"rallyPoints.points[{k}]"
+        frame = FRAME.GLOBAL_RELATIVE_ALT  # versions 1 and 2: above home, as QGroundControl writes them
         if isinstance(pt, dict):  # QGC's version 3: {"coordinate": [...], "frame": N}
+            frame = pt.get("frame", frame)
+            if isinstance(frame, bool) or frame not in _RALLY_FRAMES:
+                raise MissionFileError(f"{source}: {where}.frame: {frame!r} is not a rally frame "
+                                       f"(0 AMSL, 3 above home, 10 above terrain, or their _INT twins 5, 6, 11)")
             pt = pt.get("coordinate")
         if not isinstance(pt, list) or len(pt) != 3:
             raise MissionFileError(f"{source}: {where}: expected [lat, lon, alt]")
         lat, lon, alt = (_number(v, where, source) for v in pt)
-        it = Item(CMD.RALLY_POINT, FRAME.GLOBAL_RELATIVE_ALT, lat_deg=lat, lon_deg=lon, alt_m=alt, autocontinue=False,
+        it = Item(CMD.RALLY_POINT, frame, lat_deg=lat, lon_deg=lon, alt_m=alt, autocontinue=False,
                   mission_type=RALLY)
         _check_item(it, f"{source}: {where}")
         rally.append(it)
     cruise = mission.get("cruiseSpeed")
     return Mission(home, items, fence, rally, firmware, float(cruise) if isinstance(cruise, (int, float))
                    and not isinstance(cruise, bool) else None, source="plan")
+
+
+def _rally_json(rally: list[Item]) -> dict:
+    """Version 2 (points above home, as MAVSDK imports them) when every point is above home;
+    else version 3, each point with its frame, so that an AMSL point stays AMSL."""
+    if all(r.frame in (FRAME.GLOBAL_RELATIVE_ALT, FRAME.GLOBAL_RELATIVE_ALT_INT) for r in rally):
+        return {"version": 2, "points": [[r.lat_deg, r.lon_deg, r.alt_m] for r in rally]}
+    return {"version": 3, "points": [{"coordinate": [r.lat_deg, r.lon_deg, r.alt_m], "frame": r.frame} for r in rally]}
 
 
 def read_plan(path: str | Path) -> Mission:
