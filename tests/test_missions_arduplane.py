@@ -2,6 +2,8 @@
 against what ArduPlane really stores (``disomp_mav.mavlink.ardupilot_store``). Needs the
 executable (``DISOMP_ARDUPLANE``; skipped, saying so, without it)."""
 
+from pathlib import Path
+
 import pytest
 
 from disomp_mav.agent import PLANNERS
@@ -202,3 +204,46 @@ def test_plan_fields_we_cannot_honour_are_refused_in_one_line(doc, words, tmp_pa
     assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err
+
+
+CORPUS = sorted((Path(__file__).parent / "fixtures" / "missions").glob("*.txt"))
+
+
+def _ours(path):
+    """``path`` uploaded to our vehicle in memory: the verdict, as ``disomp upload`` gives it."""
+    from disomp_mav.export.mission import read_mission
+    from disomp_mav.export.transfer import upload_jobs, verify
+    from disomp_mav.mavlink.mission_client import MissionClient
+    from vehicles.mavlink_face import VehicleMavlink
+    from vehicles.vehicle import Vehicle
+
+    mission = read_mission(path)
+    lat, lon, alt = mission.home
+    face = VehicleMavlink(Vehicle.air_start(1, "disomp_uav", lat, lon, alt, heading_deg=0.0))
+    client = MissionClient()
+    client.start([])
+    now = 0.0
+    while not client.ready and now < 30.0:
+        for out in client.poll(now):
+            face.receive(out.data, now)
+        for frame in face.poll(now):
+            client.receive("mavlink", frame, now)
+        now += 0.05
+    client.start(upload_jobs(raw_items(mission, client.autopilot), (MISSION,)), now)
+    while not client.done and now < 300.0:
+        for out in client.poll(now):
+            face.receive(out.data, now)
+        for frame in face.poll(now):
+            client.receive("mavlink", frame, now)
+        now += 0.05
+    return verify(client)
+
+
+@pytest.mark.parametrize("path", CORPUS, ids=[p.name for p in CORPUS])
+def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(path, arduplane, capsys):
+    rc = cli(["upload", str(path), "--connect", arduplane.url])
+    said = capsys.readouterr()
+    ours = _ours(path)
+    assert rc == 0, said.err.strip()          # ArduPlane holds it, and the verifier knows how
+    assert "verified" in said.out
+    assert ours.ok, ours.text                 # and our vehicle takes it the same way

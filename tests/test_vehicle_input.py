@@ -154,7 +154,7 @@ def _mission(**last):
     (dict(lat=1000.0), M.MAV_MISSION_INVALID_PARAM5_X),
     (dict(lon=NAN), M.MAV_MISSION_INVALID_PARAM6_Y),
     (dict(alt=NAN), M.MAV_MISSION_INVALID_PARAM7),
-    (dict(alt=-10000.0), M.MAV_MISSION_INVALID_PARAM7),
+    (dict(alt=-90000.0), M.MAV_MISSION_INVALID_PARAM7),
     (dict(alt=1e30), M.MAV_MISSION_INVALID_PARAM7),
     (dict(params=(INF, 0, 0, 0)), M.MAV_MISSION_INVALID_PARAM1),
     (dict(command=M.MAV_CMD_NAV_LOITER_TURNS, params=(2, 0, NAN, 0)), M.MAV_MISSION_INVALID_PARAM3),

@@ -37,6 +37,7 @@ _ITEM_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION, M.MAV_FRAME_G
 _NO_POSITION = frozenset(c for c in _MAV_CMDS if 93 <= c < 5000 or c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 # Items each list holds. A count above is refused with MAV_MISSION_NO_SPACE before any item is sent.
 CAPACITY = {MISSION: 700, FENCE: 84, RALLY: 10}
+LOCATION_ALT_MAX_M = 83000.0  # AP_Mission: an altitude is stored in 24 bits of centimetres
 UPLOAD_TIMEOUT_S = 1.0       # an item not received for this long is asked for again
 UPLOAD_GIVE_UP_S = 8.0       # and an upload that receives nothing for this long is cancelled (ArduPilot's figures)
 
@@ -98,8 +99,10 @@ class MissionProtocol:
         self._upload = _Upload(mtype, msg.count, peer, received_s=now_s)
         self._request_item(self._upload, now_s)
 
-    def _check_item(self, item: MissionItem) -> int:
-        """MAV_MISSION_ACCEPTED, or the MAV_MISSION_RESULT that refuses ``item``."""
+    def _check_item(self, item: MissionItem, goto: bool = False) -> int:
+        """MAV_MISSION_ACCEPTED, or the MAV_MISSION_RESULT that refuses ``item``. A mission item's
+        altitude is checked as AP_Mission checks it (within +-83 km: a deep-stall landing at 0 m
+        AMSL is a mission ArduPlane takes); a guided go-to's must be one the vehicle may fly to."""
         if item.command not in _MAV_CMDS:
             return M.MAV_MISSION_UNSUPPORTED
         if item.frame not in _ITEM_FRAMES:
@@ -120,6 +123,8 @@ class MissionProtocol:
             return M.MAV_MISSION_ACCEPTED  # home: replaced by the vehicle's own
         if item.mission_type == FENCE:
             return M.MAV_MISSION_ACCEPTED  # a fence vertex or circle: z holds nothing
+        if not goto:
+            return M.MAV_MISSION_ACCEPTED if abs(item.z) < LOCATION_ALT_MAX_M else M.MAV_MISSION_INVALID_PARAM7
         relative_zero = item.z == 0 and item.frame in _RELATIVE_FRAMES  # "at the current altitude"
         if not relative_zero and not alt_rel_ok(self._alt_amsl(item.z, item.frame) - self.vehicle.home[2]):
             return M.MAV_MISSION_INVALID_PARAM7
@@ -151,7 +156,7 @@ class MissionProtocol:
 
     def _goto_item(self, item: MissionItem, peer) -> None:
         """A guided go-to (current = 2), checked as a mission item is."""
-        result = self._check_item(replace(item, seq=1))
+        result = self._check_item(replace(item, seq=1), goto=True)
         if result == M.MAV_MISSION_ACCEPTED and item.frame == M.MAV_FRAME_MISSION:
             result = M.MAV_MISSION_UNSUPPORTED_FRAME
         if result == M.MAV_MISSION_ACCEPTED:

@@ -35,7 +35,7 @@ from .mission import FENCE, RALLY, MissionItem
 __all__ = ["ardupilot_stored", "LOCATION_COMMANDS", "stored_frame"]
 
 # AP_Mission::stored_in_location: the commands ArduPilot keeps a location for
-LOCATION_COMMANDS = frozenset((16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 179, 189, 201))
+LOCATION_COMMANDS = frozenset((16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 94, 179, 189, 201))
 _FRAME = {0: 0, 2: 0, 5: 0, 3: 3, 6: 3, 10: 10, 11: 10}
 
 
@@ -124,6 +124,7 @@ _PARAMS = {
     84: (_zero, _zero, _zero, _zero),                           # NAV_VTOL_TAKEOFF
     85: (_u16, _zero, _zero, _zero),                            # NAV_VTOL_LAND
     93: (_keep, _i8, _i8, _i8),                                 # NAV_DELAY
+    94: (_u16, _zero, _zero, _zero),                            # NAV_PAYLOAD_PLACE: max descent (measured)
     112: (_keep, _zero, _zero, _zero),                          # CONDITION_DELAY
     114: (_keep, _zero, _zero, _zero),                          # CONDITION_DISTANCE
     115: (_keep, _keep, _i8, _u8),                              # CONDITION_YAW
