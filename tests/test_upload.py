@@ -314,3 +314,22 @@ def test_a_download_from_a_silent_udp_port_says_no_heartbeat_there(tmp_path, cap
                  "--timeout-s", "2"]) == 2
     assert capsys.readouterr().err.strip() == (f"disomp: error: no HEARTBEAT from an autopilot on "
                                                f"udpin:127.0.0.1:{port} within 2 s")
+
+
+@pytest.mark.parametrize("tamper, words", [
+    (lambda it: dataclasses.replace(it, param3=it.param3 + 1.0) if it.command == 178 else it,
+     "mission item 1 (command 178): the autopilot holds param3 0 (sent as -1); its copy flies the same positions, "
+     "but that parameter differs: check it before flying"),
+    (lambda it: dataclasses.replace(it, z=it.z + 5.0) if it.command == 16 and it.seq == 2 else it,
+     "mission item 2 (command 16): the autopilot holds z 105 (sent as 100); its copy is not the mission sent: "
+     "do not fly it"),
+])
+def test_a_held_item_that_differs_is_named_with_the_field_both_values_and_whether_it_flies_the_same(
+        run, monkeypatch, tamper, words):
+    import vehicles.mission_protocol as mp
+
+    stored = mp.ardupilot_stored
+    monkeypatch.setattr(mp, "ardupilot_stored", lambda it: tamper(stored(it)))
+    _, _, client = _upload(run, _vehicle(run), types=(MISSION,))
+    verdict = verify(client)
+    assert not verdict.ok and verdict.text == words

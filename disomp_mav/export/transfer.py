@@ -96,6 +96,11 @@ def verify(client: MissionClient) -> Verdict:
         for sent, got in list(zip(up.items, down.received))[skip:]:
             diff = same_item(sent, got, client.autopilot)
             if diff is not None:
-                return Verdict(False, f"{name} item {sent.seq}: the autopilot holds {diff}")
+                field = diff.split()[0]
+                route = field in ("seq", "frame", "command", "x", "y", "z", "mission_type")
+                usable = ("its copy is not the mission sent: do not fly it" if route else
+                          "its copy flies the same positions, but that parameter differs: check it before flying")
+                return Verdict(False, f"{name} item {sent.seq} (command {sent.command}): the autopilot holds {diff}; "
+                                      f"{usable}")
         said.append(f"{len(up.items) - skip} {name} items")
     return Verdict(True, "verified: " + ", ".join(said) + " read back as sent")
