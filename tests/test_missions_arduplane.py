@@ -247,3 +247,28 @@ def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(
     assert rc == 0, said.err.strip()          # ArduPlane holds it, and the verifier knows how
     assert "verified" in said.out
     assert ours.ok, ours.text                 # and our vehicle takes it the same way
+
+
+def _plan_items(items):
+    import json
+
+    return json.dumps({
+        "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+        "mission": {"version": 2, "firmwareType": 3, "vehicleType": 1, "cruiseSpeed": 25, "hoverSpeed": 5,
+                    "plannedHomePosition": [-35.2568, 149.2544, 584], "items": items},
+        "geoFence": {"version": 2, "circles": [], "polygons": []}, "rallyPoints": {"version": 2, "points": []}})
+
+
+@pytest.mark.parametrize("items, words", [
+    ([{"type": "SimpleItem", "command": 16, "frame": 10, "doJumpId": 1, "autoContinue": True, "AltitudeMode": 2,
+       "params": [0, 0, 0, None, -35.2560, 149.2544, None]}],
+     "mission.items[0].params[6]: no altitude (QGroundControl leaves a terrain-following item's altitude empty"),
+    ([{"type": "ComplexItem", "complexItemType": "survey", "version": 5}],
+     'mission.items[0]: a QGroundControl "survey" complex item is not supported (QGroundControl expands it'),
+])
+def test_qgc_items_only_qgroundcontrol_can_resolve_are_refused_saying_why(items, words, tmp_path, capsys):
+    f = tmp_path / "m.plan"
+    f.write_text(_plan_items(items))
+    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err

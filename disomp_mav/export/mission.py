@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..geodesy import LocalFrame
+from ..mavlink.ardupilot_store import LOCATION_COMMANDS
 from ..inputs import InputError, read_bounded
 from .run_dir import RunData
 from .thin import Thinned, thin_path
@@ -402,6 +403,11 @@ def parse_plan(text: str, source: str) -> Mission:
         if not isinstance(raw, dict):
             raise MissionFileError(f"{source}: {where}: expected an object")
         kind = raw.get("type")
+        if kind == "ComplexItem":
+            sub = raw.get("complexItemType")
+            raise MissionFileError(f"{source}: {where}: a QGroundControl {json.dumps(sub)[:30]} complex item is not "
+                                   "supported (QGroundControl expands it into waypoints when it uploads): upload this "
+                                   "plan from QGroundControl, or save its items from there after an upload")
         if kind != "SimpleItem":
             raise MissionFileError(f"{source}: {where}.type: only SimpleItem is supported, got {json.dumps(kind)[:40]}")
         cmd = _get(raw, "command", f"{where}.", int, source)
@@ -410,6 +416,10 @@ def parse_plan(text: str, source: str) -> Mission:
         params = _get(raw, "params", f"{where}.", list, source)
         if len(params) != 7:
             raise MissionFileError(f"{source}: {where}.params: expected 7 values, got {len(params)}")
+        if params[6] is None and cmd in LOCATION_COMMANDS:
+            raise MissionFileError(f"{source}: {where}.params[6]: no altitude (QGroundControl leaves a terrain-following "
+                                   "item's altitude empty and computes it from terrain data when it uploads): give the "
+                                   "altitude, or upload this plan from QGroundControl")
         vals = [_number(v, f"{where}.params[{n}]", source, nan_ok=True) for n, v in enumerate(params)]
         it = Item(cmd, frame, *vals[:4], *(0.0 if math.isnan(v) else v for v in vals[4:6]), vals[6], ac)
         _check_item(it, f"{source}: {where}")
