@@ -336,7 +336,7 @@ def test_plan_runs_the_planner_and_writes_the_run_and_every_uavs_missions(tmp_pa
     ('{"fileType": "Plan", "version": 1}', "mission: missing"),
     ('{"fileType": "Mission", "version": 1}', 'fileType: expected "Plan", got "Mission"'),
     ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": '
-     '[{"type": "ComplexItem"}]}}', "mission.items[0].type: only SimpleItem is supported"),
+     '[{"type": "ComplexItem"}]}}', "mission.items[0]: a QGroundControl null complex item is not supported"),
     ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": '
      '[{"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": true, "params": [0, 0, 0]}]}}',
      "mission.items[0].params: expected 7 values, got 3"),
