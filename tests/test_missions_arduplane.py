@@ -13,7 +13,7 @@ from disomp_mav.export.transfer import raw_items
 from disomp_mav.kinematic import simulate
 from disomp_mav.mavlink.ardupilot_store import ardupilot_stored
 from disomp_mav.mavlink.mission import MissionItem
-from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION
+from disomp_mav.mavlink.mission_client import ARDUPILOT, FENCE, MISSION, RALLY
 from disomp_mav.outputs import write_run
 from disomp_mav.scenario import BUILTIN_NAMES, load_scenario
 from sim_bridge.cli import main as cli
@@ -218,7 +218,8 @@ def _ours(path):
     from vehicles.vehicle import Vehicle
 
     mission = read_mission(path)
-    lat, lon, alt = mission.home
+    pos = mission.home or (mission.fence or mission.rally)[0]
+    lat, lon, alt = (pos.lat_deg, pos.lon_deg, 100.0) if not isinstance(pos, tuple) else pos
     face = VehicleMavlink(Vehicle.air_start(1, "disomp_uav", lat, lon, alt, heading_deg=0.0))
     client = MissionClient()
     client.start([])
@@ -229,7 +230,8 @@ def _ours(path):
         for frame in face.poll(now):
             client.receive("mavlink", frame, now)
         now += 0.05
-    client.start(upload_jobs(raw_items(mission, client.autopilot), (MISSION,)), now)
+    types = {"fence": (FENCE,), "rally": (RALLY,)}.get(mission.source, (MISSION,))
+    client.start(upload_jobs(raw_items(mission, client.autopilot), types), now)
     while not client.done and now < 300.0:
         for out in client.poll(now):
             face.receive(out.data, now)
@@ -269,6 +271,34 @@ def _plan_items(items):
 def test_qgc_items_only_qgroundcontrol_can_resolve_are_refused_saying_why(items, words, tmp_path, capsys):
     f = tmp_path / "m.plan"
     f.write_text(_plan_items(items))
+    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err
+
+
+def test_mavproxys_rally_list_uploads_to_arduplane_verified(arduplane, tmp_path, capsys):
+    """A rally list as pymavlink's MAVRallyLoader saves it (MAVProxy's ``rally save``)."""
+    from pymavlink import mavwp
+
+    loader = mavwp.MAVRallyLoader(1, 1)
+    for k, (lat, lon) in enumerate(((-35.2570, 149.2550), (-35.2580, 149.2560))):
+        loader.create_and_append_rally_point(lat * 1e7, lon * 1e7, 90 + 10 * k, 0, 0, 0)
+    f = tmp_path / "rally.txt"
+    loader.save(str(f))
+    assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
+    assert "verified: 2 rally items read back as sent" in capsys.readouterr().out
+    assert _ours(f).ok
+
+
+@pytest.mark.parametrize("text, words", [
+    ("RALLY -35.25 149.25 90 30 0 0\n", "line 1: break_alt 30, land_dir 0, flags 0: the mission protocol carries only"),
+    ("RALLY -35.25 nan 90 0 0 0\n", "line 1: longitude 'nan' is not a finite number"),
+    ("-35.25 149.25\n-35.26 149.25\n", "a fence list needs a return point and at least 3 vertices, got 2 points"),
+    ("-35.25 149.25\n-35.26 x\n", "line 2: longitude 'x' is not a number"),
+])
+def test_a_bad_fence_or_rally_list_is_refused_in_one_line(text, words, tmp_path, capsys):
+    f = tmp_path / "list.txt"
+    f.write_text(text)
     assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err

@@ -122,7 +122,7 @@ class Mission:
     rally: list[Item] = field(default_factory=list)
     firmware: str = "ardupilot"
     cruise_speed_mps: float | None = None
-    source: str | None = None   # "wpl" or "plan" when read from a file: a .plan carries fence and rally too
+    source: str | None = None   # "wpl", "plan", "fence" or "rally" when read from a file: what it carries
 
 
 @dataclass(frozen=True)
@@ -489,12 +489,96 @@ def read_plan(path: str | Path) -> Mission:
     return parse_plan(_read_text(path), str(path))
 
 
+def _finite(text: str, what: str, where: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise MissionFileError(f"{where}: {what} {text[:20]!r} is not a number") from None
+    if not math.isfinite(v):
+        raise MissionFileError(f"{where}: {what} {text[:20]!r} is not a finite number")
+    return v
+
+
+def _data_lines(text: str):
+    for n, line in enumerate(text.splitlines(), start=1):
+        if line.strip() and not line.lstrip().startswith("#"):
+            yield n, line.split()
+
+
+def parse_fence_list(text: str, source: str) -> list[Item]:
+    """MAVProxy's fence list (``fence save``, pymavlink's MAVFenceLoader): one ``lat lon`` per
+    line, the return point first, then the polygon's vertices with the first one again at the
+    end. As the mission protocol carries it: a return point (5000) and an inclusion polygon
+    (5001) of the vertices, the closing repeat dropped."""
+    pts = []
+    for n, cols in _data_lines(text):
+        where = f"{source}: line {n}"
+        if len(cols) != 2:
+            raise MissionFileError(f"{where}: expected 'lat lon', got {len(cols)} columns")
+        lat, lon = (_finite(c, w, where) for c, w in zip(cols, ("latitude", "longitude")))
+        if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
+            raise MissionFileError(f"{where}: {lat:g}, {lon:g} is not a position")
+        pts.append((lat, lon))
+    vertices = pts[1:]
+    if len(vertices) > 1 and vertices[-1] == vertices[0]:
+        vertices = vertices[:-1]
+    if len(vertices) < 3:
+        raise MissionFileError(f"{source}: a fence list needs a return point and at least 3 vertices, got "
+                               f"{len(pts)} points")
+    ret = Item(CMD.FENCE_RETURN_POINT, FRAME.GLOBAL, lat_deg=pts[0][0], lon_deg=pts[0][1], autocontinue=False,
+               mission_type=FENCE)
+    return [ret] + [Item(CMD.FENCE_POLYGON_INCLUSION, FRAME.GLOBAL, float(len(vertices)), lat_deg=lat, lon_deg=lon,
+                         autocontinue=False, mission_type=FENCE) for lat, lon in vertices]
+
+
+def parse_rally_list(text: str, source: str) -> list[Item]:
+    """MAVProxy's rally list (``rally save``, pymavlink's MAVRallyLoader): ``RALLY lat lon alt
+    break_alt land_dir flags`` per line, altitudes above home. The mission protocol carries a
+    rally point's position and altitude only: a line with a break altitude, landing direction or
+    flags is refused rather than sent without them."""
+    items = []
+    for n, cols in _data_lines(text):
+        where = f"{source}: line {n}"
+        if len(cols) != 7 or cols[0].upper() != "RALLY":
+            raise MissionFileError(f"{where}: expected 'RALLY lat lon alt break_alt land_dir flags'")
+        lat, lon, alt, brk, land, flags = (_finite(c, w, where) for c, w in
+                                           zip(cols[1:], ("latitude", "longitude", "alt", "break_alt", "land_dir", "flags")))
+        if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
+            raise MissionFileError(f"{where}: {lat:g}, {lon:g} is not a position")
+        if brk or land or flags:
+            raise MissionFileError(f"{where}: break_alt {brk:g}, land_dir {land:g}, flags {flags:g}: the mission "
+                                   "protocol carries only a rally point's position and altitude; set them to 0 "
+                                   "to upload it, or load the file with MAVProxy's rally module")
+        items.append(Item(CMD.RALLY_POINT, FRAME.GLOBAL_RELATIVE_ALT, lat_deg=lat, lon_deg=lon, alt_m=alt,
+                          autocontinue=False, mission_type=RALLY))
+    if not items:
+        raise MissionFileError(f"{source}: no rally points")
+    return items
+
+
+def _list_kind(text: str) -> str | None:
+    """'rally' or 'fence' for MAVProxy's list files (no header), else None."""
+    first = next((cols for _, cols in _data_lines(text)), None)
+    if first is None:
+        return None
+    if first[0].upper() == "RALLY":
+        return "rally"
+    if len(first) == 2:
+        return "fence"
+    return None
+
+
 def read_mission(path: str | Path) -> Mission:
-    """A WPL (``.txt``, ``.waypoints``, ``.wpl``, or any file starting with the header) or
-    ``.plan`` file, by its content."""
+    """A WPL (``.txt``, ``.waypoints``, ``.wpl``, or any file starting with the header),
+    ``.plan`` file, or MAVProxy's fence or rally list, by its content."""
     text = _read_text(path)
     if text.lstrip().startswith("{"):
         return parse_plan(text, str(path))
+    kind = _list_kind(text) if not text.lstrip().startswith("QGC WPL") else None
+    if kind == "fence":
+        return Mission(None, [], parse_fence_list(text, str(path)), source="fence")
+    if kind == "rally":
+        return Mission(None, [], rally=parse_rally_list(text, str(path)), source="rally")
     home, items = parse_wpl(text, str(path))
     return Mission(home, items, source="wpl")
 

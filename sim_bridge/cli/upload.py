@@ -79,7 +79,7 @@ def main_upload(args) -> int:
         mission = read_mission(args.file)
     except MissionFileError as exc:
         raise UserError(str(exc)) from None
-    types = (MISSION, FENCE, RALLY) if mission.source == "plan" else (MISSION,)
+    types = {"plan": (MISSION, FENCE, RALLY), "fence": (FENCE,), "rally": (RALLY,)}.get(mission.source, (MISSION,))
     client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
     try:
         client.start(upload_jobs(raw_items(mission, client.autopilot), types), time.monotonic())
