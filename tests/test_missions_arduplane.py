@@ -302,3 +302,14 @@ def test_a_bad_fence_or_rally_list_is_refused_in_one_line(text, words, tmp_path,
     assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err
+
+
+def test_a_downloaded_plan_says_the_speed_the_autopilot_holds(runs, arduplane, tmp_path, capsys):
+    import json
+
+    f = tmp_path / "m.plan"
+    assert cli(["export", str(runs["paper", "disomp+"]), "--uav", "1", "--speed-mps", "23", "--out", str(f)]) == 0
+    assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
+    back = tmp_path / "back.plan"
+    assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0
+    assert json.loads(back.read_text())["mission"]["cruiseSpeed"] == 23.0

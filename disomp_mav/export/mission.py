@@ -330,7 +330,7 @@ def plan_dict(mission: Mission) -> dict:
             "version": 2,
             "firmwareType": _FIRMWARE[mission.firmware],
             "vehicleType": _FIXED_WING,
-            "cruiseSpeed": mission.cruise_speed_mps or 15.0,
+            "cruiseSpeed": _cruise_speed(mission),
             "hoverSpeed": 5.0,
             "globalPlanAltitudeMode": 1,
             "plannedHomePosition": list(home),
@@ -474,6 +474,17 @@ def parse_plan(text: str, source: str) -> Mission:
     cruise = mission.get("cruiseSpeed")
     return Mission(home, items, fence, rally, firmware, float(cruise) if isinstance(cruise, (int, float))
                    and not isinstance(cruise, bool) else None, source="plan")
+
+
+def _cruise_speed(mission: Mission) -> float:
+    """The mission's airspeed: the one it was made for, else its first DO_CHANGE_SPEED of an
+    airspeed (what a downloaded mission holds), else QGroundControl's default, 15 m/s."""
+    if mission.cruise_speed_mps:
+        return mission.cruise_speed_mps
+    for it in mission.items:
+        if it.command == CMD.DO_CHANGE_SPEED and it.param1 == 0.0 and it.param2 > 0:  # speed type 0: airspeed
+            return it.param2
+    return 15.0
 
 
 def _rally_json(rally: list[Item]) -> dict:
