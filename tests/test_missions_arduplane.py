@@ -150,17 +150,23 @@ def test_a_mission_refused_midway_names_the_item_and_is_cleared_unless_kept(ardu
             link.close()
         return c.jobs[0].received
 
+    earlier = tmp_path / "earlier.waypoints"
+    earlier.write_text(PACKED_WPL)  # 9 items: ArduPlane writes the new items over these
+    assert cli(["upload", str(earlier), "--connect", arduplane.url]) == 0
     f = tmp_path / "spline.waypoints"
     f.write_text(SPLINE_WPL)
     assert cli(["upload", str(f), "--connect", arduplane.url, "--keep-partial"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == (f"disomp: error: {f}: mission item 3 (command 82) refused: MAV_MISSION_UNSUPPORTED; the autopilot "
-                   "holds 2 of the 4 mission items sent (--keep-partial): the upload is not done")
-    assert [it.command for it in held()] == [16, 16, 16]  # home and items 1-2
+    assert err.startswith(f"disomp: error: {f}: mission item 3 (command 82) refused: MAV_MISSION_UNSUPPORTED; the "
+                          "autopilot holds ")
+    assert ": the first 2 of the 4 sent" in err and err.endswith("(--keep-partial): the upload is not done")
+    kept = held()
+    assert [it.command for it in kept[:3]] == [16, 16, 16]  # home and this upload's items 1-2
+    assert [it.command for it in kept[3:]] == [int(r.split()[3]) for r in PACKED_WPL.splitlines()[4:4 + len(kept) - 3]]
     assert cli(["upload", str(f), "--connect", arduplane.url]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith("it held 2 of the 4 mission items sent: cleared, so that none of it is flown "
-                        "(--keep-partial keeps them); the upload is not done")
+    assert ": the first 2 of the 4 sent" in err
+    assert err.endswith(": cleared, so that none of it is flown (--keep-partial keeps them); the upload is not done")
     assert len(held()) <= 1  # nothing but, perhaps, home
 
 

@@ -161,15 +161,17 @@ def _mission(**last):
     (dict(command=31337), M.MAV_MISSION_UNSUPPORTED),
     (dict(frame=M.MAV_FRAME_BODY_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
 ])
-def test_a_bad_mission_item_ends_the_upload_with_its_error_and_keeps_the_items_before_it(gcs, last, result):
-    """As ArduPlane 4.8 does (measured: a mission refused at item 3 leaves items 1-2 held)."""
+def test_a_bad_mission_item_ends_the_upload_and_the_items_before_it_are_written_over_the_old_ones(gcs, last, result):
+    """As ArduPlane 4.8 does (measured: refused at item 3 of 4, it holds the new items 1-2 and,
+    after them, its earlier mission's items up to the count)."""
     v = gcs.face.vehicle
     assert _upload(gcs, [_wp(0, *HOME)] + [_wp(k, HOME[0] + 0.002 * k, HOME[1], 90.0) for k in (1, 2, 3)]) == \
         M.MAV_MISSION_ACCEPTED
     assert len(v.missions[MISSION]) == 4
     assert _upload(gcs, _mission(**last)) == result
     held = v.missions[MISSION]
-    assert len(held) == 2 and held[1].x == int((HOME[0] + 0.005) * 1e7)  # home and item 1: the items before the bad one
+    # home, the new item 1, then the earlier item 2 (ArduPlane writes over its list, up to the count of 3)
+    assert [h.x for h in held[1:]] == [int((HOME[0] + 0.005) * 1e7), int((HOME[0] + 0.004) * 1e7)]
     gcs.poll(5.0)
     assert gcs.replies("MISSION_REQUEST_INT", dt=2.0) == []  # the upload is over: no re-requests
 

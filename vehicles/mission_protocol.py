@@ -6,8 +6,9 @@ another client uploads), then MISSION_REQUEST_INT for each item, re-sent after 1
 answer; the upload is cancelled after 8 s without an item. An item of the wrong sequence
 number gets MAV_MISSION_INVALID_SEQUENCE and the upload goes on; an item that fails its
 checks (:mod:`vehicles.limits`) ends the upload with its MAV_MISSION_RESULT, and the vehicle
-then holds the items before it, as ArduPlane does (it writes items as they arrive: measured on
-4.8). An upload cut off midway (no item for 8 s) leaves the list it had.
+then holds what ArduPlane holds (measured on 4.8: it writes items as they arrive over its
+earlier list): the items before the refused one, then the earlier list's items after them, up
+to the count announced. An upload cut off midway (no item for 8 s) leaves the list it had.
 
 Download: a mission always starts with home (item 0, frame GLOBAL, altitude AMSL), and items
 come back as ArduPlane stores them (:func:`disomp_mav.mavlink.ardupilot_store.ardupilot_stored`:
@@ -139,10 +140,11 @@ class MissionProtocol:
         if peer != up.peer:
             return self._mission_ack(peer, M.MAV_MISSION_DENIED, item.mission_type)
         result = self._check_item(item)
-        if result != M.MAV_MISSION_ACCEPTED:  # the upload ends; as ArduPilot, the items before it are held
-            self._upload = None
+        if result != M.MAV_MISSION_ACCEPTED:  # the upload ends, and the vehicle holds what ArduPlane would:
+            self._upload = None             # the items written so far over its earlier list, up to the count
             if up.items:
-                self.vehicle.set_mission(up.mission_type, up.items)
+                old = self.vehicle.missions[up.mission_type]
+                self.vehicle.set_mission(up.mission_type, up.items + list(old[len(up.items):up.count]))
             return self._mission_ack(peer, result, item.mission_type)
         up.items.append(ardupilot_stored(item))
         up.received_s = now_s

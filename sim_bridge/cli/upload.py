@@ -102,7 +102,7 @@ def _after_refusal(args, client, job) -> str:
     """What the autopilot holds of a list it refused midway (ArduPilot keeps the items it took),
     and, unless --keep-partial, that list cleared: said in words for the one-line error."""
     from disomp_mav.mavlink.links import open_link
-    from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION, Job, MissionClient
+    from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION, Job, MissionClient, same_item
 
     kind = {0: "mission", 1: "fence", 2: "rally"}[job.mission_type]
     home = 1 if job.mission_type == MISSION and client.autopilot == ARDUPILOT else 0
@@ -119,12 +119,21 @@ def _after_refusal(args, client, job) -> str:
         link.close()
     if not jobs[0].done or jobs[0].error:
         return f"what the autopilot holds of the {kind} now is not known: the upload is not done"
-    held = max(0, len(jobs[0].received) - home)
+    got = jobs[0].received[home:]
+    held = len(got)
+    ours = 0  # how many of the held items, from the first, are this upload's
+    for s_it, g_it in zip(job.items[home:], got):
+        if same_item(s_it, g_it, client.autopilot) is not None:
+            break
+        ours += 1
+    # ArduPilot writes items as they arrive over its earlier list: past them it may hold that list's items
+    what = f"{held} {kind} items: the first {ours} of the {sent} sent" + (
+        f", then {held - ours} of its earlier {kind}" if held > ours else "")
     if args.keep_partial:
-        return f"the autopilot holds {held} of the {sent} {kind} items sent (--keep-partial): the upload is not done"
+        return f"the autopilot holds {what} (--keep-partial): the upload is not done"
     if all(j.done and not j.error for j in jobs) and len(jobs[2].received) <= home:  # ArduPilot: 0 items, not even home
-        return (f"it held {held} of the {sent} {kind} items sent: cleared, so that none of it is flown "
-                f"(--keep-partial keeps them); the upload is not done")
+        return (f"it held {what}: cleared, so that none of it is flown (--keep-partial keeps them); "
+                f"the upload is not done")
     why = next((j.error for j in jobs if j.error), None) or "it still holds items"
     return f"it held {held} of the {sent} {kind} items sent and could not be cleared ({why}): the upload is not done"
 
