@@ -123,6 +123,7 @@ class ArduPlaneProcess:
     log: Path = field(init=False)
 
     def __post_init__(self):
+        self.workdir = Path(self.workdir).resolve()  # it runs there: every path it is given must not depend on it
         self.log = self.workdir / "arduplane.log"
         self.name = self.name or f"UAV {self.sysid}"
 
@@ -130,7 +131,7 @@ class ArduPlaneProcess:
         lat, lon, alt, hdg = self.home
         model = "JSON:127.0.0.1" if self.model == "JSON" else self.model
         a = [str(self.binary), "--model", model, "--speedup", f"{self.speedup:g}", "-w",
-             "--defaults", ",".join(str(p) for p in self.defaults), "--sim-address=127.0.0.1",
+             "--defaults", ",".join(str(Path(p).resolve()) for p in self.defaults), "--sim-address=127.0.0.1",
              "--home", f"{lat:.8f},{lon:.8f},{alt:.2f},{hdg:.1f}", "--sysid", str(self.sysid), "-I", str(self.instance)]
         for n in range(3):  # SERIAL0-2 are TCP servers on every interface unless told otherwise
             port = self.serial[n] if n < len(self.serial) else None

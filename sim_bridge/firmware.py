@@ -89,7 +89,7 @@ class FirmwareUav:
         self._hold_ap = Autopilot(self.fdm.airframe, roll_limit_deg=plan.roll_limit_deg)
         self.frame_ticks = config.frame_ticks
         self.physics = JsonPhysics(self.fdm, hold=self._hold, substeps=config.frame_ticks)
-        self.dir = config.workdir / f"uav{self.uav}"
+        self.dir = Path(config.workdir).resolve() / f"uav{self.uav}"
         self._phys_sock: socket.socket | None = None
         self.link: UdpLink | None = None
         self._peer = None
@@ -98,6 +98,7 @@ class FirmwareUav:
         self.params = {"SIM_RATE_HZ": round(1.0 / (tick * config.frame_ticks)), "ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 3),
                        "AIRSPEED_CRUISE": plan.airspeed_mps, **plan.vehicle_params}
         self.proc: ArduPlaneProcess | None = None
+        self._wait_s = FRAME_WALL_S
         self._instance = instance
         self.attached = False        # its MAVLink is on the router
         self.on = False              # started and answering
@@ -152,7 +153,8 @@ class FirmwareUav:
         if self.physics.waiting:
             return
         sock = self._phys_sock
-        t_end = time.monotonic() + (FIRST_FRAME_WALL_S if first else FRAME_WALL_S)
+        self._wait_s = FIRST_FRAME_WALL_S if first else FRAME_WALL_S
+        t_end = time.monotonic() + self._wait_s
         sock.settimeout(0.25)
         got = False
         while not got:
@@ -172,8 +174,8 @@ class FirmwareUav:
             got = self.physics.stats.resent == resent
 
     def _lost_words(self) -> str:
-        how = self.proc.ended() if not self.proc.running else f"silent for {FRAME_WALL_S:g} s"
-        last = self.proc.last_words() if not self.proc.running and not self.proc.killed else ""
+        how = self.proc.ended() if not self.proc.running else f"silent for {self._wait_s:g} s"
+        last = "" if self.proc.killed else self.proc.last_words()
         return (f"UAV {self.uav}: ArduPlane stopped answering ({how})"
                 + (f"; it last said: {last}" if last else "") + f" (log: {self.proc.log})")
 

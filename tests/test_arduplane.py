@@ -378,3 +378,11 @@ def _read(path):
         return path.read_text(errors="replace")
     except OSError:
         return ""
+
+
+def test_a_relative_output_folder_works_too(arduplane_binary, tmp_path, monkeypatch, capsys):
+    """ArduPlane runs in its own folder, so every path it is given is made absolute first."""
+    monkeypatch.chdir(tmp_path)
+    assert cli(["sitl", "--autopilot", "arduplane", "--arduplane", str(arduplane_binary), "--steps", "3",
+                "--out", "runs/rel", "--no-plot", "--quiet"]) == 0
+    assert json.loads((tmp_path / "runs" / "rel" / "summary.json").read_text())["steps"] == 3
