@@ -170,17 +170,19 @@ def test_a_mission_refused_midway_names_the_item_and_is_cleared_unless_kept(ardu
     assert len(held()) <= 1  # nothing but, perhaps, home
 
 
-def _plan(rally_points, circles=()):
+def _plan(rally_points=(), circles=(), items=None, rally_version=3):
+    """A QGroundControl .plan: one waypoint unless ``items``, and the fence and rally given."""
     import json
 
+    if items is None:
+        items = [{"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 1, "autoContinue": True,
+                  "params": [0, 0, 0, None, -35.2560, 149.2544, 100]}]
     return json.dumps({
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
         "mission": {"version": 2, "firmwareType": 3, "vehicleType": 1, "cruiseSpeed": 25, "hoverSpeed": 5,
-                    "plannedHomePosition": [-35.2568, 149.2544, 584],
-                    "items": [{"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 1, "autoContinue": True,
-                               "params": [0, 0, 0, None, -35.2560, 149.2544, 100]}]},
+                    "plannedHomePosition": [-35.2568, 149.2544, 584], "items": items},
         "geoFence": {"version": 2, "circles": list(circles), "polygons": []},
-        "rallyPoints": {"version": 3, "points": rally_points}})
+        "rallyPoints": {"version": rally_version, "points": list(rally_points)}})
 
 
 def test_a_rally_point_keeps_its_frame_amsl_stays_amsl(arduplane, tmp_path, capsys):
@@ -257,16 +259,6 @@ def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(
     assert ours.ok, ours.text                 # and our vehicle takes it the same way
 
 
-def _plan_items(items):
-    import json
-
-    return json.dumps({
-        "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
-        "mission": {"version": 2, "firmwareType": 3, "vehicleType": 1, "cruiseSpeed": 25, "hoverSpeed": 5,
-                    "plannedHomePosition": [-35.2568, 149.2544, 584], "items": items},
-        "geoFence": {"version": 2, "circles": [], "polygons": []}, "rallyPoints": {"version": 2, "points": []}})
-
-
 @pytest.mark.parametrize("items, words", [
     ([{"type": "SimpleItem", "command": 16, "frame": 10, "doJumpId": 1, "autoContinue": True, "AltitudeMode": 2,
        "params": [0, 0, 0, None, -35.2560, 149.2544, None]}],
@@ -276,7 +268,7 @@ def _plan_items(items):
 ])
 def test_qgc_items_only_qgroundcontrol_can_resolve_are_refused_saying_why(items, words, tmp_path, capsys):
     f = tmp_path / "m.plan"
-    f.write_text(_plan_items(items))
+    f.write_text(_plan(items=items, rally_version=2))
     assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err
