@@ -207,11 +207,7 @@ def test_a_rally_point_keeps_its_frame_amsl_stays_amsl(arduplane, tmp_path, caps
                          "homeCentered": True}]), "geoFence.circles[0].homeCentered: a circle centred on the vehicle's home"),
 ])
 def test_plan_fields_we_cannot_honour_are_refused_in_one_line(doc, words, tmp_path, capsys):
-    f = tmp_path / "m.plan"
-    f.write_text(doc)
-    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert words in err and "\n" not in err
+    _refused_in_one_line(tmp_path / "m.plan", doc, words, capsys)
 
 
 CORPUS = sorted((Path(__file__).parent / "fixtures" / "missions").glob("*.txt"))
@@ -267,11 +263,7 @@ def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(
      'mission.items[0]: a QGroundControl "survey" complex item is not supported (QGroundControl expands it'),
 ])
 def test_qgc_items_only_qgroundcontrol_can_resolve_are_refused_saying_why(items, words, tmp_path, capsys):
-    f = tmp_path / "m.plan"
-    f.write_text(_plan(items=items, rally_version=2))
-    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert words in err and "\n" not in err
+    _refused_in_one_line(tmp_path / "m.plan", _plan(items=items, rally_version=2), words, capsys)
 
 
 def test_mavproxys_rally_list_uploads_to_arduplane_verified(arduplane, tmp_path, capsys):
@@ -295,11 +287,7 @@ def test_mavproxys_rally_list_uploads_to_arduplane_verified(arduplane, tmp_path,
     ("-35.25 149.25\n-35.26 x\n", "line 2: longitude 'x' is not a number"),
 ])
 def test_a_bad_fence_or_rally_list_is_refused_in_one_line(text, words, tmp_path, capsys):
-    f = tmp_path / "list.txt"
-    f.write_text(text)
-    assert cli(["upload", str(f), "--connect", "udpin:127.0.0.1:9"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert words in err and "\n" not in err
+    _refused_in_one_line(tmp_path / "list.txt", text, words, capsys)
 
 
 def test_a_downloaded_plan_says_the_speed_the_autopilot_holds(runs, arduplane, tmp_path, capsys):
@@ -311,3 +299,11 @@ def test_a_downloaded_plan_says_the_speed_the_autopilot_holds(runs, arduplane, t
     back = tmp_path / "back.plan"
     assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0
     assert json.loads(back.read_text())["mission"]["cruiseSpeed"] == 23.0
+
+
+def _refused_in_one_line(path, text, words, capsys):
+    """``text`` written to ``path`` and uploaded: refused before any link is used, in one line saying ``words``."""
+    path.write_text(text)
+    assert cli(["upload", str(path), "--connect", "udpin:127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err
