@@ -26,7 +26,6 @@ __all__ = [
     "latlon_ok",
     "alt_rel_ok",
     "as_int",
-    "params_ok",
 ]
 
 MIN_TARGET_ALT_REL_M = 10.0
@@ -54,14 +53,3 @@ def as_int(value: float, lo: int, hi: int) -> int | None:
     return int(value)
 
 
-# MAV_CMD -> which of params 1-4 may be NaN (bit k: param k + 1), as AP_Mission has it.
-_NAN_ALLOWED = {16: 1 << 3, 21: 1 << 3, 22: 1 << 3, 84: 1 << 3, 85: (1 << 2) | (1 << 3)}
-
-
-def params_ok(command: int, params: tuple[float, float, float, float]) -> int | None:
-    """The first of params 1-4 (1-based) that a mission item of ``command`` may not hold, or None."""
-    allowed = _NAN_ALLOWED.get(command, 0)
-    for k, p in enumerate(params):
-        if math.isinf(p) or (math.isnan(p) and not allowed & (1 << k)):
-            return k + 1
-    return None

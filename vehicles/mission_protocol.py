@@ -23,9 +23,9 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from disomp_mav.mavlink.ardupilot_store import ardupilot_stored
+from disomp_mav.mavlink.ardupilot_store import PLANE_MISSION_COMMANDS, ardupilot_stored, nan_refused
 
-from .limits import alt_rel_ok, params_ok
+from .limits import alt_rel_ok
 from .vehicle import _RELATIVE_FRAMES, FENCE, MISSION, RALLY, MissionItem
 
 __all__ = ["MissionProtocol", "CAPACITY", "UPLOAD_TIMEOUT_S", "UPLOAD_GIVE_UP_S"]
@@ -37,7 +37,7 @@ _ITEM_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_MISSION, M.MAV_FRAME_G
 # their positions are not checked. Fence vertices and circles (5001-5004) and rally points (5100) are.
 _NO_POSITION = frozenset(c for c in _MAV_CMDS if 93 <= c < 5000 or c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 # Items each list holds. A count above is refused with MAV_MISSION_NO_SPACE before any item is sent.
-CAPACITY = {MISSION: 700, FENCE: 84, RALLY: 10}
+CAPACITY = {MISSION: 655, FENCE: 84, RALLY: 10}  # mission: 655 with home, as ArduPlane 4.8 SITL (measured)
 LOCATION_ALT_MAX_M = 83000.0  # AP_Mission: an altitude is stored in 24 bits of centimetres
 UPLOAD_TIMEOUT_S = 1.0       # an item not received for this long is asked for again
 UPLOAD_GIVE_UP_S = 8.0       # and an upload that receives nothing for this long is cancelled (ArduPilot's figures)
@@ -106,11 +106,13 @@ class MissionProtocol:
         AMSL is a mission ArduPlane takes); a guided go-to's must be one the vehicle may fly to."""
         if item.command not in _MAV_CMDS:
             return M.MAV_MISSION_UNSUPPORTED
+        bad = nan_refused(item.command, (item.param1, item.param2, item.param3, item.param4))
+        if bad is not None:  # checked first, as AP_Mission does: a NaN in a command Plane lacks is INVALID_PARAMn
+            return getattr(M, f"MAV_MISSION_INVALID_PARAM{bad}")
+        if item.mission_type == MISSION and item.seq > 0 and item.command not in PLANE_MISSION_COMMANDS:
+            return M.MAV_MISSION_INVALID if item.command in (0, 1) else M.MAV_MISSION_UNSUPPORTED  # as Plane does
         if item.frame not in _ITEM_FRAMES:
             return M.MAV_MISSION_UNSUPPORTED_FRAME
-        bad = params_ok(item.command, (item.param1, item.param2, item.param3, item.param4))
-        if bad is not None:
-            return getattr(M, f"MAV_MISSION_INVALID_PARAM{bad}")
         if item.frame == M.MAV_FRAME_MISSION or item.command in _NO_POSITION:
             return M.MAV_MISSION_ACCEPTED  # no position: a DO command, or a NAV one flown where the vehicle is
         lat, lon = item.x / 1e7, item.y / 1e7
