@@ -132,7 +132,8 @@ def test_an_upload_the_vehicle_refuses_ends_with_its_reason(run):
                              (MISSION,)), _CLOCK[id(face)])
     _transfer(face, client, max_s=30.0)
     verdict = verify(client)
-    assert not verdict.ok and verdict.text == "mission upload refused: MAV_MISSION_NO_SPACE"
+    assert not verdict.ok and verdict.text == ("mission upload refused: MAV_MISSION_NO_SPACE: the autopilot has no room "
+                                               "for 801 mission items (it keeps its earlier mission): split the mission")
 
 
 def test_the_first_autopilot_heard_is_the_target_not_a_ground_station_or_a_companion():

@@ -199,6 +199,10 @@ class MissionClient:
                     job.refused_seq = self._asked
                     it = job.items[self._asked]
                     why = f"{_TYPES[job.mission_type]} item {it.seq} (command {it.command}) refused: {job.refusal}"
+                elif job.refusal == "MAV_MISSION_NO_SPACE":  # refused at the count: nothing was written
+                    kind = _TYPES[job.mission_type]
+                    why = (f"{kind} upload refused: {job.refusal}: the autopilot has no room for {len(job.items)} "
+                           f"{kind} items (it keeps its earlier {kind}): split the {kind}")
                 else:
                     why = f"{_TYPES[job.mission_type]} upload refused: {job.refusal}"
                 self._finish(job, why, now_s)

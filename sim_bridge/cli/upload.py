@@ -127,8 +127,11 @@ def _after_refusal(args, client, job) -> str:
             break
         ours += 1
     # ArduPilot writes items as they arrive over its earlier list: past them it may hold that list's items
-    what = f"{held} {kind} items: the first {ours} of the {sent} sent" + (
+    what = (f"{held} {kind} item{'' if held == 1 else 's'}: "
+            + (f"none of the {sent} sent" if ours == 0 else f"the first {ours} of the {sent} sent")) + (
         f", then {held - ours} of its earlier {kind}" if held > ours else "")
+    if held == 0:
+        return f"it holds no {kind} items now, none of the {sent} sent: the upload is not done"
     if args.keep_partial:
         return f"the autopilot holds {what} (--keep-partial): the upload is not done"
     if all(j.done and not j.error for j in jobs) and len(jobs[2].received) <= home:  # ArduPilot: 0 items, not even home
