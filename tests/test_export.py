@@ -333,15 +333,15 @@ def test_plan_runs_the_planner_and_writes_the_run_and_every_uavs_missions(tmp_pa
      "line 3: param1 is NaN"),
     ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t-95.3\t149.1\t584\t1\n", "line 2: latitude -95.3 is outside -90..90"),
     ("{not json", "not JSON: "),
-    ('{"fileType": "Plan", "version": 1}', "mission: missing"),
+    ('{"fileType": "Plan", "version": 1}', "no mission, fence or rally points: nothing to upload"),
     ('{"fileType": "Mission", "version": 1}', 'fileType: expected "Plan", got "Mission"'),
     ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": '
      '[{"type": "ComplexItem"}]}}', "mission.items[0]: a QGroundControl null complex item is not supported"),
     ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": '
      '[{"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": true, "params": [0, 0, 0]}]}}',
-     "mission.items[0].params: expected 7 values, got 3"),
-    ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": []}}',
-     "geoFence: missing"),
+     "mission.items[0].params: expected 7 values in all, got 3"),
+    ('{"fileType": "Plan", "version": 1, "mission": {"version": 2, "plannedHomePosition": [0, 0, 0], "items": []}, '
+     '"geoFence": []}', "geoFence: expected an object, got []"),
 ])
 def test_a_bad_mission_file_is_one_line_naming_the_file_and_the_line_or_key(tmp_path, text, says):
     path = tmp_path / ("bad.plan" if text.startswith("{") else "bad.waypoints")

@@ -2,6 +2,8 @@
 against what ArduPlane really stores (``disomp_mav.mavlink.ardupilot_store``). Needs the
 executable (``DISOMP_ARDUPLANE``; skipped, saying so, without it)."""
 
+import json
+import math
 from pathlib import Path
 
 import pytest
@@ -96,6 +98,90 @@ def test_the_model_packs_parameters_as_arduplane_does():
     assert land.param4 == 1.0
     loiter = ardupilot_stored(MissionItem(4, 3, 19, 0, 1, 30.9, 0.0, -80.0, 1.0, 1, 2, 100.0))
     assert (loiter.param1, loiter.param3, loiter.param4) == (30.0, -1.0, 1.0)
+
+
+COMMANDS = json.loads((Path(__file__).parent / "fixtures" / "ardupilot_commands.json").read_text())
+UNMODELLED = {42703}  # taken, compared as float32 (see ardupilot_store)
+
+
+def _probe_item(command: int, vector: str) -> MissionItem:
+    p1, p2, p3, p4, x, y, z = COMMANDS["sent"][vector]
+    return MissionItem(1, 2, command, 0, 1, p1, p2, p3, p4, x, y, z)
+
+
+def _held_as_list(h: MissionItem) -> list:
+    return [h.frame, h.command, h.param1, h.param2, h.param3, h.param4, h.x, h.y, h.z]
+
+
+def _same_held(model: MissionItem, held: list) -> bool:
+    got = _held_as_list(model)
+    return got[:2] == held[:2] and got[6:8] == held[6:8] and all(
+        a == pytest.approx(b, rel=1e-6, abs=1e-6) or (math.isinf(a) and a == b) for a, b in zip(got[2:6] + got[8:], held[2:6] + held[8:]))
+
+
+def test_the_model_holds_every_command_as_arduplane_was_measured_to():
+    """Every command of the dialect, as ArduPlane 4.8 took or refused it and gave it back
+    (recorded in ``fixtures/ardupilot_commands.json`` by the live test below)."""
+    from disomp_mav.mavlink.ardupilot_store import PLANE_MISSION_COMMANDS
+
+    taken = {int(c) for c, r in COMMANDS["commands"].items() if r["a"][0] == 0}
+    assert taken == set(PLANE_MISSION_COMMANDS)
+    for c, r in COMMANDS["commands"].items():
+        for vector in ("a", "b"):
+            result, held = r[vector]
+            if held is None or int(c) in UNMODELLED:
+                continue
+            model = ardupilot_stored(_probe_item(int(c), vector))
+            assert _same_held(model, held), (c, vector, _held_as_list(model), held)
+
+
+def test_every_command_arduplane_takes_is_held_as_the_model_says(arduplane):
+    """The same two items of every command, sent to the running ArduPlane now: taken or
+    refused as recorded, and held as the model says."""
+    from pymavlink import mavutil
+
+    link = mavutil.mavlink_connection(arduplane.url, source_system=255, source_component=190)
+    try:
+        assert link.wait_heartbeat(timeout=20) is not None
+        for c, r in COMMANDS["commands"].items():
+            for vector in ("a", "b"):
+                result, held = _send_one(link, _probe_item(int(c), vector))
+                assert result == r[vector][0], (c, vector, result)
+                if held is not None and int(c) not in UNMODELLED:
+                    assert _same_held(ardupilot_stored(_probe_item(int(c), vector)), held), (c, vector, held)
+    finally:
+        link.close()
+
+
+def _send_one(link, item: MissionItem, timeout_s: float = 5.0):
+    """Upload home and ``item`` by the mission protocol: (the MAV_MISSION_RESULT, the item as
+    downloaded back, or None when refused)."""
+    import time
+
+    link.mav.mission_count_send(1, 1, 2, 0)
+    end, result = time.monotonic() + timeout_s, None
+    while result is None and time.monotonic() < end:
+        m = link.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
+        if m is None:
+            continue
+        if m.get_type() == "MISSION_ACK":
+            result = m.type
+        elif m.seq == 0:
+            link.mav.mission_item_int_send(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, -352500000, 1492500000, 584, 0)
+        else:
+            link.mav.mission_item_int_send(1, 1, 1, item.frame, item.command, 0, 1, item.param1, item.param2,
+                                           item.param3, item.param4, item.x, item.y, item.z, 0)
+    assert result is not None, f"no MISSION_ACK for command {item.command} within {timeout_s} s"
+    if result != 0:
+        return result, None
+    link.mav.mission_request_list_send(1, 1, 0)
+    count = link.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+    assert count is not None and count.count == 2
+    link.mav.mission_request_int_send(1, 1, 1, 0)
+    back = link.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=3)
+    link.mav.mission_ack_send(1, 1, 0, 0)
+    assert back is not None
+    return result, [back.frame, back.command, back.param1, back.param2, back.param3, back.param4, back.x, back.y, back.z]
 
 
 PACKED_WPL = """QGC WPL 110
@@ -210,7 +296,23 @@ def test_plan_fields_we_cannot_honour_are_refused_in_one_line(doc, words, tmp_pa
     _refused_in_one_line(tmp_path / "m.plan", doc, words, capsys)
 
 
-CORPUS = sorted((Path(__file__).parent / "fixtures" / "missions").glob("*.txt"))
+CORPUS_DIR = Path(__file__).parent / "fixtures" / "missions"
+CORPUS = sorted(p for p in CORPUS_DIR.iterdir() if p.name != "README.md")
+# What becomes of each file: None, verified; else the words of its one-line refusal, by us before
+# anything is sent (the file's own problem) or by the autopilot (then the same from ours)
+OUTCOME = {
+    "ArduPilotSITL-ArduPlane.plan": "mission.items[3].params[6]: no altitude (QGroundControl computes this item's altitude from terrain data",
+    "TerrainTest-ArduCopter.plan": "mission.items[5].params[6]: no altitude (QGroundControl computes",
+    "qgroundcontrol_sample_with_structured_scan.plan": 'mission.items[1]: a QGroundControl "StructureScan" complex item is not supported',
+    "qgroundcontrol_sample_with_survey_missing_items.plan": "mission.items[1].TransectStyleComplexItem.Items: this survey keeps no items",
+    "qgroundcontrol_sample_with_survey_wrong_version.plan": "mission.items[1].version: a survey of version 9; QGroundControl reads versions 4, 5",
+    "qgroundcontrol_sample_without_mission.plan": "no mission, fence or rally points: nothing to upload",
+    "qgroundcontrol_sample_wrong_mission_version.plan": "mission.version: expected 2, got 7",
+    "qgroundcontrol_sample_wrong_overall_version.plan": "version: expected 1, got 42",
+    # refused by ArduPlane: a PX4 plan's camera-mode item with NaN parameters, and more items than it has room for
+    "qgroundcontrol_sample_with_survey.plan": "mission item 1 (command 530) refused: MAV_MISSION_INVALID_PARAM3",
+    "800Waypoints.waypoints.txt": "mission upload refused: MAV_MISSION_NO_SPACE: the autopilot has no room for 829 mission items",
+}
 
 
 def _ours(path):
@@ -222,7 +324,7 @@ def _ours(path):
     from vehicles.vehicle import Vehicle
 
     mission = read_mission(path)
-    pos = mission.home or (mission.fence or mission.rally)[0]
+    pos = mission.home or (mission.fence or mission.rally or mission.items)[0]
     lat, lon, alt = (pos.lat_deg, pos.lon_deg, 100.0) if not isinstance(pos, tuple) else pos
     face = VehicleMavlink(Vehicle.air_start(1, "disomp_uav", lat, lon, alt, heading_deg=0.0))
     client = MissionClient()
@@ -236,7 +338,7 @@ def _ours(path):
         now += 0.05
     types = {"fence": (FENCE,), "rally": (RALLY,)}.get(mission.source, (MISSION,))
     client.start(upload_jobs(raw_items(mission, client.autopilot), types), now)
-    while not client.done and now < 300.0:
+    while not client.done and now < 600.0:
         for out in client.poll(now):
             face.receive(out.data, now)
         for frame in face.poll(now):
@@ -245,22 +347,143 @@ def _ours(path):
     return verify(client)
 
 
+def _held(url) -> dict:
+    """What the autopilot at ``url`` holds now, downloaded: {mission type: [MissionItem]}."""
+    import time
+
+    from disomp_mav.export.transfer import download_jobs
+    from disomp_mav.mavlink.links import open_link
+    from disomp_mav.mavlink.mission_client import MissionClient
+    from sim_bridge.cli.upload import run_client
+
+    client = MissionClient()
+    client.start([])
+    jobs = download_jobs()
+    link = open_link(url)
+    try:
+        run_client(client, link, 15.0, until=lambda: client.ready)
+        client.start(jobs, time.monotonic())
+        run_client(client, link, 60.0)
+    finally:
+        link.close()
+    assert all(j.done and not j.error for j in jobs), [j.error for j in jobs]
+    return {j.mission_type: j.received for j in jobs}
+
+
+def _file_says(path) -> dict:
+    """The file read without the project's reader: {mission type: [(command, frame, p1..p4, lat, lon, alt)]}
+    by pymavlink's loaders (WPL, MAVProxy's fence list) or straight from the JSON (.plan, .mission)."""
+    from pymavlink import mavwp
+
+    text = path.read_text(encoding="utf-8-sig")
+    out = {MISSION: [], FENCE: [], RALLY: []}
+    if text.lstrip().startswith("QGC WPL"):
+        wp = mavwp.MAVWPLoader()
+        wp.load(str(path))
+        rows = [wp.wp(k) for k in range(wp.count())]
+        if rows and rows[0].seq == 0 and rows[0].command == 16:
+            rows = rows[1:]  # home
+        out[MISSION] = [(r.command, r.frame, r.param1, r.param2, r.param3, r.param4, r.x, r.y, r.z) for r in rows]
+    elif text.lstrip().startswith("{"):
+        doc = json.loads(text)
+        simple = []
+        for raw in doc.get("mission", doc).get("items", []):
+            simple += raw["TransectStyleComplexItem"]["Items"] if raw.get("type") == "ComplexItem" else [raw]
+        for raw in simple:
+            params = ([raw.get(f"param{n}") for n in range(1, 5)] + raw["coordinate"] if "param1" in raw else
+                      raw["params"] + raw["coordinate"] if "coordinate" in raw else raw["params"])
+            params = [math.nan if v is None else float(v) for v in params]
+            out[MISSION].append((raw["command"], raw["frame"], *params))
+        fence = doc.get("geoFence", {})
+        polygons = fence.get("polygons", []) + ([{"polygon": fence["polygon"]}] if fence.get("polygon") else [])
+        for poly in polygons:
+            cmd = 5001 if poly.get("inclusion", True) else 5002
+            out[FENCE] += [(cmd, 0, float(len(poly["polygon"])), 0, 0, 0, lat, lon, 0.0) for lat, lon in poly["polygon"]]
+        for c in fence.get("circles", []):
+            out[FENCE].append((5003 if c["inclusion"] else 5004, 0, c["circle"]["radius"], 0, 0, 0, *c["circle"]["center"], 0.0))
+        for pt in doc.get("rallyPoints", {}).get("points", []):
+            frame, pt = (pt["frame"], pt["coordinate"]) if isinstance(pt, dict) else (3, pt)
+            out[RALLY].append((5100, frame, 0, 0, 0, 0, *pt))
+    else:  # MAVProxy's fence list: the return point, then the polygon closed by its first vertex
+        fl = mavwp.MAVFenceLoader()
+        fl.load(str(path))
+        pts = [(p.lat, p.lng) for p in fl.points]
+        vertices = pts[1:-1] if pts[-1] == pts[1] else pts[1:]
+        out[FENCE] = [(5000, 0, 0, 0, 0, 0, *pts[0], 0.0)] + [(5001, 0, float(len(vertices)), 0, 0, 0, lat, lon, 0.0)
+                                                             for lat, lon in vertices]
+    return out
+
+
+def _as_held(row, mission_type: int) -> MissionItem:
+    """A file's row as ArduPilot keeps it (the stored form, itself checked against ArduPlane above)."""
+    cmd, frame, p1, p2, p3, p4, lat, lon, alt = row
+    scaled = frame != 2
+    x, y = (int(round(lat * 1e7)), int(round(lon * 1e7))) if scaled else (int(lat), int(lon))
+    return ardupilot_stored(MissionItem(0, frame, cmd, 0, 1, p1, p2, p3, p4, x, y, alt, mission_type))
+
+
+def _fields(it: MissionItem) -> tuple:
+    return (it.frame, it.command, *(round(v, 4) if math.isfinite(v) else v for v in
+                                    (it.param1, it.param2, it.param3, it.param4)), it.x, it.y, round(it.z, 2))
+
+
 @pytest.mark.parametrize("path", CORPUS, ids=[p.name for p in CORPUS])
 def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(path, arduplane, capsys):
+    """Each file: verified on ArduPlane, and what ArduPlane then holds is the file, field by field
+    (read by pymavlink or from the JSON, not by our reader); or refused in one line naming the
+    item and why. Our vehicle gives the same outcome."""
+    from disomp_mav.export.mission import MissionFileError
+
+    want = OUTCOME.get(path.name)
     rc = cli(["upload", str(path), "--connect", arduplane.url])
     said = capsys.readouterr()
-    ours = _ours(path)
-    assert rc == 0, said.err.strip()          # ArduPlane holds it, and the verifier knows how
-    assert "verified" in said.out
-    assert ours.ok, ours.text                 # and our vehicle takes it the same way
+    try:
+        ours = _ours(path)
+    except MissionFileError as exc:
+        ours = exc
+    if want is None:
+        assert rc == 0 and "verified" in said.out, said.err.strip()
+        assert not isinstance(ours, Exception) and ours.ok, str(ours)
+        held, says = _held(arduplane.url), _file_says(path)
+        for t in (MISSION, FENCE, RALLY):
+            got = held[t][1:] if t == MISSION else held[t]  # item 0: ArduPlane's own home
+            if t == MISSION and not says[MISSION] and not says[FENCE] and not says[RALLY]:
+                continue
+            if path.suffix != ".plan" and path.suffix != ".mission" and not says[t]:
+                continue  # a WPL or list file uploads one type; the others are left as they were
+            assert sorted(map(_fields, got)) == sorted(_fields(_as_held(r, t)) for r in says[t]), (path.name, t)
+    else:
+        err = said.err.strip()
+        assert rc != 0 and want in err and "\n" not in err, err
+        assert want in str(ours), str(ours)   # ours: the same refusal, by the reader or by the vehicle
+
+
+def test_a_mission_as_large_as_arduplane_holds_verifies_and_one_more_is_refused_by_both(arduplane, tmp_path, capsys):
+    """QGroundControl's 829-item survey cut to 654 items after home (655 in all: ArduPlane
+    SITL's room, measured) verifies on ArduPlane and ours; one item more is refused by both
+    at the count, saying so."""
+    from disomp_mav.export.mission import read_mission
+
+    rows = (CORPUS_DIR / "800Waypoints.waypoints.txt").read_text().splitlines()
+    for n, words in ((654, "verified: 654 mission items"), (655, "no room for 656 mission items")):
+        f = tmp_path / f"first{n}.waypoints"
+        f.write_text("\n".join(rows[:n + 2]) + "\n")
+        assert len(read_mission(f).items) == n
+        rc = cli(["upload", str(f), "--connect", arduplane.url])
+        said = capsys.readouterr()
+        assert (rc == 0) == (n == 654) and words in said.out + said.err, said.err
+        ours = _ours(f)
+        assert ours.ok == (n == 654) and (n == 654 or words in ours.text), ours.text
 
 
 @pytest.mark.parametrize("items, words", [
     ([{"type": "SimpleItem", "command": 16, "frame": 10, "doJumpId": 1, "autoContinue": True, "AltitudeMode": 2,
        "params": [0, 0, 0, None, -35.2560, 149.2544, None]}],
-     "mission.items[0].params[6]: no altitude (QGroundControl leaves a terrain-following item's altitude empty"),
+     "mission.items[0].params[6]: no altitude (QGroundControl computes this item's altitude from terrain data when it uploads)"),
     ([{"type": "ComplexItem", "complexItemType": "survey", "version": 5}],
-     'mission.items[0]: a QGroundControl "survey" complex item is not supported (QGroundControl expands it'),
+     "mission.items[0].TransectStyleComplexItem.Items: this survey keeps no items, which QGroundControl would build"),
+    ([{"type": "ComplexItem", "complexItemType": "fwLandingPattern", "version": 2}],
+     'mission.items[0]: a QGroundControl "fwLandingPattern" complex item is not supported (QGroundControl builds'),
 ])
 def test_qgc_items_only_qgroundcontrol_can_resolve_are_refused_saying_why(items, words, tmp_path, capsys):
     _refused_in_one_line(tmp_path / "m.plan", _plan(items=items, rally_version=2), words, capsys)

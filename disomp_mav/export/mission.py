@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..geodesy import LocalFrame
-from ..mavlink.ardupilot_store import LOCATION_COMMANDS
+from ..mavlink.ardupilot_store import LOCATION_COMMANDS, nan_refused
 from ..inputs import InputError, read_bounded
 from .run_dir import RunData
 from .thin import Thinned, thin_path
@@ -223,22 +223,26 @@ def write_wpl(mission: Mission, path: str | Path) -> Path:
     return p
 
 
-def _check_item(it: Item, where: str) -> None:
+def _check_item(it: Item, where: str, nan_ok: bool = False) -> None:
+    """Refuse what no autopilot can take; and, unless ``nan_ok`` (a PX4 plan), a NaN parameter
+    where ArduPilot refuses one."""
     if it.command not in _MAV_CMDS:
         raise MissionFileError(f"{where}: unknown command {it.command}")
     if it.frame not in _FRAMES:
         raise MissionFileError(f"{where}: unknown or unsupported frame {it.frame}")
     for n, v in enumerate(it.params, start=1):
-        if math.isnan(v) and not (n == 4 and it.command in (CMD.WAYPOINT, CMD.TAKEOFF, CMD.LAND)):
-            raise MissionFileError(f"{where}: param{n} is NaN (only a waypoint's param4 may be)")
         if math.isinf(v):
             raise MissionFileError(f"{where}: param{n} is infinite")
+    bad = None if nan_ok else nan_refused(it.command, it.params)
+    if bad is not None:
+        raise MissionFileError(f"{where}: param{bad} is NaN (null in a .plan), which ArduPilot refuses there "
+                               f"(MAV_MISSION_INVALID_PARAM{bad}): give it a number")
     if it.frame != FRAME.MISSION:
         if not -90.0 <= it.lat_deg <= 90.0:
             raise MissionFileError(f"{where}: latitude {it.lat_deg:g} is outside -90..90")
         if not -180.0 <= it.lon_deg <= 180.0:
             raise MissionFileError(f"{where}: longitude {it.lon_deg:g} is outside -180..180")
-    if not math.isfinite(it.alt_m):
+    if math.isinf(it.alt_m) or (math.isnan(it.alt_m) and it.command in LOCATION_COMMANDS):
         raise MissionFileError(f"{where}: altitude {it.alt_m} is not a finite number")
 
 
@@ -378,6 +382,105 @@ def _list_or_empty(d: dict, key: str, where: str, source: str) -> list:
     return _get(d, key, where, list, source) if key in d else []
 
 
+# QGroundControl's complex items whose file keeps the items QGroundControl sends for them
+# ("TransectStyleComplexItem"."Items", which QGroundControl uploads as loaded), and the versions
+# of them QGroundControl reads
+_EXPANDED_COMPLEX = {"survey": (4, 5), "CorridorScan": (3,)}
+
+
+def _plan_simple_item(raw, where: str, source: str, nan_ok: bool) -> Item:
+    """A QGroundControl SimpleItem: ``params`` of 7 (the .plan form), or ``coordinate`` and 4
+    params (QGroundControl's older form, which it still reads), or QGC's first ``.mission``
+    form (``param1`` .. ``param4`` and ``coordinate``)."""
+    if not isinstance(raw, dict):
+        raise MissionFileError(f"{source}: {where}: expected an object")
+    kind = raw.get("type")
+    if kind not in ("SimpleItem", "missionItem"):
+        raise MissionFileError(f"{source}: {where}.type: expected SimpleItem or ComplexItem, got {json.dumps(kind)[:40]}")
+    cmd = _get(raw, "command", f"{where}.", int, source)
+    frame = _get(raw, "frame", f"{where}.", int, source)
+    ac = _get(raw, "autoContinue", f"{where}.", bool, source)
+    if kind == "missionItem":
+        params = [raw.get(f"param{n}") for n in range(1, 5)]
+        params += list(_get(raw, "coordinate", f"{where}.", list, source))
+        key = "param1..4, coordinate"
+    elif "coordinate" in raw:
+        params = list(_get(raw, "params", f"{where}.", list, source))
+        if len(params) != 4:
+            raise MissionFileError(f"{source}: {where}.params: expected 4 values beside a coordinate, got {len(params)}")
+        params += list(_get(raw, "coordinate", f"{where}.", list, source))
+        key = "params+coordinate"
+    else:
+        params = _get(raw, "params", f"{where}.", list, source)
+        key = "params"
+    if len(params) != 7:
+        raise MissionFileError(f"{source}: {where}.{key.split(',')[0]}: expected 7 values in all, got {len(params)}")
+    if params[6] is None and cmd in LOCATION_COMMANDS:
+        mode = raw.get("AltitudeMode")
+        why = ("QGroundControl computes this item's altitude from terrain data when it uploads"
+               if mode == 3 or kind == "SimpleItem" else "it has no altitude")
+        raise MissionFileError(f"{source}: {where}.params[6]: no altitude ({why}): give the altitude, or upload "
+                               "this plan from QGroundControl")
+    vals = [_number(v, f"{where}.params[{n}]", source, nan_ok=True) for n, v in enumerate(params)]
+    it = Item(cmd, frame, *vals[:4], *(0.0 if math.isnan(v) else v for v in vals[4:6]), vals[6], ac)
+    _check_item(it, f"{source}: {where}", nan_ok=nan_ok)
+    return it
+
+
+def _plan_complex_item(raw: dict, where: str, source: str, nan_ok: bool) -> list[Item]:
+    """A survey or corridor scan as the items its file keeps, which is what QGroundControl
+    uploads for it; any other complex item is refused, naming it."""
+    sub = raw.get("complexItemType")
+    versions = _EXPANDED_COMPLEX.get(sub)
+    if versions is None:
+        raise MissionFileError(f"{source}: {where}: a QGroundControl {json.dumps(sub)[:30]} complex item is not "
+                               "supported (QGroundControl builds its items when it uploads, and its file does not keep "
+                               "them): upload this plan from QGroundControl, or save its items from there after an "
+                               "upload")
+    version = raw.get("version")
+    if version not in versions:
+        raise MissionFileError(f"{source}: {where}.version: a {sub} of version {json.dumps(version)[:20]}; QGroundControl "
+                               f"reads versions {', '.join(map(str, versions))}")
+    saved = raw.get("TransectStyleComplexItem", {}).get("Items") if isinstance(raw.get("TransectStyleComplexItem"), dict) else None
+    if not isinstance(saved, list) or not saved:
+        raise MissionFileError(f"{source}: {where}.TransectStyleComplexItem.Items: this {sub} keeps no items, which "
+                               "QGroundControl would build from its polygon and camera: open and save it in "
+                               "QGroundControl")
+    return [_plan_simple_item(r, f"{where}.TransectStyleComplexItem.Items[{n}]", source, nan_ok)
+            for n, r in enumerate(saved)]
+
+
+def _plan_items(raw_items: list, where: str, source: str, nan_ok: bool) -> list[Item]:
+    items = []
+    for k, raw in enumerate(raw_items):
+        w = f"{where}[{k}]"
+        if isinstance(raw, dict) and raw.get("type") == "ComplexItem":
+            items += _plan_complex_item(raw, w, source, nan_ok)
+        else:
+            items.append(_plan_simple_item(raw, w, source, nan_ok))
+    return items
+
+
+def _plan_home(mission: dict, where: str, source: str):
+    home_v = _get(mission, "plannedHomePosition", where, list, source)
+    if len(home_v) != 3:
+        raise MissionFileError(f"{source}: {where}plannedHomePosition: expected [lat, lon, alt]")
+    return tuple(_number(v, f"{where}plannedHomePosition[{k}]", source) for k, v in enumerate(home_v))
+
+
+def parse_legacy_mission(doc: dict, source: str) -> Mission:
+    """QGroundControl's ``.mission`` file, from before ``.plan``: a JSON object with ``items``
+    (version 1: ``missionItem`` with ``param1`` .. ``param4``; version 2: SimpleItem) and, in
+    version 2, ``plannedHomePosition``. QGroundControl still opens them."""
+    version = _get(doc, "version", "", int, source) if "version" in doc else 1
+    if version not in (1, 2):
+        raise MissionFileError(f"{source}: version: expected 1 or 2 for a QGroundControl .mission file, got {version}")
+    firmware = "px4" if doc.get("firmwareType", doc.get("MAV_AUTOPILOT")) == 12 else "ardupilot"
+    home = _plan_home(doc, "", source) if "plannedHomePosition" in doc else None
+    items = _plan_items(_get(doc, "items", "", list, source), "items", source, nan_ok=firmware == "px4")
+    return Mission(home, items, firmware=firmware, source="plan")
+
+
 def parse_plan(text: str, source: str) -> Mission:
     try:
         doc = json.loads(text)
@@ -385,47 +488,36 @@ def parse_plan(text: str, source: str) -> Mission:
         raise MissionFileError(f"{source}: not JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
     if not isinstance(doc, dict):
         raise MissionFileError(f"{source}: not a .plan file (expected a JSON object)")
+    if "fileType" not in doc and "items" in doc:
+        return parse_legacy_mission(doc, source)
     if doc.get("fileType") != "Plan":
         raise MissionFileError(f"{source}: fileType: expected \"Plan\", got {json.dumps(doc.get('fileType'))[:40]}")
     if _get(doc, "version", "", int, source) != 1:
         raise MissionFileError(f"{source}: version: expected 1, got {doc['version']}")
-    mission = _get(doc, "mission", "", dict, source)
-    if _get(mission, "version", "mission.", int, source) != 2:
-        raise MissionFileError(f"{source}: mission.version: expected 2, got {mission['version']}")
+    mission = doc.get("mission", {})  # a plan may hold only a fence or rally points
+    if not isinstance(mission, dict):
+        raise MissionFileError(f"{source}: mission: expected an object")
     firmware = {v: k for k, v in _FIRMWARE.items()}.get(mission.get("firmwareType"), "ardupilot")
-    home_v = _get(mission, "plannedHomePosition", "mission.", list, source)
-    if len(home_v) != 3:
-        raise MissionFileError(f"{source}: mission.plannedHomePosition: expected [lat, lon, alt]")
-    home = tuple(_number(v, f"mission.plannedHomePosition[{k}]", source) for k, v in enumerate(home_v))
-    items = []
-    for k, raw in enumerate(_get(mission, "items", "mission.", list, source)):
-        where = f"mission.items[{k}]"
-        if not isinstance(raw, dict):
-            raise MissionFileError(f"{source}: {where}: expected an object")
-        kind = raw.get("type")
-        if kind == "ComplexItem":
-            sub = raw.get("complexItemType")
-            raise MissionFileError(f"{source}: {where}: a QGroundControl {json.dumps(sub)[:30]} complex item is not "
-                                   "supported (QGroundControl expands it into waypoints when it uploads): upload this "
-                                   "plan from QGroundControl, or save its items from there after an upload")
-        if kind != "SimpleItem":
-            raise MissionFileError(f"{source}: {where}.type: only SimpleItem is supported, got {json.dumps(kind)[:40]}")
-        cmd = _get(raw, "command", f"{where}.", int, source)
-        frame = _get(raw, "frame", f"{where}.", int, source)
-        ac = _get(raw, "autoContinue", f"{where}.", bool, source)
-        params = _get(raw, "params", f"{where}.", list, source)
-        if len(params) != 7:
-            raise MissionFileError(f"{source}: {where}.params: expected 7 values, got {len(params)}")
-        if params[6] is None and cmd in LOCATION_COMMANDS:
-            raise MissionFileError(f"{source}: {where}.params[6]: no altitude (QGroundControl leaves a terrain-following "
-                                   "item's altitude empty and computes it from terrain data when it uploads): give the "
-                                   "altitude, or upload this plan from QGroundControl")
-        vals = [_number(v, f"{where}.params[{n}]", source, nan_ok=True) for n, v in enumerate(params)]
-        it = Item(cmd, frame, *vals[:4], *(0.0 if math.isnan(v) else v for v in vals[4:6]), vals[6], ac)
-        _check_item(it, f"{source}: {where}")
-        items.append(it)
-    fence_doc = _get(doc, "geoFence", "", dict, source)
+    home, items = None, []
+    if mission:
+        if _get(mission, "version", "mission.", int, source) != 2:
+            raise MissionFileError(f"{source}: mission.version: expected 2, got {mission['version']}")
+        home = _plan_home(mission, "mission.", source)
+        items = _plan_items(_get(mission, "items", "mission.", list, source), "mission.items", source,
+                            nan_ok=firmware == "px4")
+    fence_doc = _get(doc, "geoFence", "", dict, source) if "geoFence" in doc else {}
     fence = []
+    if fence_doc.get("version") == 1 and fence_doc.get("polygon"):  # version 1: one inclusion polygon
+        fence_doc = dict(fence_doc, polygons=[{"inclusion": True, "polygon": fence_doc["polygon"]}])
+    if fence_doc.get("breachReturn") is not None:  # where ArduPilot returns to on a breach
+        ret = fence_doc["breachReturn"]
+        if not isinstance(ret, list) or len(ret) not in (2, 3):
+            raise MissionFileError(f"{source}: geoFence.breachReturn: expected [lat, lon, alt]")
+        lat, lon = _lat_lon(ret[:2], "geoFence.breachReturn", source)
+        it = Item(CMD.FENCE_RETURN_POINT, FRAME.GLOBAL, lat_deg=lat, lon_deg=lon, autocontinue=False,
+                  mission_type=FENCE)
+        _check_item(it, f"{source}: geoFence.breachReturn")
+        fence.append(it)
     for k, c in enumerate(_list_or_empty(fence_doc, "circles", "geoFence.", source)):
         where = f"geoFence.circles[{k}]"
         if c.get("homeCentered"):
@@ -453,7 +545,7 @@ def parse_plan(text: str, source: str) -> Mission:
                       mission_type=FENCE)
             _check_item(it, f"{source}: {where}.polygon[{n}]")
             fence.append(it)
-    rally_doc = _get(doc, "rallyPoints", "", dict, source)
+    rally_doc = _get(doc, "rallyPoints", "", dict, source) if "rallyPoints" in doc else {}
     rally = []
     for k, pt in enumerate(_list_or_empty(rally_doc, "points", "rallyPoints.", source)):
         where = f"rallyPoints.points[{k}]"
@@ -471,6 +563,8 @@ def parse_plan(text: str, source: str) -> Mission:
                   mission_type=RALLY)
         _check_item(it, f"{source}: {where}")
         rally.append(it)
+    if not mission and not fence and not rally:
+        raise MissionFileError(f"{source}: no mission, fence or rally points: nothing to upload")
     cruise = mission.get("cruiseSpeed")
     return Mission(home, items, fence, rally, firmware, float(cruise) if isinstance(cruise, (int, float))
                    and not isinstance(cruise, bool) else None, source="plan")
