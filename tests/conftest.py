@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -93,6 +94,73 @@ def arduplane_binary():
     if not os.environ.get(ENV):
         pytest.skip(ARDUPLANE_SKIP)
     return find_arduplane()
+
+
+@pytest.fixture(scope="session")
+def export_runs(tmp_path_factory):
+    """A run folder of every built-in scenario and planner (120 steps, seed 3), for the tests
+    that export and upload them: {(scenario, planner): folder}."""
+    from disomp_mav.agent import PLANNERS
+    from disomp_mav.kinematic import simulate
+    from disomp_mav.outputs import write_run
+    from disomp_mav.scenario import BUILTIN_NAMES
+
+    d = tmp_path_factory.mktemp("runs")
+    out = {}
+    for name in BUILTIN_NAMES:
+        for planner in PLANNERS:
+            run_dir = d / f"{name}-{planner}"
+            write_run(simulate(load_scenario(name), planner, steps=120, seed=3), run_dir, plot=False)
+            out[name, planner] = run_dir
+    return out
+
+
+PX4_SKIP = ("set DISOMP_PX4 to a PX4 SITL folder (bin/px4 and etc/ of a px4_sitl_default build) to run the tests "
+            "against the real PX4")
+
+
+@pytest.fixture(scope="session")
+def px4_dir():
+    """The PX4 SITL folder named by DISOMP_PX4; the test is skipped, saying what to set, when it
+    is not set (a set but unusable one fails the test)."""
+    from sim_bridge.px4 import ENV, find_px4, unshare_argv
+
+    if not os.environ.get(ENV):
+        pytest.skip(PX4_SKIP)
+    found = find_px4()
+    probe = [*unshare_argv(), "true"]
+    if subprocess.run(probe, capture_output=True).returncode != 0:
+        pytest.skip(f"PX4 runs in a private network namespace (it listens on every interface), and this machine "
+                    f"refuses one (`{' '.join(probe)}` fails): run the tests as root or enable user namespaces")
+    return found
+
+
+@pytest.fixture(scope="module")
+def px4(px4_dir, tmp_path_factory):
+    """One PX4 SITL on SIH in its own network namespace, its ground-station link on a loopback
+    port (``.url``), heard from before the test starts; stopped with the module, none left."""
+    import time
+
+    from pymavlink import mavutil
+
+    from sim_bridge.arduplane import free_udp_port
+    from sim_bridge.px4 import Px4Process, free_instance
+
+    d = tmp_path_factory.mktemp("px4")
+    proc = Px4Process(px4_dir, d, free_udp_port(), (-35.2554630, 149.2533540, 584.0), instance=free_instance(),
+                      speed_factor=1.0)  # missions only: its streams at their own rates, fewer to drop
+    proc.start()
+    try:
+        link = mavutil.mavlink_connection(proc.url, source_system=255, source_component=190)
+        t0 = time.monotonic()
+        hb = link.wait_heartbeat(timeout=60)
+        link.close()
+        assert hb is not None, f"no HEARTBEAT from PX4 within {time.monotonic() - t0:.0f} s: {proc.last_words()}"
+        yield proc
+    finally:
+        proc.stop()
+    assert not proc.running
+    assert not processes_mentioning(str(d)), f"PX4 left running: {processes_mentioning(str(d))}"
 
 
 @pytest.fixture

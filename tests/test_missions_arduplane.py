@@ -12,15 +12,14 @@ from disomp_mav.agent import PLANNERS
 from disomp_mav.export.mission import ExportOptions, uav_mission
 from disomp_mav.export.run_dir import load_run
 from disomp_mav.export.transfer import raw_items
-from disomp_mav.kinematic import simulate
 from disomp_mav.mavlink.ardupilot_store import ardupilot_stored
 from disomp_mav.mavlink.mission import MissionItem
 from disomp_mav.mavlink.mission_client import ARDUPILOT, FENCE, MISSION, RALLY
-from disomp_mav.outputs import write_run
 from disomp_mav.scenario import BUILTIN_NAMES, load_scenario
 from sim_bridge.cli import main as cli
 
 from conftest import processes_mentioning
+from mission_files import CORPUS, CORPUS_DIR, file_says, held_now, send_one
 
 
 @pytest.fixture(scope="module")
@@ -38,24 +37,12 @@ def arduplane(arduplane_binary, tmp_path_factory):
     assert not processes_mentioning(str(d))
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    d = tmp_path_factory.mktemp("runs")
-    out = {}
-    for name in BUILTIN_NAMES:
-        for planner in PLANNERS:
-            run_dir = d / f"{name}-{planner}"
-            write_run(simulate(load_scenario(name), planner, steps=120, seed=3), run_dir, plot=False)
-            out[name, planner] = run_dir
-    return out
-
-
 @pytest.mark.parametrize("name", BUILTIN_NAMES)
-def test_every_export_of_every_planner_uploads_to_arduplane_verified(name, runs, arduplane, tmp_path, capsys):
+def test_every_export_of_every_planner_uploads_to_arduplane_verified(name, export_runs, arduplane, tmp_path, capsys):
     for planner in PLANNERS:
         for firmware, fmt in (("ardupilot", "plan"), ("px4", "plan"), ("ardupilot", "wpl")):
             f = tmp_path / f"{planner}-{firmware}.{fmt}"
-            assert cli(["export", str(runs[name, planner]), "--uav", "1", "--format", fmt, "--firmware", firmware,
+            assert cli(["export", str(export_runs[name, planner]), "--uav", "1", "--format", fmt, "--firmware", firmware,
                         "--out", str(f)]) == 0
             capsys.readouterr()
             rc = cli(["upload", str(f), "--connect", arduplane.url, "--timeout-s", "60"])
@@ -64,16 +51,16 @@ def test_every_export_of_every_planner_uploads_to_arduplane_verified(name, runs,
             assert "verified" in said.out
 
 
-def test_the_stored_form_is_what_arduplane_holds_item_by_item(runs, arduplane, tmp_path, capsys):
+def test_the_stored_form_is_what_arduplane_holds_item_by_item(export_runs, arduplane, tmp_path, capsys):
     """The model, checked field by field: every item of a downloaded mission is the model's
     stored form of what was sent, exactly (altitudes to float32)."""
     from disomp_mav.export.mission import read_mission
 
-    run = load_run(runs["paper-case4", "disomp+"])
+    run = load_run(export_runs["paper-case4", "disomp+"])
     mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
     sent = raw_items(mission, ARDUPILOT)[MISSION]
     f = tmp_path / "m.plan"
-    assert cli(["export", str(runs["paper-case4", "disomp+"]), "--uav", "1", "--out", str(f)]) == 0
+    assert cli(["export", str(export_runs["paper-case4", "disomp+"]), "--uav", "1", "--out", str(f)]) == 0
     assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
     back = tmp_path / "back.plan"
     assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0
@@ -145,43 +132,12 @@ def test_every_command_arduplane_takes_is_held_as_the_model_says(arduplane):
         assert link.wait_heartbeat(timeout=20) is not None
         for c, r in COMMANDS["commands"].items():
             for vector in ("a", "b"):
-                result, held = _send_one(link, _probe_item(int(c), vector))
+                result, held = send_one(link, _probe_item(int(c), vector))
                 assert result == r[vector][0], (c, vector, result)
                 if held is not None and int(c) not in UNMODELLED:
                     assert _same_held(ardupilot_stored(_probe_item(int(c), vector)), held), (c, vector, held)
     finally:
         link.close()
-
-
-def _send_one(link, item: MissionItem, timeout_s: float = 5.0):
-    """Upload home and ``item`` by the mission protocol: (the MAV_MISSION_RESULT, the item as
-    downloaded back, or None when refused)."""
-    import time
-
-    link.mav.mission_count_send(1, 1, 2, 0)
-    end, result = time.monotonic() + timeout_s, None
-    while result is None and time.monotonic() < end:
-        m = link.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1)
-        if m is None:
-            continue
-        if m.get_type() == "MISSION_ACK":
-            result = m.type
-        elif m.seq == 0:
-            link.mav.mission_item_int_send(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, -352500000, 1492500000, 584, 0)
-        else:
-            link.mav.mission_item_int_send(1, 1, 1, item.frame, item.command, 0, 1, item.param1, item.param2,
-                                           item.param3, item.param4, item.x, item.y, item.z, 0)
-    assert result is not None, f"no MISSION_ACK for command {item.command} within {timeout_s} s"
-    if result != 0:
-        return result, None
-    link.mav.mission_request_list_send(1, 1, 0)
-    count = link.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
-    assert count is not None and count.count == 2
-    link.mav.mission_request_int_send(1, 1, 1, 0)
-    back = link.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=3)
-    link.mav.mission_ack_send(1, 1, 0, 0)
-    assert back is not None
-    return result, [back.frame, back.command, back.param1, back.param2, back.param3, back.param4, back.x, back.y, back.z]
 
 
 PACKED_WPL = """QGC WPL 110
@@ -296,8 +252,6 @@ def test_plan_fields_we_cannot_honour_are_refused_in_one_line(doc, words, tmp_pa
     _refused_in_one_line(tmp_path / "m.plan", doc, words, capsys)
 
 
-CORPUS_DIR = Path(__file__).parent / "fixtures" / "missions"
-CORPUS = sorted(p for p in CORPUS_DIR.iterdir() if p.name != "README.md")
 # What becomes of each file: None, verified; else the words of its one-line refusal, by us before
 # anything is sent (the file's own problem) or by the autopilot (then the same from ours)
 OUTCOME = {
@@ -347,73 +301,6 @@ def _ours(path):
     return verify(client)
 
 
-def _held(url) -> dict:
-    """What the autopilot at ``url`` holds now, downloaded: {mission type: [MissionItem]}."""
-    import time
-
-    from disomp_mav.export.transfer import download_jobs
-    from disomp_mav.mavlink.links import open_link
-    from disomp_mav.mavlink.mission_client import MissionClient
-    from sim_bridge.cli.upload import run_client
-
-    client = MissionClient()
-    client.start([])
-    jobs = download_jobs()
-    link = open_link(url)
-    try:
-        run_client(client, link, 15.0, until=lambda: client.ready)
-        client.start(jobs, time.monotonic())
-        run_client(client, link, 60.0)
-    finally:
-        link.close()
-    assert all(j.done and not j.error for j in jobs), [j.error for j in jobs]
-    return {j.mission_type: j.received for j in jobs}
-
-
-def _file_says(path) -> dict:
-    """The file read without the project's reader: {mission type: [(command, frame, p1..p4, lat, lon, alt)]}
-    by pymavlink's loaders (WPL, MAVProxy's fence list) or straight from the JSON (.plan, .mission)."""
-    from pymavlink import mavwp
-
-    text = path.read_text(encoding="utf-8-sig")
-    out = {MISSION: [], FENCE: [], RALLY: []}
-    if text.lstrip().startswith("QGC WPL"):
-        wp = mavwp.MAVWPLoader()
-        wp.load(str(path))
-        rows = [wp.wp(k) for k in range(wp.count())]
-        if rows and rows[0].seq == 0 and rows[0].command == 16:
-            rows = rows[1:]  # home
-        out[MISSION] = [(r.command, r.frame, r.param1, r.param2, r.param3, r.param4, r.x, r.y, r.z) for r in rows]
-    elif text.lstrip().startswith("{"):
-        doc = json.loads(text)
-        simple = []
-        for raw in doc.get("mission", doc).get("items", []):
-            simple += raw["TransectStyleComplexItem"]["Items"] if raw.get("type") == "ComplexItem" else [raw]
-        for raw in simple:
-            params = ([raw.get(f"param{n}") for n in range(1, 5)] + raw["coordinate"] if "param1" in raw else
-                      raw["params"] + raw["coordinate"] if "coordinate" in raw else raw["params"])
-            params = [math.nan if v is None else float(v) for v in params]
-            out[MISSION].append((raw["command"], raw["frame"], *params))
-        fence = doc.get("geoFence", {})
-        polygons = fence.get("polygons", []) + ([{"polygon": fence["polygon"]}] if fence.get("polygon") else [])
-        for poly in polygons:
-            cmd = 5001 if poly.get("inclusion", True) else 5002
-            out[FENCE] += [(cmd, 0, float(len(poly["polygon"])), 0, 0, 0, lat, lon, 0.0) for lat, lon in poly["polygon"]]
-        for c in fence.get("circles", []):
-            out[FENCE].append((5003 if c["inclusion"] else 5004, 0, c["circle"]["radius"], 0, 0, 0, *c["circle"]["center"], 0.0))
-        for pt in doc.get("rallyPoints", {}).get("points", []):
-            frame, pt = (pt["frame"], pt["coordinate"]) if isinstance(pt, dict) else (3, pt)
-            out[RALLY].append((5100, frame, 0, 0, 0, 0, *pt))
-    else:  # MAVProxy's fence list: the return point, then the polygon closed by its first vertex
-        fl = mavwp.MAVFenceLoader()
-        fl.load(str(path))
-        pts = [(p.lat, p.lng) for p in fl.points]
-        vertices = pts[1:-1] if pts[-1] == pts[1] else pts[1:]
-        out[FENCE] = [(5000, 0, 0, 0, 0, 0, *pts[0], 0.0)] + [(5001, 0, float(len(vertices)), 0, 0, 0, lat, lon, 0.0)
-                                                             for lat, lon in vertices]
-    return out
-
-
 def _as_held(row, mission_type: int) -> MissionItem:
     """A file's row as ArduPilot keeps it (the stored form, itself checked against ArduPlane above)."""
     cmd, frame, p1, p2, p3, p4, lat, lon, alt = row
@@ -444,7 +331,7 @@ def test_missions_users_have_upload_to_arduplane_and_ours_with_the_same_outcome(
     if want is None:
         assert rc == 0 and "verified" in said.out, said.err.strip()
         assert not isinstance(ours, Exception) and ours.ok, str(ours)
-        held, says = _held(arduplane.url), _file_says(path)
+        held, says = held_now(arduplane.url), file_says(path)
         for t in (MISSION, FENCE, RALLY):
             got = held[t][1:] if t == MISSION else held[t]  # item 0: ArduPlane's own home
             if t == MISSION and not says[MISSION] and not says[FENCE] and not says[RALLY]:
@@ -513,11 +400,11 @@ def test_a_bad_fence_or_rally_list_is_refused_in_one_line(text, words, tmp_path,
     _refused_in_one_line(tmp_path / "list.txt", text, words, capsys)
 
 
-def test_a_downloaded_plan_says_the_speed_the_autopilot_holds(runs, arduplane, tmp_path, capsys):
+def test_a_downloaded_plan_says_the_speed_the_autopilot_holds(export_runs, arduplane, tmp_path, capsys):
     import json
 
     f = tmp_path / "m.plan"
-    assert cli(["export", str(runs["paper", "disomp+"]), "--uav", "1", "--speed-mps", "23", "--out", str(f)]) == 0
+    assert cli(["export", str(export_runs["paper", "disomp+"]), "--uav", "1", "--speed-mps", "23", "--out", str(f)]) == 0
     assert cli(["upload", str(f), "--connect", arduplane.url]) == 0
     back = tmp_path / "back.plan"
     assert cli(["download", "--connect", arduplane.url, "--out", str(back)]) == 0

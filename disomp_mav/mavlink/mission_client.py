@@ -20,9 +20,10 @@ decides.
 Stored forms (:func:`as_stored`): ArduPilot keeps its home in mission item 0 and packs every
 item as :func:`.ardupilot_store.ardupilot_stored` says (its frames: the ``_INT`` ones as their
 float twins, GLOBAL for a command without a location; its packing of each command's
-parameters; altitudes in whole centimetres); fence and rally lists have no home item. PX4 has no home item at all, and answers MISSION_REQUEST_INT with the
-``_INT`` frames (GLOBAL_RELATIVE_ALT, 3, comes back as 6), as its mavlink_mission.cpp
-writes them (read from its source; no PX4 SITL was at hand to try).
+parameters; altitudes in whole centimetres); fence and rally lists have no home item. PX4 has
+no home item at all, gives positions back in the ``_INT`` frames (GLOBAL_RELATIVE_ALT, 3, as 6)
+and keeps its own fields of each command (:func:`.px4_store.px4_stored`, measured on PX4 1.15
+SITL).
 """
 
 from __future__ import annotations
@@ -35,13 +36,13 @@ from .ardupilot_store import ardupilot_stored
 from .core import Outgoing
 from .framing import pack
 from .mission import FENCE, MISSION, RALLY, MissionItem
+from .px4_store import px4_stored
 
 __all__ = ["MissionClient", "Job", "MissionItem", "as_stored", "same_item", "MISSION", "FENCE", "RALLY",
            "ARDUPILOT", "PX4"]
 
 ARDUPILOT, PX4 = 3, 12          # MAV_AUTOPILOT
 _ACCEPTED, _INVALID_SEQUENCE = 0, 13
-_FLOAT_TWIN = {0: 5, 3: 6, 10: 11}  # and the _INT frames PX4 returns to a MISSION_REQUEST_INT
 _TYPES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 
 
@@ -67,14 +68,13 @@ def _f32(v: float) -> float:
 
 def as_stored(item: MissionItem, autopilot: int) -> MissionItem:
     """``item`` as the autopilot gives it back on download (floats as float32): ArduPilot's
-    packing (:func:`.ardupilot_store.ardupilot_stored`), or PX4's frames."""
+    packing (:func:`.ardupilot_store.ardupilot_stored`), or PX4's (:func:`.px4_store.px4_stored`)."""
     if autopilot == ARDUPILOT:
         return ardupilot_stored(item)
-    frame = item.frame
     if autopilot == PX4:
-        frame = _FLOAT_TWIN.get(frame, frame)
-    p = [_f32(v) for v in (item.param1, item.param2, item.param3, item.param4)]
-    return replace(item, frame=frame, current=0, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=_f32(item.z))
+        return px4_stored(item)
+    p = [_f32(v) for v in (item.param1, item.param2, item.param3, item.param4)]  # another autopilot: float32
+    return replace(item, current=0, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=_f32(item.z))
 
 
 def same_item(sent: MissionItem, got: MissionItem, autopilot: int) -> str | None:
