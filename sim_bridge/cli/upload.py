@@ -99,17 +99,18 @@ def main_upload(args) -> int:
 
 
 def _after_refusal(args, client, job) -> str:
-    """What the autopilot holds of a list it refused midway (ArduPilot keeps the items it took),
-    and, unless --keep-partial, that list cleared: said in words for the one-line error."""
+    """What the autopilot holds of a list it refused midway (ArduPilot keeps the items it took
+    over its earlier list; PX4 keeps its earlier list whole), and, unless --keep-partial, a mixed
+    list cleared: said in words for the one-line error."""
     from disomp_mav.mavlink.links import open_link
-    from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION, Job, MissionClient, same_item
+    from disomp_mav.mavlink.mission_client import ARDUPILOT, MISSION, PX4, Job, MissionClient, same_item
 
     kind = {0: "mission", 1: "fence", 2: "rally"}[job.mission_type]
     home = 1 if job.mission_type == MISSION and client.autopilot == ARDUPILOT else 0
     sent = len(job.items) - home
     check = MissionClient(target_sysid=client.target, sysid=args.gcs_sysid)
     jobs = [Job("download", job.mission_type)]
-    if not args.keep_partial:
+    if not args.keep_partial and client.autopilot != PX4:  # PX4 takes a list only whole: nothing to clear
         jobs += [Job("upload", job.mission_type, []), Job("download", job.mission_type)]
     check.start(jobs)
     link = open_link(args.connect)
@@ -132,6 +133,8 @@ def _after_refusal(args, client, job) -> str:
         f", then {held - ours} of its earlier {kind}" if held > ours else "")
     if held == 0:
         return f"it holds no {kind} items now, none of the {sent} sent: the upload is not done"
+    if client.autopilot == PX4:  # its earlier list stands as it was (measured on PX4 1.15 SITL)
+        return f"it keeps its earlier {kind} of {held} item{'' if held == 1 else 's'}, unchanged: the upload is not done"
     if args.keep_partial:
         return f"the autopilot holds {what} (--keep-partial): the upload is not done"
     if all(j.done and not j.error for j in jobs) and len(jobs[2].received) <= home:  # ArduPilot: 0 items, not even home
