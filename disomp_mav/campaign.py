@@ -407,7 +407,20 @@ class RunStore:
 
     def close(self) -> None:
         self._fh.close()
+        self._catch_up()
         self._lock.close()  # and with it the lock
+
+    def _catch_up(self) -> None:
+        """Rows on disk that :attr:`rows` lacks: a run whose line was written when an interrupt
+        stopped :meth:`add` before it noted it. The table then holds every run the log holds."""
+        with self.log_path.open("rb") as fh:
+            for line in fh.read().splitlines(keepends=True):
+                try:
+                    row = json.loads(line)
+                except ValueError:
+                    break
+                if line.endswith(b"\n") and isinstance(row, dict) and "run" in row:
+                    self.rows.setdefault(row["run"], row)
 
     def write_table(self) -> Path:
         """runs.parquet, whole, through a temporary file and a rename."""
