@@ -135,6 +135,11 @@ def px4_dir():
     return found
 
 
+# what PX4's ground-station link streams at 50 Hz (ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+# GLOBAL_POSITION_INT, POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET, SERVO_OUTPUT_RAW, RC_CHANNELS, OPTICAL_FLOW_RAD)
+_PX4_FAST_STREAMS = (30, 31, 32, 33, 85, 83, 36, 65, 106)
+
+
 @pytest.fixture(scope="module")
 def px4(px4_dir, tmp_path_factory):
     """One PX4 SITL on SIH in its own network namespace, its ground-station link on a loopback
@@ -148,14 +153,16 @@ def px4(px4_dir, tmp_path_factory):
 
     d = tmp_path_factory.mktemp("px4")
     proc = Px4Process(px4_dir, d, free_udp_port(), (-35.2554630, 149.2533540, 584.0), instance=free_instance(),
-                      speed_factor=1.0)  # missions only: its streams at their own rates, fewer to drop
+                      speed_factor=5.0)
     proc.start()
     try:
         link = mavutil.mavlink_connection(proc.url, source_system=255, source_component=190)
         t0 = time.monotonic()
         hb = link.wait_heartbeat(timeout=60)
-        link.close()
         assert hb is not None, f"no HEARTBEAT from PX4 within {time.monotonic() - t0:.0f} s: {proc.last_words()}"
+        for msgid in _PX4_FAST_STREAMS:  # off: these tests need the mission protocol, not 50 Hz telemetry
+            link.mav.command_long_send(link.target_system, 1, 511, 0, msgid, -1, 0, 0, 0, 0, 0)  # SET_MESSAGE_INTERVAL
+        link.close()
         yield proc
     finally:
         proc.stop()

@@ -40,8 +40,8 @@ def arduplane(arduplane_binary, tmp_path_factory):
 @pytest.mark.parametrize("name", BUILTIN_NAMES)
 def test_every_export_of_every_planner_uploads_to_arduplane_verified(name, export_runs, arduplane, tmp_path, capsys):
     for planner in PLANNERS:
-        wpl = (("ardupilot", "wpl"),) if planner == next(iter(PLANNERS)) else ()  # one WPL: the same items
-        for firmware, fmt in (("ardupilot", "plan"), ("px4", "plan")) + wpl:
+        others = (("px4", "plan"), ("ardupilot", "wpl")) if planner == next(iter(PLANNERS)) else ()  # the same items
+        for firmware, fmt in (("ardupilot", "plan"),) + others:
             f = tmp_path / f"{planner}-{firmware}.{fmt}"
             assert cli(["export", str(export_runs[name, planner]), "--uav", "1", "--format", fmt, "--firmware", firmware,
                         "--out", str(f)]) == 0

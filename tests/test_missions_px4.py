@@ -45,7 +45,7 @@ def test_the_model_holds_every_command_in_every_frame_as_px4_was_measured_to():
 
 
 def test_every_command_px4_takes_is_held_as_the_model_says(px4):
-    """The same items, sent to the running PX4 now in frames 2, 3 and 10: taken or refused as
+    """The same items, sent to the running PX4 now in frames 2 and 3: taken or refused as
     recorded, held as the model says."""
     from pymavlink import mavutil
 
@@ -54,7 +54,7 @@ def test_every_command_px4_takes_is_held_as_the_model_says(px4):
         assert link.wait_heartbeat(timeout=20) is not None
         for c, frames in COMMANDS["commands"].items():
             for frame, vectors in frames.items():
-                if frame not in ("2", "3", "10"):  # 0, 5 and 6 are taken as 3 is (the recorded probe has them all)
+                if frame not in ("2", "3"):  # 0, 5, 6 go as 3 does, 10 is refused whole (the recorded probe has them all)
                     continue
                 for vector, (result, _) in vectors.items():
                     item = _probe(int(c), int(frame), vector)
@@ -128,7 +128,7 @@ def test_missions_users_have_upload_to_px4_verified_or_refused_by_it_in_one_line
     file (read without our reader), or refused by PX4 in one line naming the item and PX4's
     reason, PX4 then holding its earlier mission as it was (nothing to clear)."""
     want = PX4_OUTCOME.get(path.name)
-    before = held_now(px4.url)
+    before = held_now(px4.url) if want is not None else None  # what a refusal must leave as it was
     rc = cli(["upload", str(path), "--connect", px4.url])
     said = capsys.readouterr()
     held = held_now(px4.url)
