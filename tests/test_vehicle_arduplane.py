@@ -268,8 +268,20 @@ def test_an_unknown_parameter_gets_param_error_does_not_exist():
         assert not [m for m in got if m.get_type() == "PARAM_VALUE"]
 
 
+def test_a_plain_vehicle_takes_commands_from_any_sysid_as_arduplane_does():
+    v = _vehicle()
+    g = Gcs(v)
+    assert v.params["SYSID_ENFORCE"] == 0
+    for sysid in (245, 42, 1):  # MAVSDK's ground station, a script's, another vehicle's
+        mav = M.MAVLink(None, srcSystem=sysid, srcComponent=190)
+        got = g.send(mav.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=mav)
+        assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED], sysid
+    assert not g.face.stats.refused_sysids
+
+
 def test_only_the_ground_station_and_the_vehicles_own_system_may_command():
     v = _vehicle()
+    assert v.params.set("SYSID_ENFORCE", 1)  # as disomp sitl gives its vehicles
     g = Gcs(v)
     stranger = M.MAVLink(None, srcSystem=42, srcComponent=190)
     planner = M.MAVLink(None, srcSystem=SYSID, srcComponent=191)

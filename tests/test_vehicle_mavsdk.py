@@ -22,7 +22,6 @@ from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 HOME = (-35.363261, 149.165230, 584.0)
 SPEEDUP = 10.0
-MAVSDK_SYSID = 245
 
 
 def _free_port() -> int:
@@ -46,8 +45,8 @@ def _wait(pred, timeout_s: float, what: str):
 @pytest.fixture(scope="module")
 def sim():
     port = _free_port()
-    # MAVSDK's ground station is sysid 245: the vehicle takes commands from it as SYSID_MYGCS
-    vehicle = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=90.0, params={"SYSID_MYGCS": MAVSDK_SYSID})
+    # a plain vehicle, as `disomp vehicle` starts one: MAVSDK's ground station (sysid 245) commands it
+    vehicle = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=90.0)
     face = VehicleMavlink(vehicle)
     link = UdpLink(f"udpout:127.0.0.1:{port}")
     stop = threading.Event()

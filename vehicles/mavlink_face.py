@@ -12,10 +12,12 @@ ArduPlane's stream groups (the SR0_ parameters, REQUEST_DATA_STREAM) and per mes
 :mod:`vehicles.params`; PARAM_ERROR for an unknown name), TIMESYNC and STATUSTEXT.
 docs/arduplane.md lists what matches ArduPlane and what does not.
 
-Who may command: with SYSID_ENFORCE (on by default), only SYSID_MYGCS and the vehicle's own
-system (its planner) are heard; frames from any other sysid are dropped and counted by sysid
-(``stats.refused_sysids``), as ArduPilot drops them. Telemetry goes to every client the link
-reaches.
+Who may command: anyone by default, as ArduPlane (so MAVSDK, sysid 245, and MAVProxy scripts
+with any sysid work out of the box); with SYSID_ENFORCE 1 (what ``disomp sitl`` gives its own
+vehicles), only SYSID_MYGCS and the vehicle's own system (its planner) are heard, and frames
+from any other sysid are dropped and counted by sysid (``stats.refused_sysids``), as ArduPilot
+drops them. Telemetry goes to every client the link reaches. MAVLink 2 signing is the real
+protection.
 
 Every command, mission item and parameter is checked (:mod:`vehicles.limits`) and refused
 with the protocol's answer when a field is NaN, infinite or out of range. As a last line, a

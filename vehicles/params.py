@@ -49,9 +49,8 @@ _STREAM_WHY = "the planner flies on 10 Hz position and attitude; ArduPlane's pla
 
 _SPECS = [
     ParamSpec("SYSID_THISMAV", INT16, 1, 1, 250, "", "the vehicle's MAVLink system id; takes effect at once (ArduPlane: after a reboot)"),
-    ParamSpec("SYSID_MYGCS", INT16, 255, 1, 255, "", "the ground station's system id: with SYSID_ENFORCE, the only other system whose commands are taken"),
-    ParamSpec("SYSID_ENFORCE", INT8, 1, 0, 1, "", "1: take commands only from SYSID_MYGCS and this vehicle's own components (its planner, compid 191)",
-              ardupilot=0, why="a vehicle on a shared simulation network must not obey every sysid"),
+    ParamSpec("SYSID_MYGCS", INT16, 255, 1, 255, "", "the ground station's system id: with SYSID_ENFORCE, the only other system whose commands are taken (ArduPlane 4.8: MAV_GCS_SYSID)"),
+    ParamSpec("SYSID_ENFORCE", INT8, 0, 0, 1, "", "1: take commands only from SYSID_MYGCS and this vehicle's own components (its planner, compid 191); 0, as ArduPlane: from anyone (ArduPlane 4.8: MAV_OPTIONS bit 0)"),
     ParamSpec("ROLL_LIMIT_DEG", REAL32, 45, 5, 80, "deg", "bank limit of the roll loop: the turn limit the planner relies on",
               ardupilot=65, why="the airframe's limit when it air-starts; the SITL launcher sets the one the planner's turn limit needs"),
     ParamSpec("RLL2SRV_TCONST", REAL32, 0.35, 0.1, 2.0, "s", "roll loop time constant: the bank error over it is the roll-rate demand",

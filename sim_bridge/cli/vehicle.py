@@ -20,8 +20,8 @@ def add_parser(sub) -> None:
     p.add_argument("--alt-agl-m", type=positive_float, default=100.0, help="start altitude above home")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
     p.add_argument("--gcs-sysid", type=gcs_sysid, default=None,
-                   help="the ground station's sysid (SYSID_MYGCS, default 255; MAVSDK's is 245): with SYSID_ENFORCE "
-                        "(on by default) only it and the vehicle's own system may command")
+                   help="the ground station's sysid (SYSID_MYGCS, default 255; MAVSDK's is 245): with --param SYSID_ENFORCE=1 "
+                        "only it and the vehicle's own system may command; by default, as ArduPlane, anyone may")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing with this secret key (32 bytes, or 64 hex digits): frames sent are signed, "
                         "and only rightly signed ones are heard (SETUP_SIGNING from the ground station changes the key)")
