@@ -361,7 +361,10 @@ def test_a_mission_as_large_as_arduplane_holds_verifies_and_one_more_is_refused_
         said = capsys.readouterr()
         assert (rc == 0) == (n == 654) and words in said.out + said.err, said.err
         ours = _ours(f)
-        assert ours.ok == (n == 654) and (n == 654 or words in ours.text), ours.text
+        if n == 654:
+            assert ours.ok, ours.text
+        else:
+            assert not ours.ok and words in ours.text, ours.text
 
 
 @pytest.mark.parametrize("items, words", [

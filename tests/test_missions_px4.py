@@ -143,4 +143,5 @@ def test_missions_users_have_upload_to_px4_verified_or_refused_by_it_in_one_line
         err = said.err.strip()
         assert rc != 0 and want in err and "\n" not in err, err
         assert list(map(_fields, held[MISSION])) == list(map(_fields, before[MISSION]))  # PX4 takes a mission only whole
-        assert f"it keeps its earlier mission of {len(before[MISSION])} item" in err or not before[MISSION], err
+        n = len(before[MISSION])
+        assert (f"it keeps its earlier mission of {n} item" if n else "it holds no mission items now") in err, err
