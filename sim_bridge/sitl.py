@@ -338,7 +338,7 @@ def make_vehicle(plan: SitlPlan, life: UavLife) -> Vehicle:
     sc = plan.flown
     return Vehicle.air_start(life.uav, plan.airframe, life.lat_deg, life.lon_deg, sc.area.origin_alt_m,
                              life.heading_deg, sc.uav_model.cruise_alt_m,
-                             params={"ROLL_LIMIT_DEG": plan.roll_limit_deg, "SYSID_ENFORCE": 1, **plan.vehicle_params})
+                             params={"ROLL_LIMIT_DEG": plan.roll_limit_deg, "MAV_OPTIONS": 1, **plan.vehicle_params})
 
 
 def make_agent_link(plan: SitlPlan, uav: int, timer=None) -> AgentLink:

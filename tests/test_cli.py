@@ -90,7 +90,7 @@ def test_sitl_writes_a_run_and_says_what_it_flew(tmp_path, capsys):
     (["fly", "--connect", "3=udpout:127.0.0.1:14551"], "scenario paper has no UAV 3"),
     (["fly", "--connect", "1=udpout:127.0.0.1:14551", "--connect", "1=udpout:127.0.0.1:14552"], "UAV 1 given twice"),
     (["vehicle", "--home=-35.36,149.16,nan"], "--home: '-35.36,149.16,nan' is not a WGS84 position"),
-    (["vehicle", "--param", "ROLL_LIMIT_DEG=500"], "ROLL_LIMIT_DEG=500 refused"),
+    (["vehicle", "--param", "ROLL_LIMIT_DEG=nan"], "expected NAME=VALUE with a finite number"),
     (["vehicle", "--param", "WARP_DRIVE=1"], "unknown parameter 'WARP_DRIVE'"),
     (["vehicle", "--alt-agl-m", "-5"], "--alt-agl-m: must be a positive number"),
     (["vehicle", "--signing-key", "/nonexistent/signing.key"], "--signing-key: /nonexistent/signing.key: no such file"),
@@ -140,6 +140,20 @@ def test_a_negative_home_is_taken_as_written(capsys):
     assert main(["vehicle", "--home", "-35.36,149.16,584", "--connect", "udpin:127.0.0.1:0", "--duration-s", "0.5",
                  "--speedup", "50"]) == 0
     assert "air-started at -35.3600000,149.1600000" in capsys.readouterr().out
+
+
+def test_a_parameter_beyond_what_the_vehicle_flies_is_held_and_the_user_told_what_is_flown(capsys):
+    assert main(["vehicle", "--param", "ROLL_LIMIT_DEG=500", "--connect", "udpin:127.0.0.1:0", "--duration-s", "0.5",
+                 "--speedup", "50"]) == 0
+    assert "ROLL_LIMIT_DEG 500 is held, and flown as 80" in capsys.readouterr().out
+
+
+def test_the_4_5_parameter_names_are_taken_at_start_and_presented(capsys):
+    assert main(["vehicle", "--param-names", "4.5", "--param", "SYSID_ENFORCE=1", "--connect", "udpin:127.0.0.1:0",
+                 "--duration-s", "0.5", "--speedup", "50"]) == 0
+    assert "commands from sysid 255 and its own" in capsys.readouterr().out
+    assert main(["vehicle", "--param", "SYSID_ENFORCE=1", "--duration-s", "0.5"]) == 2  # a 4.5 name, 4.8 presented
+    assert "unknown parameter 'SYSID_ENFORCE'" in capsys.readouterr().err
 
 
 def test_steps_beyond_the_limit_are_refused_by_the_parser(capsys):

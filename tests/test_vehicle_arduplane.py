@@ -18,9 +18,9 @@ SYSID = 3
 class Gcs:
     """A ground station (sysid 255) talking to a vehicle that flies while it listens."""
 
-    def __init__(self, vehicle: Vehicle, sysid: int = 255, compid: int = 190):
+    def __init__(self, vehicle: Vehicle, sysid: int = 255, compid: int = 190, **face):
         self.v = vehicle
-        self.face = VehicleMavlink(vehicle)
+        self.face = VehicleMavlink(vehicle, **face)
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.rx = M.MAVLink(None)
         self.log: list = []          # every message the vehicle sent, in order, with its time
@@ -155,14 +155,50 @@ def test_download_gives_home_in_item_0_and_the_float_frames():
     assert [(d.x, d.y, d.z) for d in down[1:3]] == [(u[8], u[9], u[10]) for u in uploaded[1:3]]
 
 
-def test_an_empty_mission_downloads_as_its_home_item():
-    g = Gcs(_vehicle())
-    (home,) = g.download()
+def test_an_empty_mission_has_no_items_yet_home_is_given_when_asked_for():
+    """ArduPlane 4.8 (measured): MISSION_COUNT 0 with no mission, after a clear and after an
+    empty upload (which it acknowledges with "Flight plan received"); item 0 is still home."""
+    v = _vehicle()
+    g = Gcs(v)
+    assert g.download() == []
+    (home,) = [m for m in g.send(g.mav.mission_request_int_encode(SYSID, 1, 0, MISSION)) if m.get_type() == "MISSION_ITEM_INT"]
     assert home.seq == 0 and (home.x, home.y) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
     # an item beyond the mission: ArduPilot says how many there are, and MAV_MISSION_ERROR
     got = g.send(g.mav.mission_request_int_encode(SYSID, 1, 5, MISSION))
-    assert [m.count for m in got if m.get_type() == "MISSION_COUNT"] == [1]
+    assert [m.count for m in got if m.get_type() == "MISSION_COUNT"] == [0]
     assert [m.type for m in got if m.get_type() == "MISSION_ACK"] == [M.MAV_MISSION_ERROR]
+    assert g.upload([_home_item(), _wp(v, 500, 0)]) == M.MAV_MISSION_ACCEPTED
+    assert len(g.download()) == 2
+    assert [m.type for m in g.send(g.mav.mission_clear_all_encode(SYSID, 1, MISSION))] == [M.MAV_MISSION_ACCEPTED]
+    assert g.download() == []
+    assert g.upload([_home_item(), _wp(v, 500, 0)]) == M.MAV_MISSION_ACCEPTED
+    assert g.upload([]) == M.MAV_MISSION_ACCEPTED
+    assert g.download() == [] and g.texts()[-1] == "Flight plan received"
+
+
+def test_a_download_marks_no_item_current_and_mission_current_counts_without_home():
+    v = _vehicle()
+    g = Gcs(v)
+    assert g.upload([_home_item(), _wp(v, 500, 0), _wp(v, 500, 500)]) == M.MAV_MISSION_ACCEPTED
+    assert [it.current for it in g.download()] == [0, 0, 0]
+    (cur,) = [m for m in g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                          M.MAVLINK_MSG_ID_MISSION_CURRENT, 0, 0, 0, 0, 0, 0))
+              if m.get_type() == "MISSION_CURRENT"]
+    assert (cur.total, cur.mission_state) == (2, M.MISSION_STATE_NOT_STARTED)
+    assert g.upload([]) == M.MAV_MISSION_ACCEPTED
+    (cur,) = [m for m in g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                          M.MAVLINK_MSG_ID_MISSION_CURRENT, 0, 0, 0, 0, 0, 0))
+              if m.get_type() == "MISSION_CURRENT"]
+    assert (cur.total, cur.mission_state) == (0, M.MISSION_STATE_NO_MISSION)
+
+
+def test_an_item_after_the_upload_ended_gets_mission_error():
+    v = _vehicle()
+    g = Gcs(v)
+    assert g.upload([_home_item(), _wp(v, 500, 0)]) == M.MAV_MISSION_ACCEPTED
+    got = g.send(M.MAVLink_mission_item_int_message(SYSID, 1, 1, *_wp(v, 600, 0), MISSION))
+    assert [m.type for m in got if m.get_type() == "MISSION_ACK"] == [M.MAV_MISSION_ERROR]
+    assert len(g.download()) == 2  # the mission held is untouched
 
 
 def test_a_wrong_sequence_number_gets_invalid_sequence():
@@ -233,7 +269,7 @@ def test_autopilot_version_states_the_firmware_emulated_and_our_build():
     got = g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
                                            0, 0, 0, 0, 0, 0))
     (ver,) = [m for m in got if m.get_type() == "AUTOPILOT_VERSION"]
-    assert ver.flight_sw_version == 0x040507FF  # 4.5.7, official
+    assert ver.flight_sw_version == 0x04080000  # 4.8.0, dev: ArduPlane 4.8 SITL's, measured
     assert bytes(ver.flight_custom_version).rstrip(b"\0").decode() in BANNER
     assert not ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT  # not handled here
 
@@ -246,16 +282,16 @@ def test_parameters_go_with_arduplanes_types_and_the_banner():
     got = g.send(g.mav.param_request_list_encode(SYSID, 1))
     assert [m.text for m in got if m.get_type() == "STATUSTEXT"] == [BANNER]
     types = {m.param_id: m.param_type for m in got if m.get_type() == "PARAM_VALUE"}
-    for name in ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_MIN", "AIRSPEED_MAX", "RTL_RADIUS", "SYSID_THISMAV",
-                 "SYSID_MYGCS", "SR0_POSITION", "SR0_EXTRA1"):
+    for name in ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_MIN", "AIRSPEED_MAX", "RTL_RADIUS", "MAV_SYSID",
+                 "MAV_GCS_SYSID", "MAV1_POSITION", "MAV1_EXTRA1"):
         assert types[name] == INT16, name
-    assert types["SYSID_ENFORCE"] == INT8 and types["FENCE_ENABLE"] == INT8
+    assert types["MAV_OPTIONS"] == INT16 and types["FENCE_ENABLE"] == INT8
     for name in ("ROLL_LIMIT_DEG", "AIRSPEED_CRUISE", "RTL_ALTITUDE", "PTCH_LIM_MAX_DEG", "FENCE_RADIUS"):
         assert types[name] == REAL32, name
-    # an integer parameter holds integers, as ArduPilot stores it
+    # an integer parameter holds integers, cut toward zero, as ArduPilot stores it
     got = g.send(g.mav.param_set_encode(SYSID, 1, b"WP_RADIUS", 70.6, INT16))
     (pv,) = [m for m in got if m.get_type() == "PARAM_VALUE"]
-    assert (pv.param_value, pv.param_type, pv.param_index) == (71.0, INT16, 65535)
+    assert (pv.param_value, pv.param_type, pv.param_index) == (70.0, INT16, 65535)
 
 
 def test_an_unknown_parameter_gets_param_error_does_not_exist():
@@ -271,7 +307,7 @@ def test_an_unknown_parameter_gets_param_error_does_not_exist():
 def test_a_plain_vehicle_takes_commands_from_any_sysid_as_arduplane_does():
     v = _vehicle()
     g = Gcs(v)
-    assert v.params["SYSID_ENFORCE"] == 0
+    assert v.params["MAV_OPTIONS"] == 0
     for sysid in (245, 42, 1):  # MAVSDK's ground station, a script's, another vehicle's
         mav = M.MAVLink(None, srcSystem=sysid, srcComponent=190)
         got = g.send(mav.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=mav)
@@ -281,7 +317,7 @@ def test_a_plain_vehicle_takes_commands_from_any_sysid_as_arduplane_does():
 
 def test_only_the_ground_station_and_the_vehicles_own_system_may_command():
     v = _vehicle()
-    assert v.params.set("SYSID_ENFORCE", 1)  # as disomp sitl gives its vehicles
+    assert v.params.set("MAV_OPTIONS", 1)  # as disomp sitl gives its vehicles
     g = Gcs(v)
     stranger = M.MAVLink(None, srcSystem=42, srcComponent=190)
     planner = M.MAVLink(None, srcSystem=SYSID, srcComponent=191)
@@ -295,22 +331,99 @@ def test_only_the_ground_station_and_the_vehicles_own_system_may_command():
     assert g.face.stats.refused_sysids[42] == 3
     got = g.send(planner.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=planner)
     assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED] and v.mode is Mode.RTL
-    # SYSID_MYGCS names the ground station; SYSID_ENFORCE 0 hears everyone, as ArduPlane's default
-    g.send(g.mav.param_set_encode(SYSID, 1, b"SYSID_MYGCS", 42.0, M.MAV_PARAM_TYPE_INT16))
+    # MAV_GCS_SYSID names the ground station; MAV_OPTIONS 0 hears everyone, as ArduPlane's default
+    g.send(g.mav.param_set_encode(SYSID, 1, b"MAV_GCS_SYSID", 42.0, M.MAV_PARAM_TYPE_INT16))
     got = g.send(stranger.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.LOITER, 0, 0, 0, 0, 0), mav=stranger)
     assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
     got = g.send(g.mav.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0))
     assert not [m for m in got if m.get_type() == "COMMAND_ACK"]  # 255 is no longer the ground station
     other = M.MAVLink(None, srcSystem=99, srcComponent=190)
-    g.send(stranger.param_set_encode(SYSID, 1, b"SYSID_ENFORCE", 0.0, M.MAV_PARAM_TYPE_INT8), mav=stranger)
+    g.send(stranger.param_set_encode(SYSID, 1, b"MAV_OPTIONS", 0.0, M.MAV_PARAM_TYPE_INT8), mav=stranger)
     got = g.send(other.command_long_encode(SYSID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0), mav=other)
     assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]
+
+
+def test_ground_stations_may_be_a_range_of_sysids():
+    v = _vehicle()
+    for name, value in (("MAV_OPTIONS", 1), ("MAV_GCS_SYSID", 240), ("MAV_GCS_SYSID_HI", 250)):
+        assert v.params.set(name, value)
+    g = Gcs(v)
+    for sysid, heard in ((239, False), (240, True), (245, True), (250, True), (251, False), (255, False)):
+        mav = M.MAVLink(None, srcSystem=sysid, srcComponent=190)
+        got = g.send(mav.command_long_encode(SYSID, 1, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, 0, 0, 0, 0, 0), mav=mav)
+        assert bool([m for m in got if m.get_type() == "COMMAND_ACK"]) == heard, sysid
+
+
+def test_the_4_5_names_are_presented_when_asked_for():
+    """ArduPlane 4.5's SYSID_THISMAV, SYSID_MYGCS, SYSID_ENFORCE (INT8), SR0_*; no MAV_GCS_SYSID_HI."""
+    from vehicles.params import INT8, INT16
+
+    v = _vehicle()
+    g = Gcs(v, param_names="4.5")
+    got = g.send(g.mav.param_request_list_encode(SYSID, 1))
+    listed = {m.param_id: (m.param_type, m.param_index, m.param_count) for m in got if m.get_type() == "PARAM_VALUE"}
+    assert {"SYSID_THISMAV", "SYSID_MYGCS", "SYSID_ENFORCE", "SR0_POSITION", "SR0_EXTRA1"} <= set(listed)
+    assert not {"MAV_SYSID", "MAV_GCS_SYSID", "MAV_GCS_SYSID_HI", "MAV_OPTIONS", "MAV1_POSITION"} & set(listed)
+    assert listed["SYSID_ENFORCE"][0] == INT8 and listed["SYSID_THISMAV"][0] == INT16
+    assert sorted(i for _, i, _ in listed.values()) == list(range(len(listed))) and {n for _, _, n in listed.values()} == {len(listed)}
+    got = g.send(g.mav.param_set_encode(SYSID, 1, b"SR0_POSITION", 5.0, M.MAV_PARAM_TYPE_INT16))
+    assert [(m.param_id, m.param_value) for m in got if m.get_type() == "PARAM_VALUE"] == [("SR0_POSITION", 5.0)]
+    assert v.params["MAV1_POSITION"] == 5
+    for name in (b"MAV1_POSITION", b"MAV_GCS_SYSID_HI"):  # 4.8's names are unknown to a 4.5 face
+        got = g.send(g.mav.param_request_read_encode(SYSID, 1, name, -1))
+        assert [m.error for m in got if m.get_type() == "PARAM_ERROR"] == [M.MAV_PARAM_ERROR_DOES_NOT_EXIST]
+    with pytest.raises(ValueError):
+        VehicleMavlink(v, param_names="4.6")
+
+
+def test_a_simulated_battery_drains_with_the_throttle():
+    v = _vehicle()
+    g = Gcs(v)
+    got = g.fly(60.0)
+    bat = [m for m in got if m.get_type() == "BATTERY_STATUS"]
+    sys_ = [m for m in got if m.get_type() == "SYS_STATUS"]
+    assert len(bat) >= 50 and len(sys_) >= 50
+    first, last = bat[0], bat[-1]
+    assert 12000 < last.voltages[0] < first.voltages[0] <= 12600  # sagging under load, falling as it is used
+    assert 0 < last.current_battery < 2500 and last.current_consumed > first.current_consumed >= 0
+    assert 90 <= last.battery_remaining <= 100 and last.battery_remaining == sys_[-1].battery_remaining
+    assert sys_[-1].voltage_battery == last.voltages[0] and last.energy_consumed > 0
+    # the capacity is BATT_CAPACITY's: a tenth of it reads a tenth as full
+    g.send(g.mav.param_set_encode(SYSID, 1, b"BATT_CAPACITY", 33.0, M.MAV_PARAM_TYPE_INT32))
+    bat = [m for m in g.fly(2.0) if m.get_type() == "BATTERY_STATUS"]
+    assert bat[-1].battery_remaining < last.battery_remaining
+
+
+def test_system_time_runs_from_the_epoch_it_is_given():
+    v = _vehicle()
+    g = Gcs(v, epoch_us=1_800_000_000e6)
+    (st,) = [m for m in g.fly(1.5) if m.get_type() == "SYSTEM_TIME"][-1:]
+    assert st.time_unix_usec == pytest.approx(1_800_000_000e6 + st.time_boot_ms * 1e3, abs=2e4)
+
+
+def test_commands_arduplane_refuses_in_the_air_or_without_a_mission():
+    g = Gcs(_vehicle())
+    assert g.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1) == M.MAV_RESULT_DENIED  # no such item
+    assert g.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1) == M.MAV_RESULT_FAILED
+    assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 50) == M.MAV_RESULT_FAILED
+
+
+@pytest.mark.parametrize("opcode, reply", [(1, (128, None)), (2, (128, None)), (3, (129, 10)), (4, (129, 10)),
+                                           (5, (129, 4)), (99, (129, 7))])
+def test_ftp_has_no_files_and_says_so_at_once(opcode, reply):
+    g = Gcs(_vehicle())
+    req = (bytes([7, 0, 0, opcode, 1, 0, 0, 0]) + bytes(4) + b"/").ljust(251, b"\0")
+    got = g.send(g.mav.file_transfer_protocol_encode(0, SYSID, 1, list(req)))
+    (ftp,) = [m for m in got if m.get_type() == "FILE_TRANSFER_PROTOCOL"]
+    p = bytes(ftp.payload)
+    assert (ftp.target_system, int.from_bytes(p[0:2], "little"), p[5]) == (255, 8, opcode)  # seq + 1, the request's opcode
+    assert (p[3], p[12] if p[4] else None) == reply
 
 
 def test_sysid_thismav_takes_effect():
     v = _vehicle()
     g = Gcs(v)
-    g.send(g.mav.param_set_encode(SYSID, 1, b"SYSID_THISMAV", 9.0, M.MAV_PARAM_TYPE_INT16))
+    g.send(g.mav.param_set_encode(SYSID, 1, b"MAV_SYSID", 9.0, M.MAV_PARAM_TYPE_INT16))
     v.step()
     beats = [m for m in g.fly(1.5) if m.get_type() == "HEARTBEAT"]
     assert beats and all(m.get_srcSystem() == 9 for m in beats)
@@ -327,7 +440,7 @@ def _rates(g, seconds=4.0):
     return {k: n / seconds for k, n in counts.items()}
 
 
-def test_request_data_stream_sets_the_sr0_parameters_and_their_groups():
+def test_request_data_stream_sets_the_mav1_parameters_and_their_groups():
     v = _vehicle()
     g = Gcs(v)
     g.fly(1.0)
@@ -336,13 +449,13 @@ def test_request_data_stream_sets_the_sr0_parameters_and_their_groups():
     for name in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYS_STATUS", "SERVO_OUTPUT_RAW", "EKF_STATUS_REPORT",
                  "NAV_CONTROLLER_OUTPUT", "WIND"):
         assert 3.5 <= r[name] <= 4.5, (name, r[name])
-    assert v.params["SR0_POSITION"] == 4 and v.params["SR0_EXTRA3"] == 4
+    assert v.params["MAV1_POSITION"] == 4 and v.params["MAV1_EXTRA3"] == 4
     assert 0.75 <= r["HEARTBEAT"] <= 1.25
     g.send(g.mav.request_data_stream_encode(SYSID, 1, M.MAV_DATA_STREAM_POSITION, 0, 0))  # stop one group
     r = _rates(g)
     assert "GLOBAL_POSITION_INT" not in r and 3.5 <= r["ATTITUDE"] <= 4.5
-    # and a PARAM_SET of an SR0_ parameter takes effect at once
-    g.send(g.mav.param_set_encode(SYSID, 1, b"SR0_POSITION", 2.0, M.MAV_PARAM_TYPE_INT16))
+    # and a PARAM_SET of an MAV1_ parameter takes effect at once
+    g.send(g.mav.param_set_encode(SYSID, 1, b"MAV1_POSITION", 2.0, M.MAV_PARAM_TYPE_INT16))
     r = _rates(g)
     assert 1.5 <= r["GLOBAL_POSITION_INT"] <= 2.5
 
@@ -356,7 +469,7 @@ def test_message_intervals_as_arduplane_answers_them():
         (mi,) = [m for m in got if m.get_type() == "MESSAGE_INTERVAL"]
         return ack.result, mi.interval_us
 
-    assert interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == (M.MAV_RESULT_ACCEPTED, 100000)  # SR0_POSITION 10 Hz
+    assert interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == (M.MAV_RESULT_ACCEPTED, 1000000)  # MAV1_POSITION 1 Hz
     assert interval(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE) == (M.MAV_RESULT_ACCEPTED, -1)       # not streamed
     assert interval(60001)[0] == M.MAV_RESULT_FAILED
     assert g.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 500000) == M.MAV_RESULT_ACCEPTED

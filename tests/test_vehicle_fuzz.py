@@ -154,10 +154,10 @@ def test_mutated_frames_raise_nothing_and_leave_the_vehicle_sane(frames, as_stre
 
 
 def test_after_the_fuzzing_a_clean_client_still_gets_answers():
-    # The fuzzing may have changed who the vehicle is and whom it hears (SYSID_THISMAV,
-    # SYSID_MYGCS, a SETUP_SIGNING key): a client that knows that must still be answered.
+    # The fuzzing may have changed who the vehicle is and whom it hears (MAV_SYSID,
+    # MAV_GCS_SYSID, a SETUP_SIGNING key): a client that knows that must still be answered.
     FACE.receive(b"", 0.0, datagram=False)  # whatever a stream left half-parsed is flushed by the next frames
-    me = M.MAVLink(None, srcSystem=int(VEHICLE.params["SYSID_MYGCS"]), srcComponent=190)
+    me = M.MAVLink(None, srcSystem=int(VEHICLE.params["MAV_GCS_SYSID"]), srcComponent=190)
     if FACE.signing is not None:
         me.signing.secret_key, me.signing.sign_outgoing = FACE.signing.key, True
         me.signing.link_id, me.signing.timestamp = 77, FACE.signing.timestamp + 1000

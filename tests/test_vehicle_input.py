@@ -49,7 +49,7 @@ def gcs(base_vehicle):
 
 
 def _state(v):
-    return (v.mode, v.armed, v._nav, v.airspeed_cmd_mps, v.current_seq, dict(v.params._values))
+    return (v.mode, v.armed, v._nav, v.airspeed_cmd_mps, v.current_seq, dict(v.params._held))
 
 
 @pytest.mark.parametrize("bad", [NAN, INF, -INF])
@@ -196,21 +196,35 @@ def test_a_guided_goto_item_with_bad_coordinates_is_refused(gcs):
     assert _state(v) == before
 
 
-def test_a_non_finite_parameter_value_is_refused(gcs):
+def test_a_non_finite_parameter_value_is_refused_with_param_error_alone(gcs):
+    """ArduPlane 4.8 (measured): PARAM_ERROR VALUE_OUT_OF_RANGE, no PARAM_VALUE, nothing held."""
     v = gcs.face.vehicle
-    for bad in (NAN, INF, -INF, 1e30):
+    before = v.params.held("WP_RADIUS")
+    for bad in (NAN, INF, -INF):
         gcs.send(gcs.mav.param_set_encode(7, 1, b"WP_RADIUS", bad, M.MAV_PARAM_TYPE_REAL32))
-        (pv,) = gcs.replies("PARAM_VALUE")
-        assert pv.param_value == v.params["WP_RADIUS"] and math.isfinite(pv.param_value)
+        got = gcs.poll()
+        assert [m.error for m in got if m.get_type() == "PARAM_ERROR"] == [M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE]
+        assert not [m for m in got if m.get_type() == "PARAM_VALUE"]
+        assert v.params.held("WP_RADIUS") == before
 
 
-def test_rtl_altitude_is_minus_one_or_a_target_altitude(gcs):
+def test_a_value_beyond_what_the_vehicle_flies_is_held_as_arduplane_holds_it_and_flown_within_its_range(gcs):
+    """ArduPlane 4.8 holds what it is given (an integer cut toward zero and saturated at its
+    type); the vehicle flies the value brought into its range and made consistent."""
     v = gcs.face.vehicle
-    for value, kept in ((0.0, False), (5.0, False), (-1.0, True), (MIN_TARGET_ALT_REL_M, True), (150.0, True)):
-        before = v.params["RTL_ALTITUDE"]
-        gcs.send(gcs.mav.param_set_encode(7, 1, b"RTL_ALTITUDE", value, M.MAV_PARAM_TYPE_REAL32))
-        errors = [m for m in gcs.poll() if m.get_type() == "PARAM_ERROR"]
-        assert v.params["RTL_ALTITUDE"] == (value if kept else before) and bool(errors) != kept
+    cases = [("WP_RADIUS", 1e30, 32767.0, 32767.0), ("WP_RADIUS", -5.0, -5.0, 1.0), ("TRIM_THROTTLE", 300.0, 127.0, 100.0),
+             ("ROLL_LIMIT_DEG", 200.0, 200.0, 80.0), ("RTL_ALTITUDE", 0.0, 0.0, MIN_TARGET_ALT_REL_M),
+             ("RTL_ALTITUDE", -7.0, -7.0, -1.0), ("AIRSPEED_CRUISE", 90.0, 90.0, v.params["AIRSPEED_MAX"])]
+    for name, value, held, flown in cases:
+        old = v.params.held(name)
+        gcs.send(gcs.mav.param_set_encode(7, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
+        (pv,) = gcs.replies("PARAM_VALUE")
+        assert (pv.param_id, pv.param_value, pv.param_index) == (name, held, 65535)
+        assert v.params[name] == flown, name
+        gcs.send(gcs.mav.param_set_encode(7, 1, name.encode(), old, M.MAV_PARAM_TYPE_REAL32))
+        gcs.poll()
+    v.step()
+    assert v.autopilot.roll_limit_deg == v.params["ROLL_LIMIT_DEG"] <= 80.0
 
 
 def test_a_handler_that_raises_is_logged_with_its_frame_counted_and_the_vehicle_flies_on(gcs, monkeypatch, caplog):

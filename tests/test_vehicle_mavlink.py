@@ -59,17 +59,20 @@ def gcs(base_vehicle):
 
 def test_heartbeat_and_streams(gcs):
     kinds = {}
-    for _ in range(20):  # 2 s of virtual time
+    for _ in range(40):  # 4 s of virtual time
         for m in gcs.poll(0.1):
             kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
     hb = [m for m in gcs.poll(1.0) if m.get_type() == "HEARTBEAT"][0]
     assert hb.type == M.MAV_TYPE_FIXED_WING and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert hb.custom_mode == 12 and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.get_srcSystem() == 7 and hb.get_srcComponent() == 1
-    assert 1 <= kinds["HEARTBEAT"] <= 3 and 15 <= kinds["GLOBAL_POSITION_INT"] <= 22
+    # ArduPlane's 1 Hz of every group until a client asks for more
+    assert 3 <= kinds["HEARTBEAT"] <= 5 and 3 <= kinds["GLOBAL_POSITION_INT"] <= 5 and 3 <= kinds["ATTITUDE"] <= 5
     for k in ("SYS_STATUS", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD", "MISSION_CURRENT", "SYSTEM_TIME", "NAV_CONTROLLER_OUTPUT",
-              "EKF_STATUS_REPORT", "RC_CHANNELS", "SERVO_OUTPUT_RAW", "BATTERY_STATUS", "WIND", "AHRS"):
-        assert kinds.get(k, 0) >= 1, k
+              "EKF_STATUS_REPORT", "RC_CHANNELS", "SERVO_OUTPUT_RAW", "BATTERY_STATUS", "WIND", "AHRS", "AHRS2", "AIRSPEED",
+              "POSITION_TARGET_GLOBAL_INT", "POWER_STATUS", "RAW_IMU", "SCALED_IMU2", "SCALED_IMU3", "SCALED_PRESSURE2",
+              "VIBRATION", "MEMINFO", "SIMSTATE", "AOA_SSA"):
+        assert 3 <= kinds.get(k, 0) <= 5, k
     assert "EXTENDED_SYS_STATE" not in kinds  # ArduPlane sends it only when asked: MAVSDK's in-air is then unknown
 
 
@@ -81,7 +84,7 @@ def test_every_command_is_answered(gcs):
         assert ack.command == command
         return ack.result
 
-    assert cmd(M.MAV_CMD_NAV_TAKEOFF) == M.MAV_RESULT_UNSUPPORTED
+    assert cmd(M.MAV_CMD_NAV_TAKEOFF) == M.MAV_RESULT_FAILED                       # in the air, as ArduPlane
     assert cmd(31337) == M.MAV_RESULT_UNSUPPORTED
     assert cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_FAILED           # no disarm in the air
     assert cmd(M.MAV_CMD_DO_SET_MODE, 1, 10) == M.MAV_RESULT_ACCEPTED             # AUTO without a mission:
@@ -189,14 +192,15 @@ def test_guided_goto_by_mission_item_current_2(gcs):
 def test_parameters(gcs):
     gcs.send(gcs.mav.param_request_list_encode(7, 1))
     values = {m.param_id: m.param_value for m in gcs.replies("PARAM_VALUE")}
-    for name in ("SYSID_THISMAV", "ROLL_LIMIT_DEG", "WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_CRUISE"):
+    for name in ("MAV_SYSID", "ROLL_LIMIT_DEG", "WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_CRUISE"):
         assert name in values
-    assert values["SYSID_THISMAV"] == 7
+    assert values["MAV_SYSID"] == 7
     gcs.send(gcs.mav.param_set_encode(7, 1, b"WP_RADIUS", 75.0, M.MAV_PARAM_TYPE_REAL32))
     assert gcs.replies("PARAM_VALUE")[0].param_value == 75.0
-    # inconsistent: a cruise speed above AIRSPEED_MAX is refused, the old value echoed
+    # inconsistent: a cruise speed above AIRSPEED_MAX is held, and flown at AIRSPEED_MAX
     gcs.send(gcs.mav.param_set_encode(7, 1, b"AIRSPEED_CRUISE", 90.0, M.MAV_PARAM_TYPE_REAL32))
-    assert gcs.replies("PARAM_VALUE")[0].param_value == values["AIRSPEED_CRUISE"]
+    assert gcs.replies("PARAM_VALUE")[0].param_value == 90.0
+    assert gcs.face.vehicle.params["AIRSPEED_CRUISE"] == values["AIRSPEED_MAX"]
     gcs.send(gcs.mav.param_request_read_encode(7, 1, b"WP_RADIUS", -1))
     assert gcs.replies("PARAM_VALUE")[0].param_value == 75.0
 

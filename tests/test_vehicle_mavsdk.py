@@ -198,7 +198,7 @@ def test_parameters_have_arduplanes_types_and_an_unknown_name_does_not_exist(sim
     vehicle, face, system = sim
     param = Param(system)
     assert param.get_param_int("WP_RADIUS") == vehicle.params["WP_RADIUS"]      # INT16, as ArduPlane
-    assert param.get_param_int("SYSID_THISMAV") == 1
+    assert param.get_param_int("MAV_SYSID") == 1
     assert param.get_param_float("AIRSPEED_CRUISE") == pytest.approx(vehicle.params["AIRSPEED_CRUISE"])  # REAL32
     with pytest.raises(ParamError) as wrong_type:
         param.get_param_float("WP_RADIUS")
@@ -208,7 +208,7 @@ def test_parameters_have_arduplanes_types_and_an_unknown_name_does_not_exist(sim
     assert unknown.value.result == ParamResult.DOES_NOT_EXIST
     param.set_param_int("WP_RADIUS", 70)
     assert vehicle.params["WP_RADIUS"] == 70
-    with pytest.raises(ParamError) as refused:
-        param.set_param_int("WP_RADIUS", 0)  # below its range
-    assert refused.value.result == ParamResult.VALUE_OUT_OF_RANGE
-    assert vehicle.params["WP_RADIUS"] == 70
+    param.set_param_int("WP_RADIUS", 0)  # below what it flies: held, as ArduPlane 4.8 holds it
+    assert param.get_param_int("WP_RADIUS") == 0 and vehicle.params.held("WP_RADIUS") == 0
+    assert vehicle.params["WP_RADIUS"] == 1  # and flown at the least it flies
+    param.set_param_int("WP_RADIUS", 70)

@@ -203,6 +203,14 @@ class Fdm:
         f["fcs/throttle-cmd-norm"] = max(0.0, min(1.0, controls.throttle))
         f.run()
 
+    def load_factors(self) -> tuple[float, float, float]:
+        """Specific force at the pilot, body axes, in g (level flight: z = -1), as an IMU reads it."""
+        f = self._fdm
+        return f["accelerations/n-pilot-x-norm"], f["accelerations/n-pilot-y-norm"], f["accelerations/n-pilot-z-norm"]
+
+    def alpha_deg(self) -> float:
+        return self._fdm["aero/alpha-deg"]
+
     def local_of(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(north_m, east_m) of a point from home."""
         n = math.radians(lat_deg - self.home[0]) * EARTH_RADIUS_M

@@ -5,7 +5,7 @@
 
 Identities: the vehicle's sysid, compid 1 (MAV_COMP_ID_AUTOPILOT1), MAV_TYPE_FIXED_WING,
 MAV_AUTOPILOT_ARDUPILOTMEGA, ArduPlane custom modes, MAVLink 2. Supported: telemetry in
-ArduPlane's stream groups (the SR0_ parameters, REQUEST_DATA_STREAM) and per message
+ArduPlane's stream groups (the MAV1_ parameters, REQUEST_DATA_STREAM) and per message
 (SET_MESSAGE_INTERVAL, GET_MESSAGE_INTERVAL, REQUEST_MESSAGE), COMMAND_LONG and COMMAND_INT
 (every one answered by COMMAND_ACK with ArduPlane's result), SET_MODE, the mission protocol
 (:mod:`vehicles.mission_protocol`), parameters (ArduPlane's names and types,
@@ -13,8 +13,8 @@ ArduPlane's stream groups (the SR0_ parameters, REQUEST_DATA_STREAM) and per mes
 docs/arduplane.md lists what matches ArduPlane and what does not.
 
 Who may command: anyone by default, as ArduPlane (so MAVSDK, sysid 245, and MAVProxy scripts
-with any sysid work out of the box); with SYSID_ENFORCE 1 (what ``disomp sitl`` gives its own
-vehicles), only SYSID_MYGCS and the vehicle's own system (its planner) are heard, and frames
+with any sysid work out of the box); with MAV_OPTIONS 1 (what ``disomp sitl`` gives its own
+vehicles), only MAV_GCS_SYSID and the vehicle's own system (its planner) are heard, and frames
 from any other sysid are dropped and counted by sysid (``stats.refused_sysids``), as ArduPilot
 drops them. Telemetry goes to every client the link reaches. MAVLink 2 signing is the real
 protection.
@@ -41,6 +41,7 @@ from disomp_mav.mavlink.signing import SigningState, Verdict, timestamp_at
 from .limits import alt_rel_ok, as_int, latlon_ok
 from .messages import (BANNER, BUILT, CAPABILITIES, FLIGHT_SW_VERSION, HEARTBEAT_HZ, STREAM_IDS, STREAM_MESSAGES,
                        TIMESYNC_EVERY_S, Telemetry)
+from .params import MAV_OPTIONS_ENFORCE, NAMES_45, TYPES_45
 from .mission_protocol import CAPACITY, UPLOAD_GIVE_UP_S, UPLOAD_TIMEOUT_S, MissionProtocol
 from .modes import ARDUPLANE_MODES, Mode
 from .vehicle import _RELATIVE_FRAMES, Vehicle
@@ -60,6 +61,15 @@ _POSITION_FRAMES = frozenset((M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_
 MAX_HOME_MOVE_M = 100_000.0   # DO_SET_HOME farther than this from the vehicle fails (ArduPilot: too far from the EKF origin)
 MAX_HOME_MOVE_ALT_M = 5000.0  # or this far above or below the current home
 _ALWAYS_HEARD = frozenset((M.MAVLINK_MSG_ID_RADIO_STATUS, M.MAVLINK_MSG_ID_RADIO))  # ArduPilot's exceptions
+# MAVLink FTP opcodes: acknowledged (terminate session, reset sessions), those naming a path,
+# those needing an open session; the reply opcodes and error codes
+_FTP_ACKED = frozenset((0, 1, 2))
+_FTP_PATH_OPS = frozenset((3, 4, 6, 8, 9, 10, 11, 12, 13, 14, 16))
+_FTP_SESSION_OPS = frozenset((5, 7, 15))
+_FTP_ACK, _FTP_NAK = 128, 129
+_FTP_INVALID_SESSION, _FTP_UNKNOWN_COMMAND, _FTP_FILE_NOT_FOUND = 4, 7, 10
+# ArduPlane refuses these with FAILED in flight: calibrating the sensors, taking off again
+_FAILED_IN_THE_AIR = frozenset((M.MAV_CMD_PREFLIGHT_CALIBRATION, M.MAV_CMD_NAV_TAKEOFF))
 _GROUP_OF = {msgid: group for group, ids in STREAM_MESSAGES.items() for msgid in ids}
 _ON_REQUEST = BUILT - {M.MAVLINK_MSG_ID_TIMESYNC}
 # the messages the scheduler streams: every group's, and the heartbeat
@@ -72,7 +82,7 @@ class FaceStats:
     bad: int = 0       # corrupt frames (CRC, length)
     unknown: int = 0   # message ids this dialect does not know
     ignored: int = 0   # addressed to someone else
-    refused: int = 0   # from a sysid that may not command it (SYSID_ENFORCE)
+    refused: int = 0   # from a sysid that may not command it (MAV_OPTIONS)
     unsigned: int = 0  # signing on: unsigned frames dropped
     bad_signature: int = 0
     replays: int = 0   # signing on: a timestamp not later than its stream's, or a new stream over a minute old
@@ -89,18 +99,24 @@ class VehicleMavlink(MissionProtocol):
     """MAVLink for one :class:`vehicles.vehicle.Vehicle`."""
 
     def __init__(self, vehicle: Vehicle, boot_s: float = 0.0, signing_key: bytes | None = None,
-                 signing_epoch_us: float = VIRTUAL_EPOCH_US):
-        """``signing_key`` (32 bytes) turns MAVLink 2 signing on; ``signing_epoch_us`` is the
-        Unix time (us) the signing timestamps take for the face's time 0 (a realtime driver
-        gives the wall clock's, as a real vehicle signs by GPS time)."""
+                 epoch_us: float = VIRTUAL_EPOCH_US, param_names: str = "4.8"):
+        """``signing_key`` (32 bytes) turns MAVLink 2 signing on; ``epoch_us`` is the
+        Unix time (us) the face's time 0 is, for the signing timestamps and SYSTEM_TIME (a
+        realtime driver gives the wall clock's, as ArduPilot's clock is GPS time);
+        ``param_names`` "4.5" presents ArduPlane 4.5's parameter names (``NAMES_45``)."""
+        if param_names not in ("4.8", "4.5"):
+            raise ValueError(f"param_names: {param_names!r} is neither 4.8 nor 4.5")
         self.vehicle = vehicle
+        self._names = NAMES_45 if param_names == "4.5" else {}
+        self._from_shown = {shown: name for name, shown in self._names.items() if shown}
+        self._types = TYPES_45 if param_names == "4.5" else {}
         self.mav = M.MAVLink(None, srcSystem=vehicle.sysid, srcComponent=COMPID)
         self._rx = M.MAVLink(None)  # decodes; signatures are checked by self.signing, before
-        self.signing_epoch_us = signing_epoch_us
+        self.epoch_us = epoch_us
         self.signing: SigningState | None = None
         if signing_key is not None:
-            self._set_signing(signing_key, timestamp_at(signing_epoch_us + boot_s * 1e6))
-        self.telemetry = Telemetry(self.mav, vehicle, boot_s)
+            self._set_signing(signing_key, timestamp_at(epoch_us + boot_s * 1e6))
+        self.telemetry = Telemetry(self.mav, vehicle, boot_s, epoch_us)
         self._framer = Framer()
         self._handlers = {getattr(M, f"MAVLINK_MSG_ID_{name[4:].upper()}"): getattr(self, name)
                           for name in dir(self) if name.startswith("_on_")}
@@ -154,10 +170,13 @@ class VehicleMavlink(MissionProtocol):
         self._send(self.mav.command_ack_encode(command, result, 0, 0, peer[0], peer[1]))
 
     def _heard(self, sysid: int, msgid: int) -> bool:
-        """ArduPilot's GCS check: with SYSID_ENFORCE, only its own system and SYSID_MYGCS."""
+        """ArduPilot's GCS check: with MAV_OPTIONS bit 0, only its own system and the ground
+        stations (MAV_GCS_SYSID, or MAV_GCS_SYSID up to MAV_GCS_SYSID_HI when that is above it)."""
         p = self.vehicle.params
-        return (not p["SYSID_ENFORCE"] or sysid == self.vehicle.sysid or sysid == p["SYSID_MYGCS"]
-                or msgid in _ALWAYS_HEARD)
+        if not int(p.held("MAV_OPTIONS")) & MAV_OPTIONS_ENFORCE or sysid == self.vehicle.sysid or msgid in _ALWAYS_HEARD:
+            return True
+        lo, hi = p["MAV_GCS_SYSID"], p["MAV_GCS_SYSID_HI"]
+        return sysid == lo or lo <= sysid <= hi
 
     def receive(self, data: bytes, now_s: float, datagram: bool = True) -> None:
         """Feed bytes from the link: one datagram (``datagram``), whose leftovers are dropped
@@ -233,13 +252,13 @@ class VehicleMavlink(MissionProtocol):
         key = bytes(msg.secret_key)
         if not any(key) and msg.initial_timestamp == 0:
             return self._set_signing(None)
-        self._set_signing(key, max(msg.initial_timestamp, timestamp_at(self.signing_epoch_us + now_s * 1e6)))
+        self._set_signing(key, max(msg.initial_timestamp, timestamp_at(self.epoch_us + now_s * 1e6)))
 
     def poll(self, now_s: float) -> list[bytes]:
         """Frames to send now: queued replies, mission re-requests, STATUSTEXT, due telemetry."""
         v = self.vehicle
         if self.signing is not None:
-            self.signing.advance(timestamp_at(self.signing_epoch_us + now_s * 1e6))
+            self.signing.advance(timestamp_at(self.epoch_us + now_s * 1e6))
         self._mission_poll(now_s)
         while v.events:
             self._statustext(*v.events.pop(0))
@@ -270,10 +289,10 @@ class VehicleMavlink(MissionProtocol):
 
     def _group_rate(self, msgid: int) -> float:
         group = _GROUP_OF.get(msgid)
-        return float(self.vehicle.params[f"SR0_{group}"]) if group else 0.0
+        return float(self.vehicle.params[f"MAV1_{group}"]) if group else 0.0
 
     def rate_hz(self, msgid: int) -> float:
-        """The rate ``msgid`` streams at: its SET_MESSAGE_INTERVAL, else its group's SR0_ rate."""
+        """The rate ``msgid`` streams at: its SET_MESSAGE_INTERVAL, else its group's MAV1_ rate."""
         return self._overrides.get(msgid, self._group_rate(msgid))
 
     def _refresh_rates(self) -> None:
@@ -289,7 +308,7 @@ class VehicleMavlink(MissionProtocol):
             _log.exception("vehicle %d: could not build message %d", self.vehicle.sysid, msgid)
 
     def _on_request_data_stream(self, msg, now_s):
-        """ArduPilot's way: the rate goes into the group's SR0_ parameter (ALL: every group);
+        """ArduPilot's way: the rate goes into the group's MAV1_ parameter (ALL: every group);
         start_stop 0 stops it; no answer is sent."""
         if msg.start_stop not in (0, 1):
             return
@@ -301,10 +320,15 @@ class VehicleMavlink(MissionProtocol):
         else:
             return
         for g in groups:
-            if self.vehicle.params.set(f"SR0_{g}", min(rate, 50)):
-                for m in STREAM_MESSAGES[g]:
-                    self._overrides.pop(m, None)
+            if self.vehicle.params.set(f"MAV1_{g}", min(rate, 50)):
+                self._restart_group(g, now_s)
         self._refresh_rates()
+
+    def _restart_group(self, group: str, now_s: float) -> None:
+        """A group's new rate: its messages lose their own intervals and are sent from now on."""
+        for m in STREAM_MESSAGES[group]:
+            self._overrides.pop(m, None)
+            self._next_due[m] = min(self._next_due.get(m, now_s), now_s)
 
     def _on_timesync(self, msg, now_s):
         if msg.tc1 == 0:  # a request: answered with our clock, as ArduPilot does
@@ -418,7 +442,9 @@ class VehicleMavlink(MissionProtocol):
             if seq is None:
                 return ack(command, denied, peer)
             self._last_seq_reported = -1  # poll() reports MISSION_CURRENT
-            return ack(command, _result(v.set_current(seq)), peer)
+            return ack(command, M.MAV_RESULT_ACCEPTED if v.set_current(seq) else denied, peer)  # none such: DENIED
+        if command in _FAILED_IN_THE_AIR:  # ArduPlane: FAILED while flying, which this vehicle always is
+            return ack(command, M.MAV_RESULT_FAILED, peer)
         return ack(command, M.MAV_RESULT_UNSUPPORTED, peer)
 
     def _reposition(self, p: list[float], frame: int) -> int:
@@ -484,52 +510,88 @@ class VehicleMavlink(MissionProtocol):
         v.set_home(lat, lon, alt_amsl)
         return M.MAV_RESULT_ACCEPTED
 
+    def _on_file_transfer_protocol(self, msg, now_s):
+        """MAVLink FTP with no files: session resets acknowledged, everything else refused
+        (FileNotFound for a path, InvalidSession for a read or write, UnknownCommand), so a
+        ground station gives up on FTP at once and uses the parameter and mission protocols."""
+        if msg.target_system not in (0, self.vehicle.sysid):
+            return
+        req = bytes(msg.payload)  # always 251 bytes: MAVLink 2 restores the zeros it trims
+        seq, session, opcode = int.from_bytes(req[0:2], "little"), req[2], req[3]
+        if opcode in _FTP_ACKED:
+            reply_op, body = _FTP_ACK, b""
+        elif opcode in _FTP_PATH_OPS:
+            reply_op, body = _FTP_NAK, bytes([_FTP_FILE_NOT_FOUND])
+        elif opcode in _FTP_SESSION_OPS:
+            reply_op, body = _FTP_NAK, bytes([_FTP_INVALID_SESSION])
+        else:
+            reply_op, body = _FTP_NAK, bytes([_FTP_UNKNOWN_COMMAND])
+        header = ((seq + 1) & 0xFFFF).to_bytes(2, "little") + bytes([session, reply_op, len(body), opcode, 0, 0]) + bytes(4)
+        payload = (header + body).ljust(251, b"\0")
+        self._send(self.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), list(payload)))
+
     def _on_set_mode(self, msg, now_s):
         if msg.target_system == self.vehicle.sysid:
             self._set_mode(msg.base_mode, msg.custom_mode)
 
     # ------------------------------------------------------------------ parameters
 
+    def _shown(self, name: str) -> str | None:
+        """A parameter's name as this face presents it (None: not presented)."""
+        return self._names.get(name, name)
+
+    def _param_names(self) -> list[str]:
+        """The presented parameters, canonical names, in index order."""
+        return [n for n in self.vehicle.params.names() if self._shown(n) is not None]
+
     def _param_value(self, name: str, index: int | None = None):
         params = self.vehicle.params
-        names = params.names()
+        names = self._param_names()
         index = names.index(name) if index is None else index
-        return self.mav.param_value_encode(name.encode(), params[name], params.type_of(name), len(names), index)
+        shown = self._shown(name)
+        ptype = self._types.get(shown, params.type_of(name))
+        return self.mav.param_value_encode(shown.encode(), params.held(name), ptype, len(names), index)
 
     def _param_error(self, peer, name: str, index: int, error: int) -> None:
         self._send(self.mav.param_error_encode(peer[0], peer[1], name.encode(errors="replace")[:16], index, error))
 
-    @staticmethod
-    def _param_name(msg) -> str:
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        return name.split("\x00", 1)[0]
+    def _canonical(self, msg) -> tuple[str, str | None]:
+        """The name a client sent, and the parameter it names (None: none presented by it)."""
+        shown = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        shown = shown.split("\x00", 1)[0]
+        name = self._from_shown.get(shown, shown)
+        ok = name in self.vehicle.params and self._shown(name) == shown
+        return shown, name if ok else None
 
     def _on_param_request_list(self, msg, now_s):
         self._statustext(M.MAV_SEVERITY_INFO, BANNER)  # ArduPilot says who it is before its parameters
-        for name in self.vehicle.params.names():
+        for name in self._param_names():
             self._send(self._param_value(name))
 
     def _on_param_request_read(self, msg, now_s):
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        names = self.vehicle.params.names()
-        name = self._param_name(msg)
+        names = self._param_names()
+        shown, name = self._canonical(msg)
         if msg.param_index >= 0:
             if msg.param_index < len(names):
                 return self._send(self._param_value(names[msg.param_index]))
-        elif name in self.vehicle.params:
+        elif name is not None:
             return self._send(self._param_value(name))
-        self._param_error(peer, name, msg.param_index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+        self._param_error(peer, shown, msg.param_index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
 
     def _on_param_set(self, msg, now_s):
+        """Held as ArduPlane 4.8 holds it (vehicles.params); a NaN or an infinity is refused
+        with PARAM_ERROR alone, as ArduPlane does."""
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
-        name = self._param_name(msg)
-        if name not in self.vehicle.params:
-            return self._param_error(peer, name, -1, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+        shown, name = self._canonical(msg)
+        if name is None:
+            return self._param_error(peer, shown, -1, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
         if not self.vehicle.params.set(name, msg.param_value):
-            self._param_error(peer, name, -1, M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
-        elif name == "SYSID_THISMAV":
+            return self._param_error(peer, shown, -1, M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+        if name == "MAV_SYSID":
             self.vehicle.sysid = self.mav.srcSystem = int(self.vehicle.params[name])
-        elif name.startswith("SR0_"):  # at once (ArduPlane: after a reboot)
+        elif name.startswith("MAV1_"):  # at once (ArduPlane: after a reboot)
+            self._restart_group(name[len("MAV1_"):], now_s)
             self._refresh_rates()
-        # the value now held, the new one or the old, to every client (index 65535, as ArduPilot)
+        # the value now held, to every client (index 65535, as ArduPilot)
         self._send(self._param_value(name, index=0xFFFF))

@@ -1,16 +1,19 @@
 """The vehicle's telemetry messages, and ArduPlane's stream groups that schedule them.
 
 :class:`Telemetry` builds each message the vehicle sends from its state, as ArduPlane fills
-it. What the simulation does not model is sent as the message's "unknown" value, never as a
-made-up reading: the vehicle has no battery model (voltages UINT16_MAX, current and
-remaining -1), no RC receiver (RC_CHANNELS with no channels) and no wind (WIND 0 m/s); its
-state is the flight model's truth, so the EKF reports healthy with zero variances.
+it. The battery is simulated (:class:`vehicles.vehicle.Battery`: a 3S pack drawn by the
+throttle, against BATT_CAPACITY), as ArduPlane SITL simulates one; the board's 5 V rail and
+free memory are the figures ArduPlane SITL reports for its simulated board. What the
+simulation does not have is sent as the message's "unknown" value, never as a made-up
+reading: no RC receiver (RC_CHANNELS with no channels), no wind (WIND 0 m/s), no sensor noise
+(VIBRATION 0); its state is the flight model's truth, so the EKF reports healthy with zero
+variances and the IMUs and AHRS2 read the truth.
 
-Stream groups (``STREAM_MESSAGES``) are ArduPlane's SRx_ groups, each at the rate of its
-``SR0_<group>`` parameter; SET_MESSAGE_INTERVAL overrides one message. HEARTBEAT (1 Hz) and
-TIMESYNC (a request every 10 s) are in no group, as in ArduPlane; EXTENDED_SYS_STATE,
-HOME_POSITION and AUTOPILOT_VERSION are sent when asked for (HOME_POSITION also when home
-changes).
+Stream groups (``STREAM_MESSAGES``) are ArduPlane 4.8's (each measured on its SITL: one group
+on, the others off), each at the rate of its ``MAV1_<group>`` parameter; SET_MESSAGE_INTERVAL
+overrides one message. HEARTBEAT (1 Hz) and TIMESYNC (a request every 10 s) are in no group,
+as in ArduPlane; EXTENDED_SYS_STATE, HOME_POSITION and AUTOPILOT_VERSION are sent when asked
+for (HOME_POSITION also when home changes).
 """
 
 from __future__ import annotations
@@ -28,14 +31,15 @@ from .vehicle import MISSION, Vehicle
 __all__ = ["Telemetry", "STREAM_MESSAGES", "STREAM_IDS", "BUILT", "ARDUPLANE_VERSION", "FLIGHT_SW_VERSION",
            "BANNER", "CAPABILITIES", "HEARTBEAT_HZ", "TIMESYNC_EVERY_S"]
 
-# The ArduPlane version emulated: its parameter names, messages and behaviour (docs/arduplane.md)
-ARDUPLANE_VERSION = (4, 5, 7)
-FLIGHT_SW_VERSION = (ARDUPLANE_VERSION[0] << 24) | (ARDUPLANE_VERSION[1] << 16) | (ARDUPLANE_VERSION[2] << 8) | 255  # official
+# The ArduPlane version emulated, the one whose SITL the differential tests compare with:
+# its parameter names, messages and behaviour (docs/arduplane.md)
+ARDUPLANE_VERSION = (4, 8, 0)
+FLIGHT_SW_VERSION = (ARDUPLANE_VERSION[0] << 24) | (ARDUPLANE_VERSION[1] << 16) | (ARDUPLANE_VERSION[2] << 8) | M.FIRMWARE_VERSION_TYPE_DEV
 try:
     _BUILD = metadata.version("disomp-mav")
 except metadata.PackageNotFoundError:  # run from a source tree that was never installed
     _BUILD = "source"
-BANNER = "ArduPlane V{}.{}.{} (disomp-mav {})".format(*ARDUPLANE_VERSION, _BUILD)
+BANNER = "ArduPlane V{}.{}.{}-dev (disomp-mav {})".format(*ARDUPLANE_VERSION, _BUILD)
 # flight_custom_version: ArduPilot puts 8 characters of its git hash there; this is our own build
 FLIGHT_CUSTOM_VERSION = list(_BUILD.encode()[:8].ljust(8, b"\0"))
 # what the face really does: missions as MISSION_ITEM and MISSION_ITEM_INT, float parameters,
@@ -65,18 +69,22 @@ _ID = {name: getattr(M, f"MAVLINK_MSG_ID_{name}") for name in (
     "HEARTBEAT", "SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "VFR_HUD",
     "HOME_POSITION", "EXTENDED_SYS_STATE", "MISSION_CURRENT", "SYSTEM_TIME", "AUTOPILOT_VERSION",
     "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT", "RC_CHANNELS", "SERVO_OUTPUT_RAW", "BATTERY_STATUS", "WIND",
-    "AHRS", "SCALED_PRESSURE", "FENCE_STATUS", "TIMESYNC")}
+    "AHRS", "SCALED_PRESSURE", "FENCE_STATUS", "TIMESYNC", "AIRSPEED", "RAW_IMU", "SCALED_IMU2", "SCALED_IMU3",
+    "SCALED_PRESSURE2", "MEMINFO", "POSITION_TARGET_GLOBAL_INT", "POWER_STATUS", "AHRS2", "AOA_SSA", "SIMSTATE",
+    "VIBRATION")}
 
-# ArduPlane's groups (GCS_MAVLink_Plane.cpp), with the messages of each this vehicle has
+# ArduPlane 4.8's groups, with the messages of each this vehicle has (measured: not its
+# ESC_TELEMETRY_1_TO_4, TERRAIN_REPORT and TERRAIN_REQUEST, for an ESC and terrain it lacks)
 STREAM_MESSAGES: dict[str, tuple[int, ...]] = {
-    "RAW_SENS": (_ID["SCALED_PRESSURE"],),
-    "EXT_STAT": (_ID["SYS_STATUS"], _ID["MISSION_CURRENT"], _ID["GPS_RAW_INT"], _ID["NAV_CONTROLLER_OUTPUT"],
-                 _ID["FENCE_STATUS"]),
+    "RAW_SENS": tuple(_ID[n] for n in ("RAW_IMU", "SCALED_IMU2", "SCALED_IMU3", "SCALED_PRESSURE", "SCALED_PRESSURE2",
+                                       "AIRSPEED")),
+    "EXT_STAT": tuple(_ID[n] for n in ("SYS_STATUS", "POWER_STATUS", "MEMINFO", "MISSION_CURRENT", "GPS_RAW_INT",
+                                       "NAV_CONTROLLER_OUTPUT", "FENCE_STATUS", "POSITION_TARGET_GLOBAL_INT")),
     "RC_CHAN": (_ID["SERVO_OUTPUT_RAW"], _ID["RC_CHANNELS"]),
     "POSITION": (_ID["GLOBAL_POSITION_INT"], _ID["LOCAL_POSITION_NED"]),
-    "EXTRA1": (_ID["ATTITUDE"],),
+    "EXTRA1": (_ID["ATTITUDE"], _ID["SIMSTATE"], _ID["AHRS2"], _ID["AOA_SSA"]),
     "EXTRA2": (_ID["VFR_HUD"],),
-    "EXTRA3": (_ID["AHRS"], _ID["WIND"], _ID["SYSTEM_TIME"], _ID["BATTERY_STATUS"], _ID["EKF_STATUS_REPORT"]),
+    "EXTRA3": tuple(_ID[n] for n in ("AHRS", "WIND", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION")),
 }
 # REQUEST_DATA_STREAM's stream ids -> group (MAV_DATA_STREAM)
 STREAM_IDS = {1: "RAW_SENS", 2: "EXT_STAT", 3: "RC_CHAN", 6: "POSITION", 10: "EXTRA1", 11: "EXTRA2", 12: "EXTRA3"}
@@ -102,10 +110,12 @@ def _pwm(x: float, lo: float = -1.0) -> int:
 class Telemetry:
     """Builds the vehicle's messages; ``now_s`` is the face's clock."""
 
-    def __init__(self, mav, vehicle: Vehicle, boot_s: float):
+    def __init__(self, mav, vehicle: Vehicle, boot_s: float, epoch_us: float = VIRTUAL_EPOCH_US):
+        """``epoch_us``: the Unix time (us) of the face's time 0, SYSTEM_TIME's clock."""
         self.mav = mav
         self.v = vehicle
         self.boot_s = boot_s
+        self.epoch_us = epoch_us
 
     def boot_ms(self, now_s: float) -> int:
         return int(max(0.0, now_s - self.boot_s) * 1000) & 0xFFFFFFFF
@@ -156,7 +166,9 @@ class Telemetry:
         if msgid == _ID["HEARTBEAT"]:
             return self.heartbeat()
         if msgid == _ID["SYS_STATUS"]:
-            return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, _U16_NONE, -1, -1, 0, 0, 0, 0, 0, 0)
+            b = v.battery
+            return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, int(b.voltage_v * 1000), int(b.current_a * 100),
+                                         b.remaining_pct(v.params["BATT_CAPACITY"]), 0, 0, 0, 0, 0, 0)
         if msgid == _ID["GPS_RAW_INT"]:
             return mav.gps_raw_int_encode(int(now_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, lat, lon, int(s.alt_m * 1000),
                                           100, 150, int(s.groundspeed_mps * 100), int(s.course_deg * 100) % 36000, 14)
@@ -178,11 +190,17 @@ class Telemetry:
         if msgid == _ID["EXTENDED_SYS_STATE"]:
             return mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_IN_AIR)
         if msgid == _ID["MISSION_CURRENT"]:
-            n = len(v.missions[MISSION])
+            n = len(v.missions[MISSION]) - 1  # home is not counted (ArduPlane: 0 with no mission)
             auto = v.mode is Mode.AUTO
-            return mav.mission_current_encode(v.current_seq, n, M.MISSION_STATE_ACTIVE if auto else M.MISSION_STATE_PAUSED, int(auto))
+            if n <= 0:
+                state = M.MISSION_STATE_NO_MISSION
+            elif auto:
+                state = M.MISSION_STATE_ACTIVE
+            else:  # ArduPlane: not started until it has flown past the first item, then paused
+                state = M.MISSION_STATE_NOT_STARTED if v.current_seq <= 1 else M.MISSION_STATE_PAUSED
+            return mav.mission_current_encode(v.current_seq, max(n, 0), state, int(auto))
         if msgid == _ID["SYSTEM_TIME"]:
-            return mav.system_time_encode(VIRTUAL_EPOCH_US + int(now_s * 1e6), ms)
+            return mav.system_time_encode(int(self.epoch_us + now_s * 1e6), ms)
         if msgid == _ID["AUTOPILOT_VERSION"]:
             return mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, FLIGHT_CUSTOM_VERSION, [0] * 8,
                                                 [0] * 8, 0, 0, v.sysid)
@@ -200,9 +218,12 @@ class Telemetry:
             if c is not None:
                 pwm[:4] = [_pwm(c.aileron), _pwm(c.elevator), _pwm(c.throttle, lo=0.0), _pwm(c.rudder)]
             return mav.servo_output_raw_encode(int(now_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
-        if msgid == _ID["BATTERY_STATUS"]:  # no battery model: every reading unknown
-            return mav.battery_status_encode(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_UNKNOWN, 0x7FFF,
-                                             [_U16_NONE] * 10, -1, -1, -1, -1)
+        if msgid == _ID["BATTERY_STATUS"]:  # the simulated pack, one cell voltage for the whole (as ArduPlane)
+            b = v.battery
+            return mav.battery_status_encode(0, M.MAV_BATTERY_FUNCTION_UNKNOWN, M.MAV_BATTERY_TYPE_UNKNOWN, 0x7FFF,
+                                             [int(b.voltage_v * 1000)] + [_U16_NONE] * 9, int(b.current_a * 100),
+                                             int(b.consumed_mah), int(b.consumed_wh * 36),
+                                             b.remaining_pct(v.params["BATT_CAPACITY"]), 0, M.MAV_BATTERY_CHARGE_STATE_OK)
         if msgid == _ID["WIND"]:  # the flight model flies in still air
             return mav.wind_encode(0.0, 0.0, 0.0)
         if msgid == _ID["AHRS"]:
@@ -211,6 +232,40 @@ class Telemetry:
             p_hpa, t_c, rho = _isa(s.alt_m)
             q_hpa = 0.5 * rho * s.airspeed_mps**2 / 100.0
             return mav.scaled_pressure_encode(ms, p_hpa, q_hpa, int(round(t_c * 100)))
+        if msgid in (_ID["SCALED_PRESSURE2"],):
+            p_hpa, t_c, rho = _isa(s.alt_m)
+            return mav.scaled_pressure2_encode(ms, p_hpa, 0.5 * rho * s.airspeed_mps**2 / 100.0, int(round(t_c * 100)))
+        if msgid == _ID["AIRSPEED"]:
+            p_hpa, t_c, rho = _isa(s.alt_m)
+            return mav.airspeed_encode(0, s.airspeed_mps, 0x7FFF, 0.5 * rho * s.airspeed_mps**2, M.AIRSPEED_SENSOR_USING)
+        if msgid in (_ID["RAW_IMU"], _ID["SCALED_IMU2"], _ID["SCALED_IMU3"]):
+            ax, ay, az = (int(round(1000 * g)) for g in v.fdm.load_factors())  # mG, specific force (level: z -1000)
+            gx, gy, gz = (int(round(1000 * r)) for r in (s.p_rad_s, s.q_rad_s, s.r_rad_s))  # mrad/s
+            if msgid == _ID["RAW_IMU"]:
+                return mav.raw_imu_encode(int(now_s * 1e6), ax, ay, az, gx, gy, gz, 0, 0, 0)
+            enc = mav.scaled_imu2_encode if msgid == _ID["SCALED_IMU2"] else mav.scaled_imu3_encode
+            return enc(ms, ax, ay, az, gx, gy, gz, 0, 0, 0)
+        if msgid == _ID["MEMINFO"]:
+            return mav.meminfo_encode(0, 0xFFFF, 524288)
+        if msgid == _ID["POWER_STATUS"]:
+            return mav.power_status_encode(5000, 0, 0)
+        if msgid == _ID["POSITION_TARGET_GLOBAL_INT"]:  # the point it navigates to, as a GCS draws it
+            nav = v._nav
+            tlat, tlon = v.fdm.global_of(*nav.target_ne)
+            return mav.position_target_global_int_encode(ms, M.MAV_FRAME_GLOBAL, 0xFDF8, int(round(tlat * 1e7)),
+                                                         int(round(tlon * 1e7)), nav.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
+        if msgid in (_ID["AHRS2"], _ID["SIMSTATE"]):
+            yaw = math.radians(s.yaw_deg)
+            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+            if msgid == _ID["AHRS2"]:
+                return mav.ahrs2_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, s.alt_m, lat, lon)
+            ax, ay, az = (9.80665 * g for g in v.fdm.load_factors())
+            return mav.simstate_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, ax, ay, az,
+                                       s.p_rad_s, s.q_rad_s, s.r_rad_s, lat, lon)
+        if msgid == _ID["AOA_SSA"]:
+            return mav.aoa_ssa_encode(int(now_s * 1e6), v.fdm.alpha_deg(), math.degrees(s.beta_rad))
+        if msgid == _ID["VIBRATION"]:  # the flight model has no sensor noise
+            return mav.vibration_encode(int(now_s * 1e6), 0.0, 0.0, 0.0, 0, 0, 0)
         if msgid == _ID["FENCE_STATUS"]:
             return mav.fence_status_encode(int(bool(v.fence_breach)), v.fence_breaches & 0xFFFF,
                                            _FENCE_BREACH.get(v.fence_breach, M.FENCE_BREACH_NONE), v.fence_breach_ms & 0xFFFFFFFF)

@@ -10,7 +10,9 @@ then holds what ArduPlane holds (measured on 4.8: it writes items as they arrive
 earlier list): the items before the refused one, then the earlier list's items after them, up
 to the count announced. An upload cut off midway (no item for 8 s) leaves the list it had.
 
-Download: a mission always starts with home (item 0, frame GLOBAL, altitude AMSL), and items
+Download: MISSION_COUNT is the items held, 0 after a clear; a mission starts with home (item 0,
+frame GLOBAL, altitude AMSL; asked for with no mission, home is still given), no item is
+marked current, and items
 come back as ArduPlane stores them (:func:`disomp_mav.mavlink.ardupilot_store.ardupilot_stored`:
 its frames, its packing of each command's parameters, altitudes in whole centimetres), and
 the vehicle flies what it stores, as ArduPlane does. A guided go-to is a MISSION_ITEM_INT with current = 2, checked as an item is.
@@ -96,7 +98,10 @@ class MissionProtocol:
         if msg.count == 0:
             self.vehicle.set_mission(mtype, [])
             self._upload = None
-            return self._mission_ack(peer, M.MAV_MISSION_ACCEPTED, mtype)
+            self._mission_ack(peer, M.MAV_MISSION_ACCEPTED, mtype)
+            if mtype == MISSION:
+                self._statustext(M.MAV_SEVERITY_INFO, "Flight plan received")
+            return
         self._upload = _Upload(mtype, msg.count, peer, received_s=now_s)
         self._request_item(self._upload, now_s)
 
@@ -135,8 +140,8 @@ class MissionProtocol:
 
     def _take_item(self, item: MissionItem, peer, now_s) -> None:
         up = self._upload
-        if up is None or item.mission_type != up.mission_type:
-            return  # not uploading that: a stray or late duplicate, dropped
+        if up is None or item.mission_type != up.mission_type:  # not uploading that: a stray or late duplicate
+            return self._mission_ack(peer, M.MAV_MISSION_ERROR, item.mission_type)  # as ArduPlane answers it
         if item.seq != len(up.items):  # a duplicate or a skip: said so; the re-request on timeout asks again
             return self._mission_ack(peer, M.MAV_MISSION_INVALID_SEQUENCE, item.mission_type)
         if peer != up.peer:
@@ -188,9 +193,9 @@ class MissionProtocol:
         return self._upload is not None and self._upload.mission_type == mtype
 
     def _count(self, mtype: int) -> int:
-        """Items a download gets: a mission always has its home item, as in ArduPilot."""
-        n = len(self.vehicle.missions.get(mtype, []))
-        return max(n, 1) if mtype == MISSION else n
+        """Items a download gets: those held, home (item 0) among them once a mission is; none
+        after a clear or an empty upload, as ArduPlane 4.8 (measured)."""
+        return len(self.vehicle.missions.get(mtype, []))
 
     def _on_mission_request_list(self, msg, now_s):
         mtype = getattr(msg, "mission_type", MISSION)
@@ -207,7 +212,7 @@ class MissionProtocol:
             self._mission_ack(peer, M.MAV_MISSION_DENIED, mtype)
             return None
         items = self.vehicle.missions.get(mtype, [])
-        if mtype == MISSION and msg.seq == 0 and not items:
+        if mtype == MISSION and msg.seq == 0 and not items:  # home, which ArduPlane gives even with no mission
             items = [MissionItem(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 0.0)]
         if not 0 <= msg.seq < len(items):
             if mtype == MISSION:  # ArduPilot tells the client how many there are
@@ -223,7 +228,7 @@ class MissionProtocol:
             lat, lon, alt = self.vehicle.home
             it = replace(it, frame=M.MAV_FRAME_GLOBAL, command=M.MAV_CMD_NAV_WAYPOINT, param1=0.0, param2=0.0, param3=0.0,
                          param4=0.0, x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=alt)
-        return it, int(it.seq == self.vehicle.current_seq)
+        return it, 0  # ArduPlane marks no item current in a download (measured)
 
     def _on_mission_request_int(self, msg, now_s):
         got = self._item_for(msg)

@@ -21,7 +21,7 @@ from .fence import fence_breach
 from .modes import Mode, can_enter
 from .params import PARAM_DEFAULTS, Params
 
-__all__ = ["MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
+__all__ = ["Battery", "MissionItem", "Params", "Vehicle", "PARAM_DEFAULTS", "NAV", "MISSION", "FENCE", "RALLY"]
 
 
 
@@ -42,6 +42,30 @@ _ITEM_NAMES = {NAV.WAYPOINT: "WP", NAV.LOITER_UNLIM: "LoitUnlim", NAV.LOITER_TUR
                NAV.LOITER_TIME: "LoitTime", NAV.RETURN_TO_LAUNCH: "RTL", NAV.DO_CHANGE_SPEED: "ChangeSpeed"}
 
 _RELATIVE_FRAMES = {3, 6, 10, 11}  # GLOBAL_RELATIVE_ALT(_INT), GLOBAL_TERRAIN_ALT(_INT)
+
+
+@dataclass
+class Battery:
+    """A simulated 3S pack, as ArduPlane SITL simulates one: the current follows the throttle
+    (0.5 A idle, 25 A at full), the voltage sags with the current and falls as charge is used."""
+
+    FULL_V = 12.6
+    SAG_OHM = 0.03
+    current_a: float = 0.5
+    consumed_mah: float = 0.0
+    consumed_wh: float = 0.0
+
+    @property
+    def voltage_v(self) -> float:
+        return self.FULL_V - self.SAG_OHM * self.current_a - 0.0002 * self.consumed_mah
+
+    def draw(self, throttle: float, dt_s: float) -> None:
+        self.current_a = 0.5 + 24.5 * min(max(throttle, 0.0), 1.0)
+        self.consumed_mah += self.current_a * dt_s / 3.6
+        self.consumed_wh += self.current_a * self.voltage_v * dt_s / 3600.0
+
+    def remaining_pct(self, capacity_mah: float) -> int:
+        return int(max(0.0, min(100.0, 100.0 * (1.0 - self.consumed_mah / capacity_mah)))) if capacity_mah > 0 else -1
 
 
 @dataclass
@@ -77,6 +101,7 @@ class Vehicle:
     fence_breach: str = ""  # what the fence found breached, "" inside it
     fence_breaches: int = 0
     fence_breach_ms: int = 0  # flight time of the last breach
+    battery: Battery = field(default_factory=Battery)
 
     @classmethod
     def air_start(cls, sysid: int, airframe: str, home_lat_deg: float, home_lon_deg: float, home_alt_m: float,
@@ -84,8 +109,8 @@ class Vehicle:
                   rate_hz: float = 100.0) -> "Vehicle":
         fdm = Fdm(airframe, home_lat_deg, home_lon_deg, home_alt_m, heading_deg, alt_agl_m, rate_hz=rate_hz)
         af = fdm.airframe
-        p = Params({"SYSID_THISMAV": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg, "RLL2SRV_TCONST": af.roll_tau_s,
-                    "RLL2SRV_RMAX": af.roll_rate_max_deg_s, "TRIM_THROTTLE": 100 * af.trim_throttle,
+        p = Params({"MAV_SYSID": sysid, "ROLL_LIMIT_DEG": af.roll_limit_deg, "RLL2SRV_TCONST": af.roll_tau_s,
+                    "RLL2SRV_RMAX": af.roll_rate_max_deg_s, "TRIM_THROTTLE": round(100 * af.trim_throttle),
                     "AIRSPEED_CRUISE": af.cruise_airspeed_mps, "AIRSPEED_MIN": af.min_airspeed_mps,
                     "AIRSPEED_MAX": af.max_airspeed_mps, "RTL_ALTITUDE": alt_agl_m,
                     "WP_LOITER_RAD": round(1.5 * turn_radius_m(af.cruise_airspeed_mps, af.roll_limit_deg)),
@@ -305,7 +330,7 @@ class Vehicle:
         """One flight-model step: guidance for the mode, the autopilot, the airframe."""
         s = self._state
         p = self.params
-        self.sysid = int(p["SYSID_THISMAV"])
+        self.sysid = int(p["MAV_SYSID"])
         ap = self.autopilot
         ap.roll_limit_deg = p["ROLL_LIMIT_DEG"]
         ap.pitch_limits_deg = (p["PTCH_LIM_MIN_DEG"], p["PTCH_LIM_MAX_DEG"])
@@ -326,5 +351,6 @@ class Vehicle:
         if not self.armed:
             controls = Controls(controls.aileron, controls.elevator, controls.rudder, 0.0)
         self.controls = controls
+        self.battery.draw(controls.throttle, self.fdm.dt_s)
         self.fdm.step(controls)
         self._state = self.fdm.state()

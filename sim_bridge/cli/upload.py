@@ -12,7 +12,7 @@ from .common import URL_HELP, UserError, positive_float, sysid, url
 def _add_link_args(p) -> None:
     p.add_argument("--connect", type=url, required=True, help=f"the autopilot: {URL_HELP}")
     p.add_argument("--sysid", type=sysid, default=None, help="the autopilot's system id (default: the first one heard)")
-    p.add_argument("--gcs-sysid", type=sysid, default=255, help="our system id (ArduPilot's SYSID_MYGCS, default 255)")
+    p.add_argument("--gcs-sysid", type=sysid, default=255, help="our system id (ArduPilot's MAV_GCS_SYSID, default 255)")
     p.add_argument("--timeout-s", type=positive_float, default=60.0, help="give up after this long")
 
 
