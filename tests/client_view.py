@@ -144,45 +144,33 @@ def heartbeat(c: Client) -> dict:
             "heartbeat.system_status": hb.system_status, "heartbeat.mavlink_version": hb.mavlink_version}
 
 
-def param_list(c: Client) -> dict[str, tuple[float, str]]:
-    """Every parameter: name -> (value, type)."""
-    got: dict[str, tuple[float, str]] = {}
-    total = [None]
-
-    def want(m):
-        if m.get_type() == "PARAM_VALUE":
-            got[m.param_id] = (m.param_value, _PARAM_TYPES.get(m.param_type, str(m.param_type)))
-            total[0] = m.param_count
-        return total[0] is not None and len(got) >= total[0]
-
-    c.mav.param_request_list_send(c.target, 1)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not (total[0] and len(got) >= total[0]):
-        c.pump(1.0, until=want)
-    return got
-
-
 def params(c: Client, names) -> dict:
-    """Type and value of ``names`` as listed (absent: 'missing')."""
-    listed = param_list(c)
+    """Type and value of each of ``names``, each read by name (absent: type 'missing'). By name,
+    not the whole list: ArduPlane's 1418 take long on a loaded machine, and the names are ours."""
     out = {}
     for n in names:
-        if n in listed:
-            out[f"param.{n}.type"] = listed[n][1]
-            out[f"param.{n}.value"] = round(listed[n][0], 4)
+        m = None
+        for _ in range(2):  # asked again once, as a ground station does
+            m = c.ask(lambda: c.mav.param_request_read_send(c.target, 1, n.encode(), -1),
+                      lambda m: m.get_type() in ("PARAM_VALUE", "PARAM_ERROR") and m.param_id == n, wall_s=2.0)
+            if m is not None:
+                break
+        if m is not None and m.get_type() == "PARAM_VALUE":
+            out[f"param.{n}.type"] = _PARAM_TYPES.get(m.param_type, str(m.param_type))
+            out[f"param.{n}.value"] = round(m.param_value, 4)
         else:
-            out[f"param.{n}.type"] = "missing"
+            out[f"param.{n}.type"] = "missing" if m is not None else "no answer"
     return out
 
 
-def _param_answer(c: Client, send, name: str | None = None, index: int | None = None) -> str:
+def _param_answer(c: Client, send, name: str | None = None, index: int | None = None, tries: int = 2) -> str:
     """The answer to a parameter request about ``name``, or the one at ``index``."""
     def want(m):
         if m.get_type() == "PARAM_ERROR":
             return name is None or m.param_id == name
         return m.get_type() == "PARAM_VALUE" and (m.param_id == name if name is not None else m.param_index == index)
 
-    for _ in range(2):  # asked again once, as a ground station does: ArduPlane now and then drops a PARAM_ERROR
+    for _ in range(tries):  # asked again, as a ground station does
         m = c.ask(send, want, wall_s=2.0)
         if m is not None:
             break
@@ -205,15 +193,29 @@ def param_answers(c: Client) -> dict:
         old = float(before.split()[2]) if before.startswith("PARAM_VALUE") else None
         if old is not None:
             _param_answer(c, lambda: c.mav.param_set_send(c.target, 1, name.encode(), old, M.MAV_PARAM_TYPE_REAL32), name)
-    out["param read.index past the end"] = _param_answer(
-        c, lambda: c.mav.param_request_read_send(c.target, 1, b"", 30000), index=30000)
-    # a name new to the vehicle each time: ArduPlane does not always repeat an error about one name
-    unknown = f"NO_SUCH_{os.getpid() % 100000}"
-    out["param read.unknown name"] = _param_answer(
-        c, lambda: c.mav.param_request_read_send(c.target, 1, unknown.encode(), -1), unknown)
-    out["param set.unknown name"] = _param_answer(
-        c, lambda: c.mav.param_set_send(c.target, 1, (unknown + "S").encode(), 1.0, M.MAV_PARAM_TYPE_REAL32), unknown + "S")
+    # Each try asks about another index or name: ArduPlane 4.8 now and then does not answer a
+    # request it answered with PARAM_ERROR just before (measured), a quirk not emulated.
+    out["param read.index past the end"] = _first_answer(
+        c, lambda k: (lambda: c.mav.param_request_read_send(c.target, 1, b"", 30000 + k), None, 30000 + k))
+    tag = os.getpid() % 10000
+    out["param read.unknown name"] = _first_answer(
+        c, lambda k: (lambda: c.mav.param_request_read_send(c.target, 1, f"NO_SUCH_{tag}_{k}".encode(), -1),
+                      f"NO_SUCH_{tag}_{k}", None))
+    out["param set.unknown name"] = _first_answer(
+        c, lambda k: (lambda: c.mav.param_set_send(c.target, 1, f"NO_SUCH_{tag}_S{k}".encode(), 1.0, M.MAV_PARAM_TYPE_REAL32),
+                      f"NO_SUCH_{tag}_S{k}", None))
     return out
+
+
+def _first_answer(c: Client, attempt, tries: int = 3) -> str:
+    """The first answer over ``tries`` attempts, each ``attempt(k)`` -> (send, name, index)."""
+    said = "no answer"
+    for k in range(tries):
+        send, name, index = attempt(k)
+        said = _param_answer(c, send, name, index, tries=1)
+        if said != "no answer":
+            break
+    return said
 
 
 # ---------------------------------------------------------------- missions

@@ -205,7 +205,10 @@ def test_the_vehicle_flies_an_exported_mission_in_auto_through_every_waypoint(ru
 
 @pytest.fixture
 def udp_vehicle(run):
-    """The vehicle flying in real time (x20) on a udpin port of its own: (vehicle, port)."""
+    """The vehicle flying in real time (x5) on a udpin port of its own: (vehicle, port). Its
+    mission timers run in its own time, as ArduPilot's do in SITL: at x5 an item is asked for
+    again after 0.2 s of wall time and an upload that stalls 1.6 s is cancelled, which a
+    loaded machine's MAVProxy still meets."""
     from disomp_mav.mavlink import UdpLink
     from vehicles.drivers import run_realtime
 
@@ -213,7 +216,7 @@ def udp_vehicle(run):
     face = VehicleMavlink(v)
     link = UdpLink("udpin:127.0.0.1:0", peers="recent")
     stop = threading.Event()
-    thread = threading.Thread(target=run_realtime, args=(v, face, link, 20.0),
+    thread = threading.Thread(target=run_realtime, args=(v, face, link, 5.0),
                               kwargs={"stop": stop.is_set, "seconds": 3000.0}, daemon=True)
     thread.start()
     yield v, link.local_port

@@ -14,8 +14,9 @@ sent again after ``timeout_s`` without an answer, up to ``retries`` times; a req
 item is answered however often it comes. An upload ends when the autopilot acknowledges it;
 an ACK that refuses it (NO_SPACE, INVALID_PARAMn, ...) ends the job with that reason, and
 INVALID_SEQUENCE (a duplicate or a skip, which ArduPilot answers and then waits on) does not.
-An upload whose final ACK never arrives is not failed for that: its verifying download
-decides.
+An upload whose final ACK never arrives is not failed for that, nor one whose last item, sent
+again, gets MAV_MISSION_ERROR (ArduPilot's answer to an item once it is no longer receiving:
+its final ACK was lost): its verifying download decides.
 
 Stored forms (:func:`as_stored`): ArduPilot keeps its home in mission item 0 and packs every
 item as :func:`.ardupilot_store.ardupilot_stored` says (its frames: the ``_INT`` ones as their
@@ -42,7 +43,7 @@ __all__ = ["MissionClient", "Job", "MissionItem", "as_stored", "same_item", "MIS
            "ARDUPILOT", "PX4"]
 
 ARDUPILOT, PX4 = 3, 12          # MAV_AUTOPILOT
-_ACCEPTED, _INVALID_SEQUENCE = 0, 13
+_ACCEPTED, _ERROR, _INVALID_SEQUENCE = 0, 1, 13
 _TYPES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 
 
@@ -191,6 +192,12 @@ class MissionClient:
         elif kind == "MISSION_ACK":
             if msg.type == _ACCEPTED:
                 job.acknowledged = True
+                self._finish(job, None, now_s)
+            elif msg.type == _ERROR and self._asked == len(job.items) - 1:
+                # the answer to the last item sent again: the autopilot is no longer receiving
+                # (ArduPilot's answer then), so its final ACK was lost; the verifying download decides
+                self.log.append(f"{_TYPES[job.mission_type]} upload: MAV_MISSION_ERROR to the last item sent again, "
+                                "its final ACK lost")
                 self._finish(job, None, now_s)
             elif msg.type != _INVALID_SEQUENCE:
                 name = self.M.enums["MAV_MISSION_RESULT"].get(msg.type)
