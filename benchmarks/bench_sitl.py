@@ -2,13 +2,14 @@
 and the latencies of a realtime run. Prints its figures; docs/benchmarks.md keeps them.
 
     python benchmarks/bench_sitl.py compare [--seeds 10] [--steps 500] [--scenario paper]
-    python benchmarks/bench_sitl.py speed [--uavs 2,4,8,16] [--steps 500]
+    python benchmarks/bench_sitl.py speed [--uavs 2,4,8,16] [--steps 500] [--baseline REV] [--repeat N]
     python benchmarks/bench_sitl.py realtime [--speedup 20] [--steps 60]
 
 compare: the same seeds flown in SITL (lockstep) and in the kinematic simulator; mean
 targets destroyed and coverage of each, with the paired differences, and SITL's invariants.
 speed: lockstep SITL of ``paper`` with N UAVs (the two of the paper, then more on a ring),
-as a multiple of real time. realtime: one realtime run; each agent's decision time, and the
+as a multiple of real time, each run in a fresh process; with ``--baseline REV`` the code of
+that git revision is run beside it, alternately, and bare JSBSim stepping the same airframes. realtime: one realtime run; each agent's decision time, and the
 end-to-end latency from the telemetry frame a decision used to the waypoint command it
 caused, both timed at the router (in virtual time, and in wall time at the speedup).
 """
@@ -19,6 +20,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import platform
 import statistics
 import struct
@@ -34,8 +36,6 @@ from disomp_mav.scenario import UavStart, load_scenario
 
 
 def _machine() -> str:
-    import os
-
     return f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
@@ -91,19 +91,82 @@ def _ring(n: int):
     return dataclasses.replace(sc, uav=tuple(uavs[:n]))
 
 
-def speed(args) -> None:
-    from sim_bridge.sitl import plan_sitl, run_lockstep
+# one lockstep run of _ring(n) in a fresh process, on the code its PYTHONPATH gives; prints
+# wall seconds, flight seconds and the summary's targets destroyed and coverage
+_SPEED_ONE = """
+import json, sys, time
+from bench_sitl import _ring
+from sim_bridge.sitl import plan_sitl, run_lockstep
+n, steps = int(sys.argv[1]), int(sys.argv[2])
+plan = plan_sitl(_ring(n), steps=steps, seed=0)
+t0, c0 = time.perf_counter(), time.process_time()
+s = run_lockstep(plan).run.summary
+print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0, "flight": plan.end_t_s,
+                  "targets": s["targets_destroyed"], "coverage": s["coverage"]}))
+"""
+# the same flight time of n bare disomp_uav airframes, JSBSim alone at 100 Hz on trim controls
+_BARE = """
+import json, sys, time
+from vehicles.fdm import Controls, Fdm
+n, seconds = int(sys.argv[1]), float(sys.argv[2])
+fdms = [Fdm("disomp_uav", -35.3, 149.1, 584.0, 0.0, 100.0, rate_hz=100.0) for _ in range(n)]
+c = Controls(throttle=fdms[0].airframe.trim_throttle)
+for f in fdms:
+    f.step(c)
+t0, c0 = time.perf_counter(), time.process_time()
+for _ in range(int(seconds * 100)):
+    for f in fdms:
+        f._fdm.run()
+print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0, "flight": seconds}))
+"""
 
+
+def _one(code: str, root: Path, *argv) -> dict:
+    env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{Path(__file__).resolve().parent}"}
+    # run in ``root``: a ``-c`` script puts its working directory first on sys.path
+    done = subprocess.run([sys.executable, "-c", code, *map(str, argv)], env=env, cwd=root, capture_output=True, text=True,
+                          check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def speed(args) -> None:
+    """Lockstep SITL of ``_ring(n)``, each run in its own process; with ``--baseline REV``
+    the same runs on the code of that git revision, alternated with this code's in one run
+    (the machines are noisy: the ratio is the fair figure), and bare JSBSim beside them."""
+    root = Path(__file__).resolve().parent.parent
     print(f"machine: {_machine()}")
     print(f"lockstep SITL, paper, {args.steps} steps, disomp_uav (a step is 8 s: {args.steps * 8} s of flight per UAV)")
-    for n in [int(x) for x in args.uavs.split(",")]:
-        plan = plan_sitl(_ring(n), steps=args.steps, seed=0)
-        t0 = time.perf_counter()
-        run_lockstep(plan)
-        wall = time.perf_counter() - t0
-        flight = plan.end_t_s
-        print(f"{n:3d} UAVs: {wall:7.1f} s for {flight:.0f} s of flight = {flight / wall:6.1f}x real time "
-              f"({flight * n / wall:6.1f} UAV-seconds per second)", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        base = None
+        if args.baseline:
+            base = Path(tmp) / "baseline"
+            base.mkdir()
+            rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", args.baseline], capture_output=True, text=True,
+                                 check=True).stdout.strip()
+            archive = subprocess.run(["git", "-C", str(root), "archive", rev], capture_output=True, check=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+            print(f"baseline: {args.baseline} ({rev}), in the same run")
+        for n in [int(x) for x in args.uavs.split(",")]:
+            runs = {"now": [], "baseline": [], "bare": []}
+            for rep in range(args.repeat):  # alternated, so that a busy spell of the machine hits both
+                runs["now"].append(_one(_SPEED_ONE, root, n, args.steps))
+                if base is not None:
+                    runs["baseline"].append(_one(_SPEED_ONE, base, n, args.steps))
+                runs["bare"].append(_one(_BARE, root, n, min(runs["now"][-1]["flight"], 600.0)))
+            now = runs["now"][-1]
+
+            def x(key, clock):
+                return statistics.median(r["flight"] / r[clock] for r in runs[key])
+
+            line = (f"{n:3d} UAVs ({args.repeat} runs, median): {x('now', 'wall'):6.1f}x real time, {x('now', 'cpu'):6.1f}x "
+                    f"on CPU time ({now['targets']} targets, coverage {100 * now['coverage']:.1f}%)")
+            if base is not None:
+                old = runs["baseline"][-1]
+                line += (f"; baseline {x('baseline', 'wall'):6.1f}x / {x('baseline', 'cpu'):6.1f}x ({old['targets']} targets, "
+                         f"coverage {100 * old['coverage']:.1f}%): {x('now', 'wall') / x('baseline', 'wall'):.2f} / "
+                         f"{x('now', 'cpu') / x('baseline', 'cpu'):.2f} times as fast")
+            line += f"; bare JSBSim {x('bare', 'wall'):6.1f}x / {x('bare', 'cpu'):6.1f}x"
+            print(line, flush=True)
 
 
 def realtime(args) -> None:
@@ -168,6 +231,8 @@ def main() -> None:
     s = sub.add_parser("speed")
     s.add_argument("--uavs", default="2,4,8,16")
     s.add_argument("--steps", type=int, default=500)
+    s.add_argument("--baseline", default=None, help="a git revision to measure beside this code (e.g. HEAD~3)")
+    s.add_argument("--repeat", type=int, default=1)
     s.set_defaults(func=speed)
     r = sub.add_parser("realtime")
     r.add_argument("--speedup", type=float, default=20.0)

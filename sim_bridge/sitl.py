@@ -17,9 +17,10 @@ mapping of :mod:`disomp_mav.physical`):
 
 :func:`run_lockstep` then runs the router core, the link model, the world, the vehicles and
 the agents in one process on one virtual clock, linked in memory through the router core
-(:class:`MissionHub`, which ``disomp fly`` shares): per flight-model tick (100 Hz) it delivers
-what the router let through, steps every vehicle, polls every core and hands their frames
-to the router. Deterministic for a seed. With ``autopilot="arduplane"`` each vehicle is the
+(:class:`MissionHub`, which ``disomp fly`` shares): every flight-model tick (100 Hz) it steps
+every vehicle, and every control step of theirs (50 Hz, ArduPlane's main loop, where it
+services its MAVLink too) it first delivers what the router let through, then polls every core
+and hands their frames to the router. Deterministic for a seed. With ``autopilot="arduplane"`` each vehicle is the
 real ArduPlane SITL firmware flying our airframe (:mod:`sim_bridge.firmware`), booted a
 pre-roll before its UAV starts, its physics frames exchanged on the same ticks for every
 firmware (also deterministic for a seed: measured). The realtime mode (:mod:`sim_bridge.realtime`) runs
@@ -49,7 +50,7 @@ from disomp_mav.scenario import Scenario, ScenarioError
 from disomp_mav.world.metrics import coverage_of, summarize
 from disomp_mav.world.telemetry import TelemetryRecorder
 from disomp_mav.world.truth import TargetTruth
-from vehicles.autopilot import bank_limit_for_turn
+from vehicles.autopilot import CONTROL_HZ, bank_limit_for_turn
 from vehicles.fdm import AIRFRAMES
 from vehicles.json_physics import PhysicsError
 from vehicles.mavlink_face import VehicleMavlink
@@ -69,6 +70,7 @@ SETUP_S = 3.0           # from a vehicle's air start to its planner's first deci
 TRACK_MARGIN_M = 100.0  # room the planner leaves for the aircraft's tracking error (measured: up to ~50 m)
 L1_STEP_RATIO = 0.6     # the vehicles' L1 distance as a share of a step (sets their NAVL1_PERIOD)
 TICK_S = 0.01          # the flight model's step (100 Hz)
+VEHICLE_LOOP_TICKS = round(1.0 / (CONTROL_HZ * TICK_S))  # ticks per control step of our vehicles (50 Hz)
 
 # What each kind of link takes from the router (mavlink-router's AllowMsgIdOut): a planner
 # reads heartbeats, SYSTEM_TIME, positions, acknowledgements and the dialect; the world,
@@ -449,8 +451,18 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     end_t = plan.end_t_s + TICK_S
     first_tick = min([0] + [f.boot_tick for f in fw_waiting])
     try:
+        ours = plan.autopilot != "arduplane"
         for tick in range(first_tick, int(math.ceil(end_t / TICK_S)) + 1):
             now = tick * TICK_S
+            if ours and tick % VEHICLE_LOOP_TICKS:  # between two control steps only the flight models move
+                for node in nodes.values():
+                    if node.vehicle_on:
+                        v = node.vehicle
+                        v.step()
+                        node.max_bank_deg = max(node.max_bank_deg, abs(v.fdm.roll_deg()))
+                if on_tick is not None:
+                    on_tick(now, nodes)
+                continue
             while fw_waiting and fw_waiting[0].boot_tick <= tick:
                 fw = fw_waiting.pop(0)
                 firmware[fw.uav] = fw
@@ -475,7 +487,9 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
             # router takes their MAVLink and gives them its own only on those ticks, while
             # each firmware waits for its answer, so that it reads them at the same point of
             # its own time in every run.
-            exchange = not firmware or tick % config.frame_ticks == 0
+            # Our vehicles' MAVLink is serviced at their control loop's rate, as ArduPlane's is
+            # at its main loop's.
+            exchange = tick % (config.frame_ticks if firmware else VEHICLE_LOOP_TICKS) == 0
             for i, fw in sorted(firmware.items()):
                 if not fw.on or not exchange:
                     continue
@@ -515,10 +529,10 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
             for node in nodes.values():
                 if node.vehicle_on and node.vehicle is not None:
                     node.vehicle.step()
-                    node.max_bank_deg = max(node.max_bank_deg, abs(node.vehicle.state.roll_deg))
+                    node.max_bank_deg = max(node.max_bank_deg, abs(node.vehicle.fdm.roll_deg()))
                 elif node.firmware is not None:
                     node.max_bank_deg = node.firmware.max_bank_deg
-            if now >= 0.0:
+            if now >= 0.0 and (exchange or firmware):
                 hub.poll(now)
             if on_tick is not None:
                 on_tick(now, nodes)

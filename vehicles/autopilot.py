@@ -33,9 +33,10 @@ from dataclasses import dataclass
 
 from .fdm import Airframe, AircraftState, Controls
 
-__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2"]
+__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ"]
 
 G_MPS2 = 9.80665
+CONTROL_HZ = 50.0  # the autopilot's loop, ArduPlane's main loop rate; the flight model steps faster and holds its commands
 
 
 def turn_radius_m(airspeed_mps: float, bank_deg: float) -> float:

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from functools import partial
 
-from .autopilot import Autopilot, NavCommand, bank_limit_for_turn, turn_radius_m, waypoint_reached
+from .autopilot import CONTROL_HZ, Autopilot, NavCommand, bank_limit_for_turn, turn_radius_m, waypoint_reached
 from .fdm import AIRFRAMES, AircraftState, Fdm
 
 __all__ = ["BANK_MARGIN_DEG", "CheckResult", "CheckReport", "MANOEUVRES", "ManoeuvreResult", "check_airframe",
@@ -67,14 +67,21 @@ def _new(name: str, heading_deg: float = 0.0):
     return fdm, Autopilot(fdm.airframe)
 
 
+def _every(fdm: Fdm) -> int:
+    """Flight-model steps per autopilot step: the autopilot flies at CONTROL_HZ, as on the vehicle."""
+    return max(1, round(1.0 / (CONTROL_HZ * fdm.dt_s)))
+
+
 def _fly(fdm: Fdm, ap: Autopilot, cmd: NavCommand, seconds: float, every=None):
-    steps = int(round(seconds / fdm.dt_s))
-    for _ in range(steps):
+    n = _every(fdm)
+    for _ in range(int(round(seconds / (fdm.dt_s * n)))):
         s = fdm.state()
-        controls = ap.update(s, cmd, fdm.dt_s)
+        controls = ap.update(s, cmd, fdm.dt_s * n)
         if every is not None:
             every(s, controls)
-        fdm.step(controls)
+        fdm.set_controls(controls)
+        for _ in range(n):
+            fdm.run()
     return fdm.state()
 
 
@@ -252,11 +259,14 @@ def _polyline(fdm: Fdm, ap: Autopilot, alt_m: float, every) -> None:
     t_end = s.t_s + 3.0 * PLANNER_STEP_M * len(wps) / v
     for wp in wps:
         cmd = NavCommand(prev, wp, alt_m, v)
+        n = _every(fdm)
         while fdm.state().t_s < t_end:
             s = fdm.state()
-            controls = ap.update(s, cmd, fdm.dt_s)
+            controls = ap.update(s, cmd, fdm.dt_s * n)
             every(s, controls)
-            fdm.step(controls)
+            fdm.set_controls(controls)
+            for _ in range(n):
+                fdm.run()
             if waypoint_reached(prev, wp, _here(s), 0.1 * PLANNER_STEP_M):
                 break
         prev = wp

@@ -23,6 +23,12 @@ from disomp_mav.geodesy import EARTH_RADIUS_M
 __all__ = ["Airframe", "AIRFRAMES", "AircraftState", "Controls", "Fdm", "EARTH_RADIUS_M"]
 
 _FT = 0.3048
+_CONTROL_PROPS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm", "fcs/throttle-cmd-norm")
+# what AircraftState is built from, in its field order
+_STATE_PROPS = ("simulation/sim-time-sec", "position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-ft",
+                "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps", "velocities/vt-fps",
+                "attitude/phi-deg", "attitude/theta-deg", "attitude/psi-deg", "velocities/p-rad_sec",
+                "velocities/q-rad_sec", "velocities/r-rad_sec", "aero/beta-rad", "fcs/throttle-pos-norm")
 _AIRFRAME_DIR = Path(__file__).resolve().parent / "airframes"
 
 
@@ -188,20 +194,37 @@ class Fdm:
         self._fdm = fdm
         self.dt_s = fdm.get_delta_t()
         self._cos_lat = math.cos(math.radians(home_lat_deg))
+        # property nodes: a read or write through one skips the name lookup (a write by name
+        # costs a tenth of a bare JSBSim step)
+        pm = fdm.get_property_manager()
+        self._controls = [pm.get_node(n).set_double_value for n in _CONTROL_PROPS]
+        self._reads = [pm.get_node(n).get_double_value for n in _STATE_PROPS]
 
     @property
     def raw(self):
         """The JSBSim ``FGFDMExec`` itself, for properties the state does not carry."""
         return self._fdm
 
+    def set_controls(self, controls: Controls) -> None:
+        """Commands held from now on (surfaces clamped to [-1, 1], throttle to [0, 1])."""
+        ail, elev, rud, thr = self._controls
+        ail(max(-1.0, min(1.0, controls.aileron)))
+        elev(max(-1.0, min(1.0, controls.elevator)))
+        rud(max(-1.0, min(1.0, controls.rudder)))
+        thr(max(0.0, min(1.0, controls.throttle)))
+
+    def run(self) -> None:
+        """Advance one flight-model step on the commands held."""
+        self._fdm.run()
+
     def step(self, controls: Controls) -> None:
         """Advance one flight-model step with the given commands."""
-        f = self._fdm
-        f["fcs/aileron-cmd-norm"] = max(-1.0, min(1.0, controls.aileron))
-        f["fcs/elevator-cmd-norm"] = max(-1.0, min(1.0, controls.elevator))
-        f["fcs/rudder-cmd-norm"] = max(-1.0, min(1.0, controls.rudder))
-        f["fcs/throttle-cmd-norm"] = max(0.0, min(1.0, controls.throttle))
-        f.run()
+        self.set_controls(controls)
+        self._fdm.run()
+
+    def roll_deg(self) -> float:
+        """The bank now, without building the whole state."""
+        return self._reads[8]()
 
     def load_factors(self) -> tuple[float, float, float]:
         """Specific force at the pilot, body axes, in g (level flight: z = -1), as an IMU reads it."""
@@ -224,26 +247,7 @@ class Fdm:
         return lat, lon
 
     def state(self) -> AircraftState:
-        f = self._fdm
-        lat, lon = f["position/lat-geod-deg"], f["position/long-gc-deg"]
+        (t, lat, lon, h_ft, vn, ve, vd, vt, phi, theta, psi, p, q, r, beta, thr) = (g() for g in self._reads)
         n, e = self.local_of(lat, lon)
-        return AircraftState(
-            t_s=f["simulation/sim-time-sec"] - self._t0,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_m=f["position/h-sl-ft"] * _FT,
-            north_m=n,
-            east_m=e,
-            vn_mps=f["velocities/v-north-fps"] * _FT,
-            ve_mps=f["velocities/v-east-fps"] * _FT,
-            vd_mps=f["velocities/v-down-fps"] * _FT,
-            airspeed_mps=f["velocities/vt-fps"] * _FT,
-            roll_deg=f["attitude/phi-deg"],
-            pitch_deg=f["attitude/theta-deg"],
-            yaw_deg=f["attitude/psi-deg"] % 360.0,
-            p_rad_s=f["velocities/p-rad_sec"],
-            q_rad_s=f["velocities/q-rad_sec"],
-            r_rad_s=f["velocities/r-rad_sec"],
-            beta_rad=f["aero/beta-rad"],
-            throttle=f["fcs/throttle-pos-norm"],
-        )
+        return AircraftState(t - self._t0, lat, lon, h_ft * _FT, n, e, vn * _FT, ve * _FT, vd * _FT, vt * _FT,
+                             phi, theta, psi % 360.0, p, q, r, beta, thr)

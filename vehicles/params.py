@@ -120,6 +120,7 @@ class Params:
         for k, v in (overrides or {}).items():
             self._held[k] = self._stored(k, float(v))
         self._flown = self._fly(self._held)
+        self.version = 0  # one more with every set, so a reader knows when to read again
 
     @staticmethod
     def _stored(name: str, value: float) -> float:
@@ -167,4 +168,5 @@ class Params:
             return False
         self._held[name] = self._stored(name, value)
         self._flown = self._fly(self._held)
+        self.version += 1
         return True

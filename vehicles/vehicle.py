@@ -1,7 +1,9 @@
 """The simulated vehicle: a JSBSim airframe, the autopilot, modes, missions and parameters.
 
-No MAVLink here and no clock: :meth:`Vehicle.step` advances one flight-model step and the
-MAVLink face (:mod:`vehicles.mavlink_face`) reads and commands the vehicle through its
+No MAVLink here and no clock: :meth:`Vehicle.step` advances one flight-model step, and every
+1 / ``CONTROL_HZ`` (50 Hz, ArduPlane's main loop) first runs guidance and the autopilot, whose
+commands the airframe holds until the next; the state is read from the flight model when
+asked for. The MAVLink face (:mod:`vehicles.mavlink_face`) reads and commands the vehicle through its
 methods. Positions on the interface are WGS84 (degrees, altitude AMSL in metres), as MAVLink
 has them; internally the autopilot flies in metres north/east of where it air-started
 (home, until DO_SET_HOME moves home). Parameters are ArduPlane's (:mod:`vehicles.params`);
@@ -15,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 from disomp_mav.mavlink.mission import FENCE, MISSION, RALLY, MissionItem
 
-from .autopilot import Autopilot, NavCommand, turn_radius_m, waypoint_reached
+from .autopilot import CONTROL_HZ, Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
 from .fence import fence_breach
 from .modes import Mode, can_enter
@@ -124,11 +126,18 @@ class Vehicle:
     def __post_init__(self):
         self.autopilot = Autopilot(self.fdm.airframe)
         self._state = self.fdm.state()
+        self._fresh = True             # _state is the flight model's now
+        self._control_every = max(1, round(1.0 / (CONTROL_HZ * self.fdm.dt_s)))  # flight-model steps per control step
+        self._until_control = 0
+        self._params_applied = -1      # the parameters' version the autopilot was last given
 
     # ------------------------------------------------------------------ reading
 
     @property
     def state(self) -> AircraftState:
+        if not self._fresh:
+            self._state = self.fdm.state()
+            self._fresh = True
         return self._state
 
     @property
@@ -149,7 +158,7 @@ class Vehicle:
 
     def _rtl_nav(self, from_ne: tuple[float, float]) -> _Nav:
         alt = self.params["RTL_ALTITUDE"]
-        alt = self._state.alt_m if alt < 0 else self.home[2] + alt  # -1: the altitude it has
+        alt = self.state.alt_m if alt < 0 else self.home[2] + alt  # -1: the altitude it has
         return _Nav(from_ne, self.home_ne, alt, radius_m=self.params["RTL_RADIUS"] or self.params["WP_LOITER_RAD"])
 
     # ------------------------------------------------------------------ commanding
@@ -158,7 +167,7 @@ class Vehicle:
         if not can_enter(custom_mode):
             return False
         mode = Mode(custom_mode)
-        s = self._state
+        s = self.state
         here = (s.north_m, s.east_m)
         if mode is Mode.LOITER:
             self._nav = _Nav(here, here, s.alt_m, loiter=True, radius_m=self.params["WP_LOITER_RAD"])
@@ -185,7 +194,7 @@ class Vehicle:
 
     def goto(self, lat_deg: float, lon_deg: float, alt_m: float | None = None, loiter_radius_m: float = 0.0) -> None:
         """Guided go-to: fly to the point and loiter there (``loiter_radius_m``, or WP_LOITER_RAD), in GUIDED."""
-        s = self._state
+        s = self.state
         alt = s.alt_m if alt_m is None or not math.isfinite(alt_m) else alt_m
         self._nav = _Nav((s.north_m, s.east_m), self.fdm.local_of(lat_deg, lon_deg), alt, radius_m=loiter_radius_m)
         self.mode = Mode.GUIDED
@@ -200,7 +209,7 @@ class Vehicle:
         self.missions[mission_type] = [replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)]
         if mission_type == MISSION:
             if self.mode is Mode.AUTO:  # ArduPlane flies on: the new mission's item at the same index
-                s = self._state
+                s = self.state
                 self._start_item((s.north_m, s.east_m))
             else:
                 self.current_seq = 0
@@ -210,14 +219,14 @@ class Vehicle:
             return False
         self.current_seq = seq
         if self.mode is Mode.AUTO:
-            s = self._state
+            s = self.state
             self._start_item((s.north_m, s.east_m))
         return True
 
     # ------------------------------------------------------------------ flying
 
     def _item_target(self, it: MissionItem) -> tuple[tuple[float, float], float]:
-        s = self._state
+        s = self.state
         if it.x == 0 and it.y == 0:
             ne = (s.north_m, s.east_m)
         else:
@@ -278,7 +287,7 @@ class Vehicle:
 
     def _reached(self, seq: int) -> None:
         self.reached.append(seq)
-        s = self._state
+        s = self.state
         d = math.hypot(s.north_m - self._nav.target_ne[0], s.east_m - self._nav.target_ne[1])
         self.say(SEVERITY_INFO, f"Reached waypoint #{seq} dist {d:.0f}m")
 
@@ -327,9 +336,19 @@ class Vehicle:
         return NavCommand(nav.prev_ne, nav.target_ne, nav.alt_m, self.airspeed_cmd_mps)
 
     def step(self) -> None:
-        """One flight-model step: guidance for the mode, the autopilot, the airframe."""
-        s = self._state
+        """One flight-model step; every ``CONTROL_HZ`` (ArduPlane's main loop) first a control
+        step: guidance for the mode and the autopilot, whose commands the airframe then
+        holds until the next."""
+        if self._until_control == 0:
+            self._control()
+            self._until_control = self._control_every
+        self._until_control -= 1
+        self.fdm.run()
+        self._fresh = False
+
+    def _apply_params(self) -> None:
         p = self.params
+        self._params_applied = p.version
         self.sysid = int(p["MAV_SYSID"])
         ap = self.autopilot
         ap.roll_limit_deg = p["ROLL_LIMIT_DEG"]
@@ -339,6 +358,12 @@ class Vehicle:
         ap.throttle_limits = (p["THR_MIN"] / 100.0, p["THR_MAX"] / 100.0)
         ap.l1_period_s = p["NAVL1_PERIOD"]
         ap.l1_damping = p["NAVL1_DAMPING"]
+
+    def _control(self) -> None:
+        s = self.state
+        p = self.params
+        if p.version != self._params_applied:
+            self._apply_params()
         if p["FENCE_ENABLE"]:
             self._check_fence(s)
         if self.mode is Mode.AUTO:
@@ -347,10 +372,11 @@ class Vehicle:
         if p["MIN_GROUNDSPEED"] > s.groundspeed_mps:  # fly faster through the air to keep the groundspeed
             want = s.airspeed_mps + p["MIN_GROUNDSPEED"] - s.groundspeed_mps  # the airspeed that gives it
             cmd = replace(cmd, airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
-        controls = ap.update(s, cmd, self.fdm.dt_s)
+        dt = self._control_every * self.fdm.dt_s
+        controls = self.autopilot.update(s, cmd, dt)
         if not self.armed:
             controls = Controls(controls.aileron, controls.elevator, controls.rudder, 0.0)
         self.controls = controls
-        self.battery.draw(controls.throttle, self.fdm.dt_s)
-        self.fdm.step(controls)
-        self._state = self.fdm.state()
+        self.battery.draw(controls.throttle, dt)
+        self.fdm.set_controls(controls)
+
