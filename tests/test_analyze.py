@@ -173,7 +173,9 @@ def sitl_run(tmp_path_factory):
     from sim_bridge.sitl import plan_sitl, run_lockstep, write_sitl
 
     out = tmp_path_factory.mktemp("sitl") / "run"
-    result = run_lockstep(plan_sitl(_mission_scenario(), steps=40, seed=0), out)
+    # seed 8: the first whose 40 steps destroy a target (seeds 0-7 destroy none), so that the
+    # report's events and targets are compared with some in them
+    result = run_lockstep(plan_sitl(_mission_scenario(), steps=40, seed=8), out)
     write_sitl(result, out, plot=False)
     return out, json.loads((out / "summary.json").read_text())
 

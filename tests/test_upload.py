@@ -22,6 +22,7 @@ from disomp_mav.scenario import load_scenario
 from sim_bridge.cli import main
 from vehicles.mavlink_face import VehicleMavlink
 from vehicles.modes import Mode
+from vehicles.params import PARAMS
 from vehicles.vehicle import Vehicle
 
 RALLY_TOML = 'base = "paper-case4"\n[[rally]]\nid = 1\nx_m = 1000.0\ny_m = 1000.0\n'
@@ -244,28 +245,33 @@ def test_disomp_upload_and_download_over_udp(run, udp_vehicle, tmp_path, capsys)
     assert err[-1] == f"disomp: error: no HEARTBEAT from sysid 9 on udpout:127.0.0.1:{port} within 3 s"
 
 
-def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
-    """MAVProxy itself, as a user runs it: 'wp load FILE' once it has found the vehicle."""
-    import queue
-    import shutil
-    import subprocess
+class _MavProxy:
+    """MAVProxy itself, as a user runs it, on the vehicle's port; ``say`` a command, ``wait_for`` its words."""
 
-    v, port = udp_vehicle
-    mission, _, _ = uav_mission(run, 2, ExportOptions(speed_mps=25.0, at_end="rtl"))
-    wpl = write_wpl(mission, tmp_path / "uav2.waypoints")
-    exe = shutil.which("mavproxy.py")
-    assert exe is not None, "MAVProxy is a test dependency (pyproject.toml [test])"
-    proc = subprocess.Popen([exe, "--master", f"udpout:127.0.0.1:{port}", "--state-basedir", str(tmp_path)],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: queue.Queue = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(ln) for ln in proc.stdout], daemon=True).start()
+    def __init__(self, port: int, tmp_path, *args: str):
+        import queue
+        import shutil
+        import subprocess
 
-    def wait_for(text, timeout_s):
+        exe = shutil.which("mavproxy.py")
+        assert exe is not None, "MAVProxy is a test dependency (pyproject.toml [test])"
+        self.proc = subprocess.Popen([exe, "--master", f"udpout:127.0.0.1:{port}", "--state-basedir", str(tmp_path), *args],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: queue.Queue = queue.Queue()
+        threading.Thread(target=lambda: [self.lines.put(ln) for ln in self.proc.stdout], daemon=True).start()
+
+    def say(self, command: str) -> None:
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def wait_for(self, text: str, timeout_s: float) -> list[str]:
+        import queue
+
         t_end = time.monotonic() + timeout_s
         seen = []
         while time.monotonic() < t_end:
             try:
-                ln = lines.get(timeout=0.2)
+                ln = self.lines.get(timeout=0.2)
             except queue.Empty:
                 continue
             seen.append(ln.strip())
@@ -273,20 +279,33 @@ def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
                 return seen
         raise AssertionError(f"MAVProxy never said {text!r}; it said: {seen[-10:]}")
 
+    def close(self) -> None:
+        import subprocess
+
+        try:
+            self.say("exit")
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
+    """MAVProxy itself, as a user runs it: 'wp load FILE' once it has found the vehicle."""
+    v, port = udp_vehicle
+    mission, _, _ = uav_mission(run, 2, ExportOptions(speed_mps=25.0, at_end="rtl"))
+    wpl = write_wpl(mission, tmp_path / "uav2.waypoints")
+    mp = _MavProxy(port, tmp_path)
     try:
-        wait_for("Detected vehicle 7:1", 30)
-        proc.stdin.write(f"wp load {wpl}\n")
-        proc.stdin.flush()
-        said = wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 60)
+        mp.wait_for("Detected vehicle 7:1", 30)
+        mp.say(f"wp load {wpl}")
+        said = mp.wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 60)
         assert any(f"Loaded {len(mission.items) + 1} waypoints" in ln for ln in said)
     finally:
-        proc.stdin.write("exit\n")
-        proc.stdin.flush()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        mp.close()
     stored = v.missions[MISSION]
     assert len(stored) == len(mission.items) + 1
     for got, it in zip(stored[1:], mission.items):
@@ -294,6 +313,24 @@ def test_mavproxy_wp_load_takes_our_wpl(run, udp_vehicle, tmp_path):
         assert (got.command, got.frame) == (it.command, stored_frame(dataclasses.replace(got, frame=it.frame)))
         if it.frame != 2:  # MAVProxy truncates degrees x 1e7, as its wp_to_mission_item_int does
             assert abs(got.x - it.lat_deg * 1e7) <= 1 and abs(got.y - it.lon_deg * 1e7) <= 1
+
+
+def test_mavproxy_with_a_sysid_of_its_own_sets_a_parameter_and_a_mode_as_on_arduplane(udp_vehicle, tmp_path):
+    """A MAVProxy script that is not sysid 255: heard, as ArduPlane (MAV_OPTIONS 0) hears it."""
+    v, port = udp_vehicle
+    mp = _MavProxy(port, tmp_path, "--source-system", "42")
+    try:
+        mp.wait_for(f"Received {len(PARAMS)} parameters", 60)  # it fetches them first, as from ArduPlane
+        mp.say("param set WP_RADIUS 77")
+        mp.say("mode RTL")
+        t_end = time.monotonic() + 20
+        while (v.params["WP_RADIUS"] != 77 or v.mode.name != "RTL") and time.monotonic() < t_end:
+            time.sleep(0.1)
+    finally:
+        mp.close()
+    assert v.params["WP_RADIUS"] == 77 and v.mode.name == "RTL"
+    v.set_mode(Mode.LOITER)
+    v.params.set("WP_RADIUS", 60)
 
 
 @pytest.mark.parametrize("scheme", ["tcp"])  # UDP has no refusal to hear: an unconnected socket gets no ICMP error
