@@ -3,7 +3,7 @@
 The airframes (``airframes/``: ``disomp_uav``, written by this project, and JSBSim's stock
 ``c172x``), the flight-model wrapper, the autopilot (L1 guidance, altitude and airspeed hold,
 a rate-limited roll loop that keeps the bank within the roll limit, ArduPlane's waypoint
-acceptance), the airframe checker, the vehicle (modes, missions, ArduPlane 4.5's parameters
+acceptance), the airframe checker, the vehicle (modes, missions, ArduPlane 4.8's parameters
 in ``params``, the geofence in ``fence``), its MAVLink core (``mavlink_face``, with the
 mission protocol in ``mission_protocol``, telemetry in ``messages`` and input checks in
 ``limits``) and its lockstep and realtime drivers. ``docs/arduplane.md`` compares it with

@@ -1,4 +1,4 @@
-"""The vehicle's MAVLink face, as ArduPlane 4.5's clients know it, as a core without sockets or clock.
+"""The vehicle's MAVLink face, as ArduPlane 4.8's clients know it, as a core without sockets or clock.
 
     face.receive(data, now_s)   # raw bytes from the link
     face.poll(now_s) -> [bytes] # frames to send: replies, retries and due telemetry
@@ -8,19 +8,22 @@ MAV_AUTOPILOT_ARDUPILOTMEGA, ArduPlane custom modes, MAVLink 2. Supported: telem
 ArduPlane's stream groups (the MAV1_ parameters, REQUEST_DATA_STREAM) and per message
 (SET_MESSAGE_INTERVAL, GET_MESSAGE_INTERVAL, REQUEST_MESSAGE), COMMAND_LONG and COMMAND_INT
 (every one answered by COMMAND_ACK with ArduPlane's result), SET_MODE, the mission protocol
-(:mod:`vehicles.mission_protocol`), parameters (ArduPlane's names and types,
-:mod:`vehicles.params`; PARAM_ERROR for an unknown name), TIMESYNC and STATUSTEXT.
+(:mod:`vehicles.mission_protocol`), parameters (ArduPlane 4.8's names and types, or 4.5's
+with ``param_names="4.5"``, :mod:`vehicles.params`; PARAM_ERROR for an unknown name), FTP
+(refused: no files), TIMESYNC and STATUSTEXT.
 docs/arduplane.md lists what matches ArduPlane and what does not.
 
 Who may command: anyone by default, as ArduPlane (so MAVSDK, sysid 245, and MAVProxy scripts
-with any sysid work out of the box); with MAV_OPTIONS 1 (what ``disomp sitl`` gives its own
-vehicles), only MAV_GCS_SYSID and the vehicle's own system (its planner) are heard, and frames
+with any sysid work out of the box); with MAV_OPTIONS bit 0 (what ``disomp sitl`` gives its
+own vehicles), only the ground stations (MAV_GCS_SYSID, up to MAV_GCS_SYSID_HI when that is
+above it) and the vehicle's own system (its planner) are heard, and frames
 from any other sysid are dropped and counted by sysid (``stats.refused_sysids``), as ArduPilot
 drops them. Telemetry goes to every client the link reaches. MAVLink 2 signing is the real
 protection.
 
-Every command, mission item and parameter is checked (:mod:`vehicles.limits`) and refused
-with the protocol's answer when a field is NaN, infinite or out of range. As a last line, a
+Every command and mission item is checked (:mod:`vehicles.limits`) and refused with the
+protocol's answer when a field is NaN, infinite or out of range; a parameter is held as
+ArduPlane holds it and flown within the vehicle's range (:mod:`vehicles.params`). As a last line, a
 handler that still raises is logged with the frame that caused it and counted
 (``stats.errors``), and the vehicle flies on. A corrupt or unknown frame is dropped and counted.
 """
