@@ -115,6 +115,7 @@ class Router:
         self._routes: dict[int, dict[int, set[int]]] = {}  # sysid -> compid -> links that saw it
         self._by_sys: dict[int, tuple[int, ...]] = {}        # sysid -> links that saw any of its compids
         self._owners: dict[int, int] = {}                     # UAV sysid -> its onboard links
+        self._fanout: dict[tuple[int, int], list[int]] = {}   # (from link, msgid) -> where a broadcast goes
         self.warnings: list[str] = []                         # each said once: a tlog that failed
         self.merged_tlog = merged_tlog
         if merged_tlog is not None:
@@ -128,6 +129,7 @@ class Router:
         """A new link; ``out`` filters what is routed to it (default: everything)."""
         link = self._next_link
         self._next_link += 1
+        self._fanout.clear()
         self.model.add(link, kind, owner, settings)
         self._links[link] = _Link(name, kind, owner, out, tlog=tlog)
         if kind == "onboard":
@@ -139,6 +141,7 @@ class Router:
     def remove_link(self, link: int) -> None:
         """Forget a link (a TCP client gone): its routes, its tlog (closed), its stats."""
         lk = self._links.pop(link)
+        self._fanout.clear()
         for sysid, compid in lk.seen:
             links = self._routes.get(sysid, {}).get(compid)
             if links is not None:
@@ -236,7 +239,11 @@ class Router:
         links = self._links
         mid = fr.msgid
         if ts == 0:
-            dests = [i for i, lk in links.items() if i != link and (lk.out is None or lk.out.accepts(mid))]
+            dests = self._fanout.get((link, mid))
+            if dests is None:
+                dests = [i for i, lk in links.items() if i != link and (lk.out is None or lk.out.accepts(mid))]
+                if fr.known:  # the dialect's ids only: a stream of made-up ones must not grow it
+                    self._fanout[(link, mid)] = dests
         else:
             seeing = self._by_sys.get(ts, ()) if tc == 0 else self.links_seeing(ts, tc)
             dests = [i for i in seeing if i != link and (links[i].out is None or links[i].out.accepts(mid))]

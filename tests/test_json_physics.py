@@ -95,7 +95,7 @@ def test_hostile_bytes_give_a_physics_error_or_a_frame_and_nothing_else(phys, da
 
 
 def test_a_state_that_is_not_finite_is_refused_not_sent(phys):
-    bad = phys.state.__class__(**{**phys.state.__dict__, "alt_m": math.nan})
+    bad = phys.state._replace(alt_m=math.nan)
     with pytest.raises(PhysicsError, match=r"no longer finite \(alt\)"):
         phys.encode(bad)
 

@@ -160,3 +160,73 @@ def test_the_pacer_keeps_virtual_time_and_says_when_it_falls_behind(capsys):
     for bad in (0, -1, float("nan"), float("inf")):
         with pytest.raises(ValueError):
             Pacer(bad)
+
+
+def _sample_args(cls, k: int) -> list:
+    """Arguments for ``cls``'s encoder, in its declared order: every field non-zero where k is
+    odd, the last ones zero where it is even (MAVLink 2 trims trailing zero bytes)."""
+    args = []
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # array lengths are in wire order
+    for i, (name, ftype) in enumerate(zip(cls.fieldnames, cls.fieldtypes)):
+        alen = lengths[name]
+        zero = k % 2 == 0 and i >= len(cls.fieldtypes) // 2
+        if ftype == "char":
+            args.append(b"" if zero else b"disomp-mav"[:alen or 1])
+            continue
+        if ftype in ("float", "double"):
+            v = 0.0 if zero else 1.5 + i + k
+        else:
+            bits = int("".join(c for c in ftype if c.isdigit()))
+            v = 0 if zero else (i * 37 + k) % (2 ** (bits - 1))
+        args.append([v] * alen if alen else v)
+    return args
+
+
+def test_pack_frames_every_dialect_message_byte_for_byte_as_pymavlink():
+    """Our fast framing of unsigned MAVLink 2 against pymavlink's own, for every message of
+    the project's dialect, with trailing zeros to trim and without, and the sequence moving."""
+    from disomp_mav import dialect
+    from disomp_mav.mavlink.framing import Framer, pack
+
+    D = dialect.load()
+    ours, theirs = D.MAVLink(None, srcSystem=42, srcComponent=191), D.MAVLink(None, srcSystem=42, srcComponent=191)
+    checked = 0
+    for msgid, cls in sorted(D.mavlink_map.items()):
+        encode = getattr(D.MAVLink, cls.msgname.lower() + "_encode")
+        for k in range(2):
+            raw = pack(encode(ours, *_sample_args(cls, k)), ours)
+            want = encode(theirs, *_sample_args(cls, k)).pack(theirs)
+            theirs.seq = (theirs.seq + 1) % 256
+            assert raw == want, cls.msgname
+            (fr,) = Framer().feed(raw, datagram=True)
+            assert (fr.msgid, fr.sysid, fr.compid, fr.known) == (msgid, 42, 191, True)
+            checked += 1
+    assert checked == 2 * len(D.mavlink_map) and ours.seq == checked % 256
+
+
+def test_pack_signs_through_pymavlink_when_signing_is_on():
+    from disomp_mav.mavlink.framing import pack
+
+    mav = M.MAVLink(None, srcSystem=3, srcComponent=1)
+    mav.signing.secret_key = bytes(range(32))
+    mav.signing.sign_outgoing = True
+    mav.signing.link_id, mav.signing.timestamp = 0, 1000
+    raw = pack(mav.heartbeat_encode(M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4), mav)
+    assert raw[2] & 0x01 and len(raw) == 12 + 9 + 13  # the signed flag, and the 13-byte signature
+    reader = M.MAVLink(None)
+    reader.signing.secret_key = bytes(range(32))
+    assert reader.decode(bytearray(raw)).get_type() == "HEARTBEAT"  # pymavlink checks the signature
+
+
+def test_a_frame_routed_to_many_readers_parses_the_same_and_a_corrupt_copy_does_not():
+    from disomp_mav.mavlink.framing import Framer, pack
+
+    mav = M.MAVLink(None, srcSystem=9, srcComponent=1)
+    raw = pack(mav.global_position_int_encode(1000, -353600000, 1491700000, 600000, 100000, 100, 0, 0, 9000), mav)
+    first = [Framer().feed(raw, datagram=True) for _ in range(3)]
+    assert first[0] == first[1] == first[2] and first[0][0].raw == raw
+    bad = bytearray(raw)
+    bad[12] ^= 0xFF  # one payload byte flipped: the CRC fails
+    f = Framer()
+    assert f.feed(bytes(bad), datagram=True) == [] and f.dropped == 1
+    assert Framer().feed(raw, datagram=True) == first[0]

@@ -323,3 +323,16 @@ def test_outbound_filters_route_to_each_link_only_what_it_takes():
         got.setdefault(link, []).append(raw)
     assert got == {planner: [gpi], vehicle: [cmd], gcs: [gpi, att, cmd]}
     assert camera not in got
+
+
+def test_a_link_added_or_removed_after_traffic_changes_where_broadcasts_go():
+    r = Router()
+    a, b = r.add_link("a"), r.add_link("b")
+    r.receive(a, hb(1), 0.0)
+    assert deliveries(r) == {b: [hb(1)]}
+    c = r.add_link("c")                     # joins after the first broadcast of this id from a
+    r.receive(a, hb(1), 0.0)
+    assert deliveries(r) == {b: [hb(1)], c: [hb(1)]}
+    r.remove_link(b)
+    r.receive(a, hb(1), 0.0)
+    assert deliveries(r) == {c: [hb(1)]}

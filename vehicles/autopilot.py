@@ -29,7 +29,7 @@ turn needs at load factor n = 1 / cos(bank) and damps pitch rate about the turn'
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .fdm import Airframe, AircraftState, Controls
 
@@ -51,8 +51,7 @@ def bank_limit_for_turn(step_m: float, max_turn_deg: float, airspeed_mps: float,
     return (1.0 - margin_ratio) * math.degrees(math.atan(airspeed_mps**2 / (G_MPS2 * radius)))
 
 
-@dataclass(frozen=True)
-class NavCommand:
+class NavCommand(NamedTuple):
     """What to fly: a track from ``prev`` to ``next`` (metres N/E from home), or a loiter.
 
     ``loiter_radius_m`` > 0 circles ``next`` clockwise, < 0 counter-clockwise; 0 follows

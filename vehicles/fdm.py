@@ -15,6 +15,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import jsbsim
 
@@ -82,9 +83,9 @@ AIRFRAMES: dict[str, Airframe] = {
 }
 
 
-@dataclass(frozen=True)
-class Controls:
-    """Normalised commands: surfaces in [-1, 1], throttle in [0, 1]."""
+class Controls(NamedTuple):
+    """Normalised commands: surfaces in [-1, 1], throttle in [0, 1]. (Records built every
+    control step are named tuples: immutable, and built in a tenth of a frozen dataclass's time.)"""
 
     aileron: float = 0.0
     elevator: float = 0.0
@@ -92,8 +93,7 @@ class Controls:
     throttle: float = 0.0
 
 
-@dataclass(frozen=True)
-class AircraftState:
+class AircraftState(NamedTuple):
     t_s: float
     lat_deg: float
     lon_deg: float
@@ -247,7 +247,7 @@ class Fdm:
         return lat, lon
 
     def state(self) -> AircraftState:
-        (t, lat, lon, h_ft, vn, ve, vd, vt, phi, theta, psi, p, q, r, beta, thr) = (g() for g in self._reads)
+        (t, lat, lon, h_ft, vn, ve, vd, vt, phi, theta, psi, p, q, r, beta, thr) = [g() for g in self._reads]
         n, e = self.local_of(lat, lon)
         return AircraftState(t - self._t0, lat, lon, h_ft * _FT, n, e, vn * _FT, ve * _FT, vd * _FT, vt * _FT,
                              phi, theta, psi % 360.0, p, q, r, beta, thr)

@@ -371,7 +371,7 @@ class Vehicle:
         cmd = self._nav_command(s)
         if p["MIN_GROUNDSPEED"] > s.groundspeed_mps:  # fly faster through the air to keep the groundspeed
             want = s.airspeed_mps + p["MIN_GROUNDSPEED"] - s.groundspeed_mps  # the airspeed that gives it
-            cmd = replace(cmd, airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
+            cmd = cmd._replace(airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
         dt = self._control_every * self.fdm.dt_s
         controls = self.autopilot.update(s, cmd, dt)
         if not self.armed:

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import re
 import struct
+import sys
 from dataclasses import dataclass
+from functools import partial
 
 from pymavlink.generator.mavcrc import x25crc
 
@@ -84,6 +86,8 @@ try:  # pymavlink's own fast CRC, when installed (it is one of its dependencies)
     def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
         return _fastcrc16.mcrf4xx(bytes([crc_extra]), _fastcrc16.mcrf4xx(header_and_payload, 0xFFFF)) == crc
 except ImportError:  # pragma: no cover - pymavlink's pure-Python CRC
+    _fastcrc16 = None
+
     def crc_ok(header_and_payload: bytes, crc: int, crc_extra: int) -> bool:
         c = x25crc(header_and_payload)
         c.accumulate(bytes([crc_extra]))
@@ -109,6 +113,10 @@ class Framer:
         a corrupt frame whose CRC happens to check (one in 65536) cannot swallow the start of
         the valid frame after it."""
         if datagram and not self._buf:
+            one = _one_frame(data)
+            if one is not None:  # the usual datagram: one checked v2 frame, nothing else
+                self.frames += 1
+                return [one]
             clean = Framer()
             frames = clean._feed(data, True)
             if clean.junk_bytes == 0 and clean.dropped == 0:
@@ -261,13 +269,74 @@ class Framer:
         return Frame(bytes(buf[i:i + total]), version, msgid, sysid, compid, payload, signed, info is not None), total
 
 
+# whole frames already parsed: a frame routed to several readers in one process is the same
+# bytes object each time, checked once (parsing is a function of the bytes alone); bounded
+_PARSED: dict[bytes, Frame] = {}
+_PARSED_MAX = 1024
+
+
+def _one_frame(data: bytes) -> Frame | None:
+    """``data`` as a frame when it is exactly one v2 frame of a known id whose CRC checks;
+    None for anything else (which the general parse then takes apart)."""
+    if type(data) is not bytes:
+        data = bytes(data)
+    got = _PARSED.get(data)
+    if got is not None:
+        return got
+    n = len(data)
+    if n < 12 or data[0] != STX_V2 or data[2] & ~_SIGNED:
+        return None
+    plen, signed = data[1], data[2] & _SIGNED
+    if n != 12 + plen + (13 if signed else 0):
+        return None
+    msgid = data[7] | (data[8] << 8) | (data[9] << 16)
+    info = MESSAGE_INFO.get(msgid)
+    if info is None or not crc_ok(data[1:10 + plen], data[10 + plen] | (data[11 + plen] << 8), info.crc_extra):
+        return None
+    frame = Frame(data, 2, msgid, data[5], data[6], data[10:10 + plen], bool(signed), True)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.clear()
+    _PARSED[data] = frame
+    return frame
+
+
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_IS_V2: dict[type, bool] = {}  # message class -> its dialect frames MAVLink 2 (and the fast CRC is here)
+
+
 def pack(msg, mav) -> bytes:
     """``msg`` as a frame from ``mav`` (a pymavlink MAVLink object), its sequence number then
     advanced, as ``MAVLink.send`` does: ``msg.pack`` alone leaves it, so every frame of a
-    sender would carry the same number and a reader would count 255 lost between any two."""
-    raw = msg.pack(mav)
+    sender would carry the same number and a reader would count 255 lost between any two.
+
+    An unsigned MAVLink 2 frame is framed here, byte for byte as pymavlink frames it (the
+    message class still lays out its payload) in a third of the time; signed frames and
+    MAVLink 1 go through pymavlink."""
+    cls = type(msg)
+    v2 = _IS_V2.get(cls)
+    if v2 is None:
+        v2 = _IS_V2[cls] = _fastcrc16 is not None and sys.modules[cls.__module__].WIRE_PROTOCOL_VERSION == "2.0"
+    if not v2 or mav.signing.sign_outgoing:
+        raw = msg.pack(mav)
+    else:
+        msg._pack = partial(_frame_v2, mav.seq, mav.srcSystem, mav.srcComponent, msg._header.msgId)
+        raw = cls.pack(msg, mav)
+        del msg._pack
     mav.seq = (mav.seq + 1) % 256
     return raw
+
+
+def _frame_v2(seq: int, sysid: int, compid: int, msgid: int, mav, crc_extra: int, payload: bytes,
+              force_mavlink1: bool = False) -> bytes:
+    """Stands in for pymavlink's ``MAVLink_message._pack`` on one message: the payload with
+    its trailing zeros trimmed (one byte at least), the header, the CRC."""
+    plen = len(payload)
+    while plen > 1 and payload[plen - 1] == 0:
+        plen -= 1
+    body = _V2_HEADER.pack(STX_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)[1:] + payload[:plen]
+    crc = _fastcrc16.mcrf4xx(bytes((crc_extra,)), _fastcrc16.mcrf4xx(body, 0xFFFF))
+    return b"\xfd" + body + _CRC.pack(crc)
 
 
 def peek_msgid(raw: bytes) -> int | None:
