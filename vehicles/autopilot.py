@@ -33,10 +33,11 @@ from typing import NamedTuple
 
 from .fdm import Airframe, AircraftState, Controls
 
-__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ"]
+__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ", "NAV_HZ"]
 
 G_MPS2 = 9.80665
 CONTROL_HZ = 50.0  # the autopilot's loop, ArduPlane's main loop rate; the flight model steps faster and holds its commands
+NAV_HZ = 10.0      # navigation (L1, altitude, airspeed) within it, as ArduPlane's navigate and update_alt
 
 
 def turn_radius_m(airspeed_mps: float, bank_deg: float) -> float:
@@ -87,6 +88,8 @@ class Autopilot:
         self.roll_rate_max_deg_s = airframe.roll_rate_max_deg_s  # RLL2SRV_RMAX (0: no limit)
         self.trim_throttle = airframe.trim_throttle          # TRIM_THROTTLE / 100
         self.throttle_limits = (0.0, 1.0)                    # THR_MIN, THR_MAX / 100
+        self.throttle_cmd = airframe.trim_throttle           # the last navigation step's
+        self._nav_dt_s = 0.1
 
     # ------------------------------------------------------------------ lateral
 
@@ -176,16 +179,23 @@ class Autopilot:
             self._roll_i = max(-0.3, min(0.3, self._roll_i + af.roll_rate_ki * rate_err * dt_s))
         return af.roll_rate_ff * rate_cmd + af.roll_rate_kp * rate_err + self._roll_i
 
-    def _elevator(self, s: AircraftState, cmd: NavCommand, phi: float, theta: float, dt_s: float) -> tuple[float, float]:
-        """Elevator and climb-rate demand (m/s) that hold ``cmd.alt_m``: climb rate flown by pitch."""
+    def _pitch_demand(self, s: AircraftState, cmd: NavCommand) -> float:
+        """Climb rate demand (m/s) that holds ``cmd.alt_m``, flown by the pitch demand
+        ``pitch_cmd_deg`` (ArduPlane's TECS pitch output)."""
         af = self.af
         v = max(s.airspeed_mps, 1.0)
         climb_cmd = max(-3.0, min(3.0, 0.25 * (cmd.alt_m - s.alt_m)))
         climb = -s.vd_mps
         gamma_cmd = math.degrees(math.asin(max(-0.5, min(0.5, climb_cmd / v))))
-        self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * dt_s))
+        self._pitch_i = max(-8.0, min(8.0, self._pitch_i + af.climb_ki * (climb_cmd - climb) * self._nav_dt_s))
         lo, hi = self.pitch_limits_deg
         self.pitch_cmd_deg = max(lo, min(hi, gamma_cmd + self._pitch_i + af.climb_kp * (climb_cmd - climb)))
+        return climb_cmd
+
+    def _elevator(self, s: AircraftState, phi: float, theta: float) -> float:
+        """Elevator that flies ``pitch_cmd_deg`` in a turn."""
+        af = self.af
+        v = max(s.airspeed_mps, 1.0)
         # A level turn at bank phi needs load factor n = 1 / cos(phi): the extra lift is extra
         # angle of attack, held by elevator (per g, scaling as 1 / V^2), not by pitch attitude,
         # which hardly changes. The nose also pitches at g tan(phi) sin(phi) cos(theta) / V in
@@ -195,33 +205,45 @@ class Autopilot:
         load_ff = af.elevator_per_g * (1.0 / cos_phi - 1.0) * v_ratio**2
         q_turn = G_MPS2 * math.tan(phi) * math.sin(phi) * math.cos(theta) / v
         # JSBSim's convention: positive elevator pitches the nose down.
-        elevator = -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * (s.q_rad_s - q_turn) + load_ff)
-        return elevator, climb_cmd
+        return -(af.pitch_kp * (math.radians(self.pitch_cmd_deg) - theta) - af.pitch_kd * (s.q_rad_s - q_turn) + load_ff)
 
-    def update(self, s: AircraftState, cmd: NavCommand, dt_s: float) -> Controls:
-        """Surface and throttle commands for one control step of ``dt_s``."""
+    def navigate(self, s: AircraftState, cmd: NavCommand, dt_s: float) -> None:
+        """The navigation step (ArduPlane's ``navigate`` and ``update_alt``, at 10 Hz there):
+        the bank demand from L1, the pitch demand from the altitude, the throttle from the
+        airspeed. ``dt_s``: the time since the last one."""
         af = self.af
+        self._nav_dt_s = dt_s
         acc = self.lateral_accel(s, cmd)
         lim = self.roll_limit_deg
         self.bank_cmd_deg = max(-lim, min(lim, math.degrees(math.atan(acc / G_MPS2))))
-        phi = math.radians(s.roll_deg)
-        theta = math.radians(s.pitch_deg)
-        aileron = self._aileron(s, phi, theta, dt_s)
-        elevator, climb_cmd = self._elevator(s, cmd, phi, theta, dt_s)
-
+        climb_cmd = self._pitch_demand(s, cmd)
         # Airspeed by throttle.
         v_cmd = max(af.min_airspeed_mps, min(af.max_airspeed_mps, cmd.airspeed_mps))
         err = v_cmd - s.airspeed_mps
         self._thr_i = max(-0.5, min(0.5, self._thr_i + af.throttle_ki * err * dt_s))
         throttle = self.trim_throttle + af.throttle_kp * err + self._thr_i + 0.05 * climb_cmd
+        lo, hi = self.throttle_limits
+        self.throttle_cmd = max(lo, min(hi, throttle))
 
+    def stabilize(self, s: AircraftState, dt_s: float) -> Controls:
+        """The attitude step (ArduPlane's ``stabilize``, every loop): surfaces that fly the
+        demands of the last :meth:`navigate`, and its throttle."""
+        af = self.af
+        phi = math.radians(s.roll_deg)
+        theta = math.radians(s.pitch_deg)
+        aileron = self._aileron(s, phi, theta, dt_s)
+        elevator = self._elevator(s, phi, theta)
         # Yaw damper, washed out against the turn rate a coordinated turn needs, and
         # sideslip feedback. JSBSim's convention: positive rudder yaws the nose left.
         v = max(s.airspeed_mps, 1.0)
         r_coord = G_MPS2 * math.tan(phi) / v * math.cos(phi)
         rudder = af.yaw_damper * (s.r_rad_s - r_coord) - af.sideslip_k * s.beta_rad
-        lo, hi = self.throttle_limits
-        return Controls(aileron, elevator, rudder, max(lo, min(hi, throttle)))
+        return Controls(aileron, elevator, rudder, self.throttle_cmd)
+
+    def update(self, s: AircraftState, cmd: NavCommand, dt_s: float) -> Controls:
+        """Both steps at once, for one control step of ``dt_s``."""
+        self.navigate(s, cmd, dt_s)
+        return self.stabilize(s, dt_s)
 
 
 def waypoint_reached(prev_ne: tuple[float, float], next_ne: tuple[float, float], pos_ne: tuple[float, float], radius_m: float,

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 from disomp_mav.mavlink.mission import FENCE, MISSION, RALLY, MissionItem
 
-from .autopilot import CONTROL_HZ, Autopilot, NavCommand, turn_radius_m, waypoint_reached
+from .autopilot import CONTROL_HZ, NAV_HZ, Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
 from .fence import fence_breach
 from .modes import Mode, can_enter
@@ -129,6 +129,8 @@ class Vehicle:
         self._fresh = True             # _state is the flight model's now
         self._control_every = max(1, round(1.0 / (CONTROL_HZ * self.fdm.dt_s)))  # flight-model steps per control step
         self._until_control = 0
+        self._nav_every = max(1, round(CONTROL_HZ / NAV_HZ))  # control steps per navigation step
+        self._until_nav = 0
         self._params_applied = -1      # the parameters' version the autopilot was last given
 
     # ------------------------------------------------------------------ reading
@@ -364,16 +366,20 @@ class Vehicle:
         p = self.params
         if p.version != self._params_applied:
             self._apply_params()
-        if p["FENCE_ENABLE"]:
-            self._check_fence(s)
-        if self.mode is Mode.AUTO:
-            self._update_auto(s)
-        cmd = self._nav_command(s)
-        if p["MIN_GROUNDSPEED"] > s.groundspeed_mps:  # fly faster through the air to keep the groundspeed
-            want = s.airspeed_mps + p["MIN_GROUNDSPEED"] - s.groundspeed_mps  # the airspeed that gives it
-            cmd = cmd._replace(airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
         dt = self._control_every * self.fdm.dt_s
-        controls = self.autopilot.update(s, cmd, dt)
+        if self._until_nav == 0:  # the navigation step (ArduPlane: 10 Hz)
+            self._until_nav = self._nav_every
+            if p["FENCE_ENABLE"]:
+                self._check_fence(s)
+            if self.mode is Mode.AUTO:
+                self._update_auto(s)
+            cmd = self._nav_command(s)
+            if p["MIN_GROUNDSPEED"] > s.groundspeed_mps:  # fly faster through the air to keep the groundspeed
+                want = s.airspeed_mps + p["MIN_GROUNDSPEED"] - s.groundspeed_mps  # the airspeed that gives it
+                cmd = cmd._replace(airspeed_mps=min(p["AIRSPEED_MAX"], max(cmd.airspeed_mps, want)))
+            self.autopilot.navigate(s, cmd, dt * self._nav_every)
+        self._until_nav -= 1
+        controls = self.autopilot.stabilize(s, dt)
         if not self.armed:
             controls = Controls(controls.aileron, controls.elevator, controls.rudder, 0.0)
         self.controls = controls
