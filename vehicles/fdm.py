@@ -199,6 +199,8 @@ class Fdm:
         pm = fdm.get_property_manager()
         self._controls = [pm.get_node(n).set_double_value for n in _CONTROL_PROPS]
         self._reads = [pm.get_node(n).get_double_value for n in _STATE_PROPS]
+        self._load_factors = [pm.get_node(f"accelerations/n-pilot-{a}-norm").get_double_value for a in "xyz"]
+        self._alpha = pm.get_node("aero/alpha-deg").get_double_value
 
     @property
     def raw(self):
@@ -208,10 +210,12 @@ class Fdm:
     def set_controls(self, controls: Controls) -> None:
         """Commands held from now on (surfaces clamped to [-1, 1], throttle to [0, 1])."""
         ail, elev, rud, thr = self._controls
-        ail(max(-1.0, min(1.0, controls.aileron)))
-        elev(max(-1.0, min(1.0, controls.elevator)))
-        rud(max(-1.0, min(1.0, controls.rudder)))
-        thr(max(0.0, min(1.0, controls.throttle)))
+        a, e, r, t = controls
+        # max(lo, min(1, x)) spelt out (a tenth of this method's time): a NaN goes to 1 alike
+        ail(a if -1.0 <= a <= 1.0 else (-1.0 if a < -1.0 else 1.0))
+        elev(e if -1.0 <= e <= 1.0 else (-1.0 if e < -1.0 else 1.0))
+        rud(r if -1.0 <= r <= 1.0 else (-1.0 if r < -1.0 else 1.0))
+        thr(t if 0.0 < t <= 1.0 else (1.0 if t > 1.0 or t != t else 0.0))
 
     def run(self) -> None:
         """Advance one flight-model step on the commands held."""
@@ -228,11 +232,11 @@ class Fdm:
 
     def load_factors(self) -> tuple[float, float, float]:
         """Specific force at the pilot, body axes, in g (level flight: z = -1), as an IMU reads it."""
-        f = self._fdm
-        return f["accelerations/n-pilot-x-norm"], f["accelerations/n-pilot-y-norm"], f["accelerations/n-pilot-z-norm"]
+        x, y, z = self._load_factors
+        return x(), y(), z()
 
     def alpha_deg(self) -> float:
-        return self._fdm["aero/alpha-deg"]
+        return self._alpha()
 
     def local_of(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(north_m, east_m) of a point from home."""

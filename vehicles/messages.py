@@ -158,119 +158,260 @@ class Telemetry:
                                                      v.airspeed_cmd_mps - s.airspeed_mps, xtrack)
 
     def build(self, msgid: int, now_s: float):
-        v, s = self.v, self.v.state
+        """Message ``msgid`` as the vehicle is now (KeyError for one it does not build)."""
+        return _BUILDERS[msgid](self, msgid, now_s)
+
+    def _heartbeat(self, msgid: int, now_s: float):
+        return self.heartbeat()
+
+    def _sys_status(self, msgid: int, now_s: float):
+        v = self.v
+        mav = self.mav
+        b = v.battery
+        return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, int(b.voltage_v * 1000), int(b.current_a * 100),
+                                     b.remaining_pct(v.params["BATT_CAPACITY"]), 0, 0, 0, 0, 0, 0)
+
+    def _gps_raw_int(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        lat, lon = int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7))
+        return mav.gps_raw_int_encode(int(now_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, lat, lon, int(s.alt_m * 1000),
+                                      100, 150, int(s.groundspeed_mps * 100), int(s.course_deg * 100) % 36000, 14)
+
+    def _global_position_int(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
         mav = self.mav
         ms = self.boot_ms(now_s)
         lat, lon = int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7))
         home = v.home
-        if msgid == _ID["HEARTBEAT"]:
-            return self.heartbeat()
-        if msgid == _ID["SYS_STATUS"]:
-            b = v.battery
-            return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, int(b.voltage_v * 1000), int(b.current_a * 100),
-                                         b.remaining_pct(v.params["BATT_CAPACITY"]), 0, 0, 0, 0, 0, 0)
-        if msgid == _ID["GPS_RAW_INT"]:
-            return mav.gps_raw_int_encode(int(now_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, lat, lon, int(s.alt_m * 1000),
-                                          100, 150, int(s.groundspeed_mps * 100), int(s.course_deg * 100) % 36000, 14)
-        if msgid == _ID["GLOBAL_POSITION_INT"]:
-            return mav.global_position_int_encode(ms, lat, lon, int(s.alt_m * 1000), int((s.alt_m - home[2]) * 1000),
-                                                  int(s.vn_mps * 100), int(s.ve_mps * 100), int(s.vd_mps * 100),
-                                                  int(s.yaw_deg * 100) % 36000)
-        if msgid == _ID["LOCAL_POSITION_NED"]:  # from the EKF origin, where it air-started
-            return mav.local_position_ned_encode(ms, s.north_m, s.east_m, -(s.alt_m - v.fdm.home[2]), s.vn_mps, s.ve_mps, s.vd_mps)
-        if msgid == _ID["ATTITUDE"]:
-            yaw = math.radians(s.yaw_deg)
-            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
-            return mav.attitude_encode(ms, math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, s.p_rad_s, s.q_rad_s, s.r_rad_s)
-        if msgid == _ID["VFR_HUD"]:
-            return mav.vfr_hud_encode(s.airspeed_mps, s.groundspeed_mps, int(round(s.yaw_deg)) % 360,
-                                      int(round(100 * s.throttle)), s.alt_m, -s.vd_mps)
-        if msgid == _ID["HOME_POSITION"]:
-            return self.home_position(now_s)
-        if msgid == _ID["EXTENDED_SYS_STATE"]:
-            return mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_IN_AIR)
-        if msgid == _ID["MISSION_CURRENT"]:
-            n = len(v.missions[MISSION]) - 1  # home is not counted (ArduPlane: 0 with no mission)
-            auto = v.mode is Mode.AUTO
-            if n <= 0:
-                state = M.MISSION_STATE_NO_MISSION
-            elif auto:
-                state = M.MISSION_STATE_ACTIVE
-            else:  # ArduPlane: not started until it has flown past the first item, then paused
-                state = M.MISSION_STATE_NOT_STARTED if v.current_seq <= 1 else M.MISSION_STATE_PAUSED
-            return mav.mission_current_encode(v.current_seq, max(n, 0), state, int(auto))
-        if msgid == _ID["SYSTEM_TIME"]:
-            return mav.system_time_encode(int(self.epoch_us + now_s * 1e6), ms)
-        if msgid == _ID["AUTOPILOT_VERSION"]:
-            return mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, FLIGHT_CUSTOM_VERSION, [0] * 8,
-                                                [0] * 8, 0, 0, v.sysid)
-        if msgid == _ID["NAV_CONTROLLER_OUTPUT"]:
-            return self._nav_output(ms)
-        if msgid == _ID["EKF_STATUS_REPORT"]:
-            flags = (M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_VELOCITY_VERT | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
-                     | M.EKF_POS_VERT_ABS | M.EKF_PRED_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_ABS)
-            return mav.ekf_status_report_encode(flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        if msgid == _ID["RC_CHANNELS"]:  # no RC receiver
-            return mav.rc_channels_encode(ms, 0, *([_U16_NONE] * 18), 255)
-        if msgid == _ID["SERVO_OUTPUT_RAW"]:  # ArduPlane's outputs: 1 aileron, 2 elevator, 3 throttle, 4 rudder
-            c = v.controls
-            pwm = [0] * 8
-            if c is not None:
-                pwm[:4] = [_pwm(c.aileron), _pwm(c.elevator), _pwm(c.throttle, lo=0.0), _pwm(c.rudder)]
-            return mav.servo_output_raw_encode(int(now_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
-        if msgid == _ID["BATTERY_STATUS"]:  # the simulated pack, one cell voltage for the whole (as ArduPlane)
-            b = v.battery
-            return mav.battery_status_encode(0, M.MAV_BATTERY_FUNCTION_UNKNOWN, M.MAV_BATTERY_TYPE_UNKNOWN, 0x7FFF,
-                                             [int(b.voltage_v * 1000)] + [_U16_NONE] * 9, int(b.current_a * 100),
-                                             int(b.consumed_mah), int(b.consumed_wh * 36),
-                                             b.remaining_pct(v.params["BATT_CAPACITY"]), 0, M.MAV_BATTERY_CHARGE_STATE_OK)
-        if msgid == _ID["WIND"]:  # the flight model flies in still air
-            return mav.wind_encode(0.0, 0.0, 0.0)
-        if msgid == _ID["AHRS"]:
-            return mav.ahrs_encode(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        if msgid == _ID["SCALED_PRESSURE"]:
-            p_hpa, t_c, rho = _isa(s.alt_m)
-            q_hpa = 0.5 * rho * s.airspeed_mps**2 / 100.0
-            return mav.scaled_pressure_encode(ms, p_hpa, q_hpa, int(round(t_c * 100)))
-        if msgid in (_ID["SCALED_PRESSURE2"],):
-            p_hpa, t_c, rho = _isa(s.alt_m)
-            return mav.scaled_pressure2_encode(ms, p_hpa, 0.5 * rho * s.airspeed_mps**2 / 100.0, int(round(t_c * 100)))
-        if msgid == _ID["AIRSPEED"]:
-            p_hpa, t_c, rho = _isa(s.alt_m)
-            return mav.airspeed_encode(0, s.airspeed_mps, 0x7FFF, 0.5 * rho * s.airspeed_mps**2, M.AIRSPEED_SENSOR_USING)
-        if msgid in (_ID["RAW_IMU"], _ID["SCALED_IMU2"], _ID["SCALED_IMU3"]):
-            ax, ay, az = (int(round(1000 * g)) for g in v.fdm.load_factors())  # mG, specific force (level: z -1000)
-            gx, gy, gz = (int(round(1000 * r)) for r in (s.p_rad_s, s.q_rad_s, s.r_rad_s))  # mrad/s
-            if msgid == _ID["RAW_IMU"]:
-                return mav.raw_imu_encode(int(now_s * 1e6), ax, ay, az, gx, gy, gz, 0, 0, 0)
-            enc = mav.scaled_imu2_encode if msgid == _ID["SCALED_IMU2"] else mav.scaled_imu3_encode
-            return enc(ms, ax, ay, az, gx, gy, gz, 0, 0, 0)
-        if msgid == _ID["MEMINFO"]:
-            return mav.meminfo_encode(0, 0xFFFF, 524288)
-        if msgid == _ID["POWER_STATUS"]:
-            return mav.power_status_encode(5000, 0, 0)
-        if msgid == _ID["POSITION_TARGET_GLOBAL_INT"]:  # the point it navigates to, as a GCS draws it
-            nav = v._nav
-            tlat, tlon = v.fdm.global_of(*nav.target_ne)
-            return mav.position_target_global_int_encode(ms, M.MAV_FRAME_GLOBAL, 0xFDF8, int(round(tlat * 1e7)),
-                                                         int(round(tlon * 1e7)), nav.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
-        if msgid in (_ID["AHRS2"], _ID["SIMSTATE"]):
-            yaw = math.radians(s.yaw_deg)
-            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
-            if msgid == _ID["AHRS2"]:
-                return mav.ahrs2_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, s.alt_m, lat, lon)
-            ax, ay, az = (9.80665 * g for g in v.fdm.load_factors())
-            return mav.simstate_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, ax, ay, az,
-                                       s.p_rad_s, s.q_rad_s, s.r_rad_s, lat, lon)
-        if msgid == _ID["AOA_SSA"]:
-            return mav.aoa_ssa_encode(int(now_s * 1e6), v.fdm.alpha_deg(), math.degrees(s.beta_rad))
-        if msgid == _ID["VIBRATION"]:  # the flight model has no sensor noise
-            return mav.vibration_encode(int(now_s * 1e6), 0.0, 0.0, 0.0, 0, 0, 0)
-        if msgid == _ID["FENCE_STATUS"]:
-            return mav.fence_status_encode(int(bool(v.fence_breach)), v.fence_breaches & 0xFFFF,
-                                           _FENCE_BREACH.get(v.fence_breach, M.FENCE_BREACH_NONE), v.fence_breach_ms & 0xFFFFFFFF)
-        raise KeyError(msgid)
+        return mav.global_position_int_encode(ms, lat, lon, int(s.alt_m * 1000), int((s.alt_m - home[2]) * 1000),
+                                              int(s.vn_mps * 100), int(s.ve_mps * 100), int(s.vd_mps * 100),
+                                              int(s.yaw_deg * 100) % 36000)
 
+    def _local_position_ned(self, msgid: int, now_s: float):
+        # from the EKF origin, where it air-started
+        v = self.v
+        s = v.state
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        return mav.local_position_ned_encode(ms, s.north_m, s.east_m, -(s.alt_m - v.fdm.home[2]), s.vn_mps, s.ve_mps, s.vd_mps)
+
+    def _attitude(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        yaw = math.radians(s.yaw_deg)
+        yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+        return mav.attitude_encode(ms, math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, s.p_rad_s, s.q_rad_s, s.r_rad_s)
+
+    def _vfr_hud(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        return mav.vfr_hud_encode(s.airspeed_mps, s.groundspeed_mps, int(round(s.yaw_deg)) % 360,
+                                  int(round(100 * s.throttle)), s.alt_m, -s.vd_mps)
+
+    def _home_position(self, msgid: int, now_s: float):
+        return self.home_position(now_s)
+
+    def _extended_sys_state(self, msgid: int, now_s: float):
+        mav = self.mav
+        return mav.extended_sys_state_encode(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_IN_AIR)
+
+    def _mission_current(self, msgid: int, now_s: float):
+        v = self.v
+        mav = self.mav
+        n = len(v.missions[MISSION]) - 1  # home is not counted (ArduPlane: 0 with no mission)
+        auto = v.mode is Mode.AUTO
+        if n <= 0:
+            state = M.MISSION_STATE_NO_MISSION
+        elif auto:
+            state = M.MISSION_STATE_ACTIVE
+        else:  # ArduPlane: not started until it has flown past the first item, then paused
+            state = M.MISSION_STATE_NOT_STARTED if v.current_seq <= 1 else M.MISSION_STATE_PAUSED
+        return mav.mission_current_encode(v.current_seq, max(n, 0), state, int(auto))
+
+    def _system_time(self, msgid: int, now_s: float):
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        return mav.system_time_encode(int(self.epoch_us + now_s * 1e6), ms)
+
+    def _autopilot_version(self, msgid: int, now_s: float):
+        v = self.v
+        mav = self.mav
+        return mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, FLIGHT_CUSTOM_VERSION, [0] * 8,
+                                            [0] * 8, 0, 0, v.sysid)
+
+    def _nav_controller_output(self, msgid: int, now_s: float):
+        ms = self.boot_ms(now_s)
+        return self._nav_output(ms)
+
+    def _ekf_status_report(self, msgid: int, now_s: float):
+        mav = self.mav
+        flags = (M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_VELOCITY_VERT | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
+                 | M.EKF_POS_VERT_ABS | M.EKF_PRED_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_ABS)
+        return mav.ekf_status_report_encode(flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _rc_channels(self, msgid: int, now_s: float):
+        # no RC receiver
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        return mav.rc_channels_encode(ms, 0, *([_U16_NONE] * 18), 255)
+
+    def _servo_output_raw(self, msgid: int, now_s: float):
+        # ArduPlane's outputs: 1 aileron, 2 elevator, 3 throttle, 4 rudder
+        v = self.v
+        mav = self.mav
+        c = v.controls
+        pwm = [0] * 8
+        if c is not None:
+            pwm[:4] = [_pwm(c.aileron), _pwm(c.elevator), _pwm(c.throttle, lo=0.0), _pwm(c.rudder)]
+        return mav.servo_output_raw_encode(int(now_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
+
+    def _battery_status(self, msgid: int, now_s: float):
+        # the simulated pack, one cell voltage for the whole (as ArduPlane)
+        v = self.v
+        mav = self.mav
+        b = v.battery
+        return mav.battery_status_encode(0, M.MAV_BATTERY_FUNCTION_UNKNOWN, M.MAV_BATTERY_TYPE_UNKNOWN, 0x7FFF,
+                                         [int(b.voltage_v * 1000)] + [_U16_NONE] * 9, int(b.current_a * 100),
+                                         int(b.consumed_mah), int(b.consumed_wh * 36),
+                                         b.remaining_pct(v.params["BATT_CAPACITY"]), 0, M.MAV_BATTERY_CHARGE_STATE_OK)
+
+    def _wind(self, msgid: int, now_s: float):
+        # the flight model flies in still air
+        mav = self.mav
+        return mav.wind_encode(0.0, 0.0, 0.0)
+
+    def _ahrs(self, msgid: int, now_s: float):
+        mav = self.mav
+        return mav.ahrs_encode(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _scaled_pressure(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        p_hpa, t_c, rho = _isa(s.alt_m)
+        q_hpa = 0.5 * rho * s.airspeed_mps**2 / 100.0
+        return mav.scaled_pressure_encode(ms, p_hpa, q_hpa, int(round(t_c * 100)))
+
+    def _scaled_pressure2(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        p_hpa, t_c, rho = _isa(s.alt_m)
+        return mav.scaled_pressure2_encode(ms, p_hpa, 0.5 * rho * s.airspeed_mps**2 / 100.0, int(round(t_c * 100)))
+
+    def _airspeed(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        p_hpa, t_c, rho = _isa(s.alt_m)
+        return mav.airspeed_encode(0, s.airspeed_mps, 0x7FFF, 0.5 * rho * s.airspeed_mps**2, M.AIRSPEED_SENSOR_USING)
+
+    def _imu(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        ax, ay, az = (int(round(1000 * g)) for g in v.fdm.load_factors())  # mG, specific force (level: z -1000)
+        gx, gy, gz = (int(round(1000 * r)) for r in (s.p_rad_s, s.q_rad_s, s.r_rad_s))  # mrad/s
+        if msgid == _ID["RAW_IMU"]:
+            return mav.raw_imu_encode(int(now_s * 1e6), ax, ay, az, gx, gy, gz, 0, 0, 0)
+        enc = mav.scaled_imu2_encode if msgid == _ID["SCALED_IMU2"] else mav.scaled_imu3_encode
+        return enc(ms, ax, ay, az, gx, gy, gz, 0, 0, 0)
+
+    def _meminfo(self, msgid: int, now_s: float):
+        mav = self.mav
+        return mav.meminfo_encode(0, 0xFFFF, 524288)
+
+    def _power_status(self, msgid: int, now_s: float):
+        mav = self.mav
+        return mav.power_status_encode(5000, 0, 0)
+
+    def _position_target_global_int(self, msgid: int, now_s: float):
+        # the point it navigates to, as a GCS draws it
+        v = self.v
+        mav = self.mav
+        ms = self.boot_ms(now_s)
+        nav = v._nav
+        tlat, tlon = v.fdm.global_of(*nav.target_ne)
+        return mav.position_target_global_int_encode(ms, M.MAV_FRAME_GLOBAL, 0xFDF8, int(round(tlat * 1e7)),
+                                                     int(round(tlon * 1e7)), nav.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _ahrs2_or_simstate(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        lat, lon = int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7))
+        yaw = math.radians(s.yaw_deg)
+        yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+        if msgid == _ID["AHRS2"]:
+            return mav.ahrs2_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, s.alt_m, lat, lon)
+        ax, ay, az = (9.80665 * g for g in v.fdm.load_factors())
+        return mav.simstate_encode(math.radians(s.roll_deg), math.radians(s.pitch_deg), yaw, ax, ay, az,
+                                   s.p_rad_s, s.q_rad_s, s.r_rad_s, lat, lon)
+
+    def _aoa_ssa(self, msgid: int, now_s: float):
+        v = self.v
+        s = v.state
+        mav = self.mav
+        return mav.aoa_ssa_encode(int(now_s * 1e6), v.fdm.alpha_deg(), math.degrees(s.beta_rad))
+
+    def _vibration(self, msgid: int, now_s: float):
+        # the flight model has no sensor noise
+        mav = self.mav
+        return mav.vibration_encode(int(now_s * 1e6), 0.0, 0.0, 0.0, 0, 0, 0)
+
+    def _fence_status(self, msgid: int, now_s: float):
+        v = self.v
+        mav = self.mav
+        return mav.fence_status_encode(int(bool(v.fence_breach)), v.fence_breaches & 0xFFFF,
+                                       _FENCE_BREACH.get(v.fence_breach, M.FENCE_BREACH_NONE), v.fence_breach_ms & 0xFFFFFFFF)
+
+
+
+# message id -> the Telemetry method that builds it
+_BUILDERS = {
+    _ID["HEARTBEAT"]: Telemetry._heartbeat,
+    _ID["SYS_STATUS"]: Telemetry._sys_status,
+    _ID["GPS_RAW_INT"]: Telemetry._gps_raw_int,
+    _ID["GLOBAL_POSITION_INT"]: Telemetry._global_position_int,
+    _ID["LOCAL_POSITION_NED"]: Telemetry._local_position_ned,
+    _ID["ATTITUDE"]: Telemetry._attitude,
+    _ID["VFR_HUD"]: Telemetry._vfr_hud,
+    _ID["HOME_POSITION"]: Telemetry._home_position,
+    _ID["EXTENDED_SYS_STATE"]: Telemetry._extended_sys_state,
+    _ID["MISSION_CURRENT"]: Telemetry._mission_current,
+    _ID["SYSTEM_TIME"]: Telemetry._system_time,
+    _ID["AUTOPILOT_VERSION"]: Telemetry._autopilot_version,
+    _ID["NAV_CONTROLLER_OUTPUT"]: Telemetry._nav_controller_output,
+    _ID["EKF_STATUS_REPORT"]: Telemetry._ekf_status_report,
+    _ID["RC_CHANNELS"]: Telemetry._rc_channels,
+    _ID["SERVO_OUTPUT_RAW"]: Telemetry._servo_output_raw,
+    _ID["BATTERY_STATUS"]: Telemetry._battery_status,
+    _ID["WIND"]: Telemetry._wind,
+    _ID["AHRS"]: Telemetry._ahrs,
+    _ID["SCALED_PRESSURE"]: Telemetry._scaled_pressure,
+    _ID["SCALED_PRESSURE2"]: Telemetry._scaled_pressure2,
+    _ID["AIRSPEED"]: Telemetry._airspeed,
+    _ID["RAW_IMU"]: Telemetry._imu,
+    _ID["SCALED_IMU2"]: Telemetry._imu,
+    _ID["SCALED_IMU3"]: Telemetry._imu,
+    _ID["MEMINFO"]: Telemetry._meminfo,
+    _ID["POWER_STATUS"]: Telemetry._power_status,
+    _ID["POSITION_TARGET_GLOBAL_INT"]: Telemetry._position_target_global_int,
+    _ID["AHRS2"]: Telemetry._ahrs2_or_simstate,
+    _ID["SIMSTATE"]: Telemetry._ahrs2_or_simstate,
+    _ID["AOA_SSA"]: Telemetry._aoa_ssa,
+    _ID["VIBRATION"]: Telemetry._vibration,
+    _ID["FENCE_STATUS"]: Telemetry._fence_status,
+}
 
 _FENCE_BREACH = {"min altitude": M.FENCE_BREACH_MINALT, "max altitude": M.FENCE_BREACH_MAXALT,
                  "circle": M.FENCE_BREACH_BOUNDARY, "exclusion polygon": M.FENCE_BREACH_BOUNDARY,
