@@ -186,6 +186,7 @@ def test_pack_frames_every_dialect_message_byte_for_byte_as_pymavlink():
     """Our fast framing of unsigned MAVLink 2 against pymavlink's own, for every message of
     the project's dialect, with trailing zeros to trim and without, and the sequence moving."""
     from disomp_mav import dialect
+    from disomp_mav.mavlink import framing
     from disomp_mav.mavlink.framing import Framer, pack
 
     D = dialect.load()
@@ -198,8 +199,10 @@ def test_pack_frames_every_dialect_message_byte_for_byte_as_pymavlink():
             want = encode(theirs, *_sample_args(cls, k)).pack(theirs)
             theirs.seq = (theirs.seq + 1) % 256
             assert raw == want, cls.msgname
-            (fr,) = Framer().feed(raw, datagram=True)
-            assert (fr.msgid, fr.sysid, fr.compid, fr.known) == (msgid, 42, 191, True)
+            (fr,) = Framer().feed(raw, datagram=True)  # the frame pack left for readers in this process
+            framing._PARSED.clear()
+            assert Framer().feed(raw, datagram=True) == [fr]  # what a parse of the bytes gives
+            assert (fr.msgid, fr.sysid, fr.compid, fr.known, fr.raw) == (msgid, 42, 191, True, raw)
             checked += 1
     assert checked == 2 * len(D.mavlink_map) and ours.seq == checked % 256
 

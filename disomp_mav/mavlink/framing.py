@@ -330,13 +330,21 @@ def pack(msg, mav) -> bytes:
 def _frame_v2(seq: int, sysid: int, compid: int, msgid: int, mav, crc_extra: int, payload: bytes,
               force_mavlink1: bool = False) -> bytes:
     """Stands in for pymavlink's ``MAVLink_message._pack`` on one message: the payload with
-    its trailing zeros trimmed (one byte at least), the header, the CRC."""
+    its trailing zeros trimmed (one byte at least), the header, the CRC. The frame is what a
+    parse of these bytes gives, so a reader in this process finds it parsed already."""
     plen = len(payload)
     while plen > 1 and payload[plen - 1] == 0:
         plen -= 1
-    body = _V2_HEADER.pack(STX_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)[1:] + payload[:plen]
+    payload = payload[:plen]
+    body = _V2_HEADER.pack(STX_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)[1:] + payload
     crc = _fastcrc16.mcrf4xx(bytes((crc_extra,)), _fastcrc16.mcrf4xx(body, 0xFFFF))
-    return b"\xfd" + body + _CRC.pack(crc)
+    raw = b"\xfd" + body + _CRC.pack(crc)
+    info = MESSAGE_INFO.get(msgid)
+    if info is not None and info.crc_extra == crc_extra:  # the id as our dialect checks it
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.clear()
+        _PARSED[raw] = Frame(raw, 2, msgid, sysid, compid, payload, False, True)
+    return raw
 
 
 def peek_msgid(raw: bytes) -> int | None:
