@@ -128,3 +128,30 @@ def test_the_vehicles_frame_is_the_scenarios_with_its_axes_swapped():
         n, e = fdm.local_of(lat, lon)
         assert (n, e) == pytest.approx((north, east), abs=1e-3)
         assert fdm.global_of(north, east) == pytest.approx((lat, lon), abs=1e-12)
+
+
+def test_the_vehicle_navigates_at_10_hz_and_flies_its_attitude_at_50_hz():
+    """ArduPlane's split: the bank, pitch and throttle demands change only on navigation steps
+    (every fifth control step), the surfaces on every control step."""
+    from vehicles.autopilot import CONTROL_HZ, NAV_HZ
+    from vehicles.vehicle import Vehicle
+
+    v = Vehicle.air_start(1, "disomp_uav", *HOME, heading_deg=0.0, alt_agl_m=ALT_AGL_M)
+    s = v.state
+    lat, lon = v.fdm.global_of(s.north_m + 300.0, s.east_m + 2000.0)  # a turn to the right, and a climb
+    v.goto(lat, lon, s.alt_m + 30.0)
+    per_control = round(1.0 / (CONTROL_HZ * v.fdm.dt_s))
+    demands, surfaces = [], []
+    for _ in range(200):  # 4 s of control steps
+        for _ in range(per_control):
+            v.step()
+        ap = v.autopilot
+        demands.append((ap.bank_cmd_deg, ap.pitch_cmd_deg, ap.throttle_cmd))
+        surfaces.append(v.controls[:3])
+    every = round(CONTROL_HZ / NAV_HZ)
+    assert every == 5
+    changed = [k for k in range(1, len(demands)) if demands[k] != demands[k - 1]]
+    assert changed and all(k % every == 0 for k in changed), changed[:10]
+    assert len(changed) >= 0.9 * len(demands) / every        # they do move on (nearly) every navigation step
+    moved = sum(surfaces[k] != surfaces[k - 1] for k in range(1, len(surfaces)))
+    assert moved >= 0.9 * len(surfaces)                      # the surfaces on every control step

@@ -1,8 +1,9 @@
 """The simulated vehicle: a JSBSim airframe, the autopilot, modes, missions and parameters.
 
 No MAVLink here and no clock: :meth:`Vehicle.step` advances one flight-model step, and every
-1 / ``CONTROL_HZ`` (50 Hz, ArduPlane's main loop) first runs guidance and the autopilot, whose
-commands the airframe holds until the next; the state is read from the flight model when
+1 / ``CONTROL_HZ`` (50 Hz, ArduPlane's main loop) first runs the autopilot's attitude loops, and
+every 1 / ``NAV_HZ`` (10 Hz, ArduPlane's navigation rate) guidance for the mode before them;
+the airframe holds their commands until the next; the state is read from the flight model when
 asked for. The MAVLink face (:mod:`vehicles.mavlink_face`) reads and commands the vehicle through its
 methods. Positions on the interface are WGS84 (degrees, altitude AMSL in metres), as MAVLink
 has them; internally the autopilot flies in metres north/east of where it air-started
@@ -338,9 +339,10 @@ class Vehicle:
         return NavCommand(nav.prev_ne, nav.target_ne, nav.alt_m, self.airspeed_cmd_mps)
 
     def step(self) -> None:
-        """One flight-model step; every ``CONTROL_HZ`` (ArduPlane's main loop) first a control
-        step: guidance for the mode and the autopilot, whose commands the airframe then
-        holds until the next."""
+        """One flight-model step; at ``CONTROL_HZ`` (ArduPlane's main loop) first a control
+        step: at ``NAV_HZ`` guidance for the mode and the autopilot's navigation (bank, pitch
+        and throttle demands), then its attitude loops, whose commands the airframe holds
+        until the next."""
         if self._until_control == 0:
             self._control()
             self._until_control = self._control_every
