@@ -431,6 +431,8 @@ class AgentLink:
         self._go((own.x_m + ahead * math.cos(h), own.y_m + ahead * math.sin(h)), now_s, change_mode=True)
 
     def _retry(self, now_s: float) -> None:
+        if not self._pending:
+            return
         for key, p in list(self._pending.items()):
             if now_s - p.sent_s < self.cfg.command_timeout_s:
                 continue
@@ -554,6 +556,8 @@ class AgentLink:
             self._event(ControlEvent.GUIDED, now_s)
         self._step_decisions(now_s)
         self._retry(now_s)
+        if not self._out:
+            return []
         out, self._out = self._out, []
         return [Outgoing(LINK, f) for f in out]
 

@@ -48,7 +48,7 @@ class Hub:
         self.router = router
         self._cores: dict[int, _Attached] = {}        # router link -> the core behind it
         self._core_links: dict[int, dict[str, int]] = {}  # id(core) -> its link names -> router links
-        self._order: list[object] = []                 # cores, in the order they are polled
+        self._order: list[tuple] = []                  # (core, its links, its first link), in polling order
         self._external: dict[int, object] = {}         # router link -> a Link of disomp_mav.mavlink.links
 
     def add_core(self, name: str, core, kind: str = "ground", owner: int | None = None, core_link: str = "mavlink",
@@ -59,7 +59,7 @@ class Hub:
         self._cores[link] = _Attached(core, core_link)
         links = self._core_links.setdefault(id(core), {})
         if not links:
-            self._order.append(core)
+            self._order.append((core, links, link))  # its first link takes frames that name none
         links[core_link] = link
         return link
 
@@ -73,7 +73,7 @@ class Hub:
         links = self._core_links.pop(id(core), {})
         for link in links.values():
             self._cores.pop(link, None)
-        self._order = [c for c in self._order if c is not core]
+        self._order = [o for o in self._order if o[0] is not core]
 
     def remove_link(self, name: str) -> None:
         """Detach the outside link ``name`` (it stays in the router, carrying nothing more)."""
@@ -105,11 +105,10 @@ class Hub:
 
     def poll(self, now_s: float) -> None:
         """Every core's frames, to the router (on the core's link each frame names)."""
-        for core in self._order:
-            links = self._core_links[id(core)]
-            default = next(iter(links.values()))
+        receive = self.router.receive
+        for core, links, default in self._order:
             for out in core.poll(now_s):
-                self.router.receive(links.get(out.link, default), out.data, now_s)
+                receive(links.get(out.link, default), out.data, now_s)
 
     def close(self) -> None:
         for ext in self._external.values():
