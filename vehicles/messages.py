@@ -291,21 +291,12 @@ class Telemetry:
         return mav.ahrs_encode(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def _scaled_pressure(self, msgid: int, now_s: float):
-        v = self.v
-        s = v.state
-        mav = self.mav
-        ms = self.boot_ms(now_s)
+        # SCALED_PRESSURE and SCALED_PRESSURE2: the same sensor twice
+        s = self.v.state
         p_hpa, t_c, rho = _isa(s.alt_m)
         q_hpa = 0.5 * rho * s.airspeed_mps**2 / 100.0
-        return mav.scaled_pressure_encode(ms, p_hpa, q_hpa, int(round(t_c * 100)))
-
-    def _scaled_pressure2(self, msgid: int, now_s: float):
-        v = self.v
-        s = v.state
-        mav = self.mav
-        ms = self.boot_ms(now_s)
-        p_hpa, t_c, rho = _isa(s.alt_m)
-        return mav.scaled_pressure2_encode(ms, p_hpa, 0.5 * rho * s.airspeed_mps**2 / 100.0, int(round(t_c * 100)))
+        enc = self.mav.scaled_pressure_encode if msgid == _ID["SCALED_PRESSURE"] else self.mav.scaled_pressure2_encode
+        return enc(self.boot_ms(now_s), p_hpa, q_hpa, int(round(t_c * 100)))
 
     def _airspeed(self, msgid: int, now_s: float):
         v = self.v
@@ -398,7 +389,7 @@ _BUILDERS = {
     _ID["WIND"]: Telemetry._wind,
     _ID["AHRS"]: Telemetry._ahrs,
     _ID["SCALED_PRESSURE"]: Telemetry._scaled_pressure,
-    _ID["SCALED_PRESSURE2"]: Telemetry._scaled_pressure2,
+    _ID["SCALED_PRESSURE2"]: Telemetry._scaled_pressure,
     _ID["AIRSPEED"]: Telemetry._airspeed,
     _ID["RAW_IMU"]: Telemetry._imu,
     _ID["SCALED_IMU2"]: Telemetry._imu,
