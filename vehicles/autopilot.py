@@ -33,11 +33,12 @@ from typing import NamedTuple
 
 from .fdm import Airframe, AircraftState, Controls
 
-__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ", "NAV_HZ"]
+__all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ", "NAV_HZ", "NAV_EVERY"]
 
 G_MPS2 = 9.80665
 CONTROL_HZ = 50.0  # the autopilot's loop, ArduPlane's main loop rate; the flight model steps faster and holds its commands
 NAV_HZ = 10.0      # navigation (L1, altitude, airspeed) within it, as ArduPlane's navigate and update_alt
+NAV_EVERY = max(1, round(CONTROL_HZ / NAV_HZ))  # control steps per navigation step
 
 
 def turn_radius_m(airspeed_mps: float, bank_deg: float) -> float:

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from functools import partial
 
-from .autopilot import CONTROL_HZ, NAV_HZ, Autopilot, NavCommand, bank_limit_for_turn, turn_radius_m, waypoint_reached
+from .autopilot import CONTROL_HZ, NAV_EVERY, Autopilot, NavCommand, bank_limit_for_turn, turn_radius_m, waypoint_reached
 from .fdm import AIRFRAMES, AircraftState, Fdm
 
 __all__ = ["BANK_MARGIN_DEG", "CheckResult", "CheckReport", "MANOEUVRES", "ManoeuvreResult", "check_airframe",
@@ -68,18 +68,17 @@ def _new(name: str, heading_deg: float = 0.0):
 
 
 def _every(fdm: Fdm) -> int:
-    """Flight-model steps per autopilot step: the autopilot flies at CONTROL_HZ (navigation at
-    NAV_HZ), as on the vehicle."""
+    """Flight-model steps per autopilot step: the autopilot flies at CONTROL_HZ (navigation
+    every NAV_EVERY of its steps), as on the vehicle."""
     return max(1, round(1.0 / (CONTROL_HZ * fdm.dt_s)))
 
 
 def _fly(fdm: Fdm, ap: Autopilot, cmd: NavCommand, seconds: float, every=None):
     n = _every(fdm)
-    nav_every = max(1, round(CONTROL_HZ / NAV_HZ))  # as on the vehicle: navigation at NAV_HZ
     for k in range(int(round(seconds / (fdm.dt_s * n)))):
         s = fdm.state()
-        if k % nav_every == 0:
-            ap.navigate(s, cmd, fdm.dt_s * n * nav_every)
+        if k % NAV_EVERY == 0:  # as on the vehicle: navigation every NAV_EVERY control steps
+            ap.navigate(s, cmd, fdm.dt_s * n * NAV_EVERY)
         controls = ap.stabilize(s, fdm.dt_s * n)
         if every is not None:
             every(s, controls)
@@ -262,15 +261,15 @@ def _polyline(fdm: Fdm, ap: Autopilot, alt_m: float, every) -> None:
     prev = _here(s)
     t_end = s.t_s + 3.0 * PLANNER_STEP_M * len(wps) / v
     n = _every(fdm)
-    nav_every, k = max(1, round(CONTROL_HZ / NAV_HZ)), 0
+    k = 0
     for wp in wps:
         cmd = NavCommand(prev, wp, alt_m, v)
         while fdm.state().t_s < t_end:
             s = fdm.state()
-            if k % nav_every == 0:  # as on the vehicle: the waypoint checked, and navigation, at NAV_HZ
+            if k % NAV_EVERY == 0:  # as on the vehicle: the waypoint checked, and navigation, at NAV_HZ
                 if waypoint_reached(prev, wp, _here(s), 0.1 * PLANNER_STEP_M):
                     break
-                ap.navigate(s, cmd, fdm.dt_s * n * nav_every)
+                ap.navigate(s, cmd, fdm.dt_s * n * NAV_EVERY)
             k += 1
             controls = ap.stabilize(s, fdm.dt_s * n)
             every(s, controls)

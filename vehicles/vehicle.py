@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 from disomp_mav.mavlink.mission import FENCE, MISSION, RALLY, MissionItem
 
-from .autopilot import CONTROL_HZ, NAV_HZ, Autopilot, NavCommand, turn_radius_m, waypoint_reached
+from .autopilot import CONTROL_HZ, NAV_EVERY, Autopilot, NavCommand, turn_radius_m, waypoint_reached
 from .fdm import AircraftState, Controls, Fdm
 from .fence import fence_breach
 from .modes import Mode, can_enter
@@ -130,7 +130,7 @@ class Vehicle:
         self._fresh = True             # _state is the flight model's now
         self._control_every = max(1, round(1.0 / (CONTROL_HZ * self.fdm.dt_s)))  # flight-model steps per control step
         self._until_control = 0
-        self._nav_every = max(1, round(CONTROL_HZ / NAV_HZ))  # control steps per navigation step
+        self._nav_every = NAV_EVERY  # control steps per navigation step
         self._until_nav = 0
         self._params_applied = -1      # the parameters' version the autopilot was last given
 

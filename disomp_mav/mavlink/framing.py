@@ -311,7 +311,7 @@ def pack(msg, mav) -> bytes:
     sender would carry the same number and a reader would count 255 lost between any two.
 
     An unsigned MAVLink 2 frame is framed here, byte for byte as pymavlink frames it (the
-    message class still lays out its payload) in a third of the time; signed frames and
+    message class still lays out its payload) in under half the time; signed frames and
     MAVLink 1 go through pymavlink."""
     cls = type(msg)
     v2 = _IS_V2.get(cls)
