@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -21,6 +22,12 @@ def wait_for(pred, timeout_s: float, what: str, every_s: float = 0.05):
             return value
         time.sleep(every_s)
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def ctrl_c_works() -> None:
+    """``preexec_fn`` for a process a test will interrupt: a test run started in the background
+    of a script inherits SIGINT ignored, and so would the process; start it as a terminal would."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def processes_mentioning(text: str) -> list[tuple[int, str]]:

@@ -15,7 +15,7 @@ from disomp_mav.campaign import (TIMING, CampaignError, CampaignSpec, RunStore, 
 from disomp_mav.scenario import load_scenario
 from sim_bridge.cli import main
 
-from conftest import children_of, processes_mentioning, wait_for
+from conftest import children_of, ctrl_c_works, processes_mentioning, wait_for
 
 SMALL = ["--scenario", "paper", "--planners", "disomp,random", "--seeds", "0-2", "--vary", "comm.loss_prob=0,0.5",
          "--steps", "30"]
@@ -186,7 +186,7 @@ def _campaign_proc(out, *extra):
     return subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "campaign", "--scenario", "paper", "--planners",
                              "disomp,random", "--seeds", "0-5", "--vary", "comm.loss_prob=0,0.5", "--steps", "400",
                              "--workers", "2", "--out", str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ctrl_c_works)
 
 
 def _lines(out):

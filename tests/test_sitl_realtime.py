@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from conftest import alive, children_of, wait_for
+from conftest import alive, children_of, ctrl_c_works, wait_for
 from mavsdk import ComponentType, Configuration, Mavsdk
 
 from disomp_mav.physical import flown_at
@@ -19,16 +19,10 @@ from vehicles.autopilot import bank_limit_for_turn
 DISOMP = [sys.executable, "-m", "sim_bridge.cli"]
 
 
-def _ctrl_c_works():
-    # a test run started in the background of a script inherits SIGINT ignored, and so would
-    # the launcher: start it as a terminal would
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _launch(out, *extra, steps=40):
     return subprocess.Popen([*DISOMP, "sitl", "--realtime", "--speedup", "20", "--steps", str(steps), "--out", str(out),
                              "--gcs", "udpin:127.0.0.1:0", "--quiet", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ctrl_c_works)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ctrl_c_works)
 
 
 def _check_summary(s, steps, mode="realtime", uavs=(1, 2)):
