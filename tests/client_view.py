@@ -194,7 +194,8 @@ def param_answers(c: Client) -> dict:
         if old is not None:
             _param_answer(c, lambda: c.mav.param_set_send(c.target, 1, name.encode(), old, M.MAV_PARAM_TYPE_REAL32), name)
     # Each try asks about another index or name: ArduPlane 4.8 now and then does not answer a
-    # request it answered with PARAM_ERROR just before (measured), a quirk not emulated.
+    # request it answered with PARAM_ERROR just before (measured; once, three tries in a row
+    # went unanswered), a quirk not emulated.
     out["param read.index past the end"] = _first_answer(
         c, lambda k: (lambda: c.mav.param_request_read_send(c.target, 1, b"", 30000 + k), None, 30000 + k))
     tag = os.getpid() % 10000
@@ -207,7 +208,7 @@ def param_answers(c: Client) -> dict:
     return out
 
 
-def _first_answer(c: Client, attempt, tries: int = 3) -> str:
+def _first_answer(c: Client, attempt, tries: int = 6) -> str:
     """The first answer over ``tries`` attempts, each ``attempt(k)`` -> (send, name, index)."""
     said = "no answer"
     for k in range(tries):
