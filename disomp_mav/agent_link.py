@@ -219,7 +219,7 @@ class AgentLink:
         self._boot_utc: dict[int, float] = {}           # sysid -> UTC seconds of its time_boot_ms 0
         self._utc_minus_mission: float | None = None     # UTC seconds at mission time 0
         # what arrived since the last decision
-        self._neighbours: dict[int, _Sample] = {}
+        self._neighbours: dict[int, tuple] = {}          # sysid -> (mission time, lat, lon, vx, vy) of its latest
         self._targets: dict[int, tuple[float, TargetSighting]] = {}
         self._threats: dict[int, ThreatSighting] = {}
         self._intents: list[StepIntent] = []
@@ -352,18 +352,24 @@ class AgentLink:
         if not _real_place(lat, lon):
             self.stats.refused += 1
             return
-        x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
-        vn, ve = vx / 100.0, vy / 100.0
-        speed = math.hypot(vn, ve)
         if fr.sysid == self.sysid:
+            x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
+            vn, ve = vx / 100.0, vy / 100.0
+            speed = math.hypot(vn, ve)
             heading = math.degrees(math.atan2(vn, ve)) if speed > 0.5 else (self._own.heading_deg if self._own else 0.0)
             self._own = _Sample(now_s, x, y, heading, speed)
             return
         if fr.sysid not in self.peers:
             self.stats.refused += 1  # no UAV of the scenario: not a neighbour
             return
-        heading = math.degrees(math.atan2(vn, ve))
-        self._neighbours[fr.sysid] = _Sample(self._mission_time(fr.sysid, boot_ms, now_s), x, y, heading, speed)
+        # only a neighbour's latest report goes into the decision: it is placed when taken
+        self._neighbours[fr.sysid] = (self._mission_time(fr.sysid, boot_ms, now_s), lat, lon, vx, vy)
+
+    def _neighbour(self, report: tuple) -> _Sample:
+        t_s, lat, lon, vx, vy = report
+        x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
+        vn, ve = vx / 100.0, vy / 100.0
+        return _Sample(t_s, x, y, math.degrees(math.atan2(vn, ve)), math.hypot(vn, ve))
 
     def _on_ack(self, fr, now_s: float) -> None:
         try:
@@ -478,7 +484,7 @@ class AgentLink:
             sights.append(TargetSighting(s.id, s.x_m + ahead * math.cos(hr), s.y_m + ahead * math.sin(hr),
                                          s.heading_deg, s.speed_mps, s.value))
         reports = [StateReport(j, self.clock.step_at(n.t_s), n.x_m, n.y_m, n.heading_deg)
-                   for j, n in sorted(self._neighbours.items())]
+                   for j, n in ((j, self._neighbour(r)) for j, r in sorted(self._neighbours.items()))]
         messages = tuple(reports + self._intents + self._claims)
         return Observation(step, x, y, h, tuple(sights), tuple(self._threats[i] for i in sorted(self._threats)),
                            messages, tuple(self._destroyed_mine))

@@ -15,6 +15,7 @@ import dataclasses
 import math
 import random
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from disomp_mav.geodesy import EARTH_RADIUS_M
 from disomp_mav.scenario import check_field, field_rows, show, spec_field
@@ -79,8 +80,7 @@ def settings_table() -> str:
     return "\n".join(rows + field_rows(LinkSettings, "[uav], [ground], settings")) + "\n"
 
 
-@dataclass(frozen=True)
-class Verdict:
+class Verdict(NamedTuple):
     """The fate of one frame on one hop: delivered at ``due_s``, or dropped and why."""
 
     due_s: float | None
@@ -105,6 +105,7 @@ class LinkModel:
     _bad_state: dict[tuple[int, int], bool] = field(default_factory=dict)
     positions: dict[int, tuple[float, float]] = field(default_factory=dict)  # sysid -> (lat, lon) degrees
     _perfect: dict[tuple[int, int], bool] = field(default_factory=dict)
+    _hops: dict[tuple[int, int], tuple] = field(default_factory=dict)  # (src, dst) -> (src, dst endpoints, settings)
 
     def __post_init__(self):
         self._rng = random.Random(self.seed)
@@ -125,10 +126,12 @@ class LinkModel:
             raise ValueError("an onboard link needs the sysid of the UAV it belongs to")
         self._links[link] = _Endpoint(kind, owner, settings)
         self._perfect.clear()
+        self._hops.clear()
 
     def remove(self, link: int) -> None:
         self._links.pop(link, None)
         self._perfect.clear()
+        self._hops.clear()
         for key in [k for k in self._bad_state if link in k]:
             del self._bad_state[key]
 
@@ -149,17 +152,22 @@ class LinkModel:
         return dst.settings or src.settings or default
 
     def judge(self, src_link: int, dst_link: int, size_bytes: int, now_s: float) -> Verdict:
-        src, dst = self._links[src_link], self._links[dst_link]
-        st = self._settings(src, dst)
+        key = (src_link, dst_link)
+        hop = self._hops.get(key)
+        if hop is None:
+            src, dst = self._links[src_link], self._links[dst_link]
+            st = self._settings(src, dst)
+            ranged = st is not None and src.kind == "onboard" and dst.kind == "onboard" and math.isfinite(st.range_m)
+            hop = self._hops[key] = (src, dst, st, ranged)
+        src, dst, st, ranged = hop
         if st is None:
             return Verdict(now_s)
-        if src.kind == "onboard" and dst.kind == "onboard" and math.isfinite(st.range_m):
+        if ranged:
             d = self.distance_m(src.owner, dst.owner)
             if d is None or d > st.range_m:
                 return Verdict(None, "range")
         u = self._rng.random()
         if st.burst:
-            key = (src_link, dst_link)
             bad = self._bad_state.get(key, False)
             flip = self._rng.random()
             bad = (flip >= st.ge_bad_to_good_prob) if bad else (flip < st.ge_good_to_bad_prob)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import heapq
 import struct
+from collections import deque
 from dataclasses import dataclass, field
 
 from disomp_mav.mavlink.framing import MESSAGE_INFO, Frame, Framer
@@ -108,7 +109,11 @@ class Router:
         self.model = model or LinkModel()
         self.tap = tap
         self._links: dict[int, _Link] = {}
-        self._queue: list[tuple[float, int, int, bytes]] = []  # (due, order, dst, raw)
+        # frames on their way, (due, order, dst, raw): those falling due no sooner than the one
+        # queued before them (a fixed latency) wait in a FIFO, the others (jitter, a bandwidth
+        # queue) in a heap; both are taken out by (due, order), as one queue would be
+        self._queue: list[tuple[float, int, int, bytes]] = []
+        self._fifo: deque[tuple[float, int, int, bytes]] = deque()
         self._order = 0
         self._next_link = 0
         self._now: list[tuple[int, bytes]] = []  # frames on perfect hops: out at the next poll
@@ -158,6 +163,7 @@ class Router:
         self.model.remove(link)
         self._queue = [q for q in self._queue if q[2] != link]
         heapq.heapify(self._queue)
+        self._fifo = deque(q for q in self._fifo if q[2] != link)
         self._now = [(d, raw) for d, raw in self._now if d != link]
 
     def _tlog_failed(self, error: str) -> None:
@@ -265,12 +271,23 @@ class Router:
                     st.dropped_bandwidth += 1
                 continue
             self._order += 1
-            heapq.heappush(self._queue, (verdict.due_s, self._order, dst, fr.raw))
+            item = (verdict.due_s, self._order, dst, fr.raw)
+            fifo = self._fifo
+            if not fifo or fifo[-1][0] <= item[0]:
+                fifo.append(item)
+            else:
+                heapq.heappush(self._queue, item)
 
     def poll(self, now_s: float) -> list[tuple[int, bytes]]:
         """Frames due by ``now_s``, in the order they fall due."""
         out = []
-        q = self._queue
+        q, fifo = self._queue, self._fifo
+        while fifo and fifo[0][0] <= now_s:
+            if q and q[0] < fifo[0]:
+                _, _, dst, raw = heapq.heappop(q)
+            else:
+                _, _, dst, raw = fifo.popleft()
+            out.append((dst, raw))
         while q and q[0][0] <= now_s:
             _, _, dst, raw = heapq.heappop(q)
             out.append((dst, raw))
@@ -288,7 +305,8 @@ class Router:
     def next_due_s(self) -> float | None:
         if self._now:
             return float("-inf")
-        return self._queue[0][0] if self._queue else None
+        heads = [w[0][0] for w in (self._queue, self._fifo) if w]
+        return min(heads) if heads else None
 
     def close(self) -> None:
         for lk in self._links.values():

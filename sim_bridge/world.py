@@ -160,6 +160,26 @@ class World:
                 self._out.append(Outgoing(WORLD_LINK, pack(m.statustext_encode(
                     self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()), m)))
 
+    def _may_strike(self, now_s: float) -> bool:
+        """Whether a claim could resolve now: one that :meth:`_resolve_strikes` would try, on
+        a live target that can be within the attack radius. A target is at most its speed
+        times the time since its last whole step from where that step began, so a UAV
+        farther than that plus the radius cannot hit it (and the truth need not be worked out)."""
+        ra = self.scenario.uav_model.attack_radius_m
+        claim_s = self.claim_steps * self.clock.step_s
+        t = self.targets
+        travel_s = max(0.0, self.clock.step_at(now_s) - t.steps) * self.scenario.uav_model.step_s  # the truth's step
+        for uav, (tid, t_claim) in self._claims.items():
+            if now_s - t_claim > claim_s or uav not in self.positions or not self._fresh(uav, now_s):
+                continue
+            i = t.index(tid)
+            if i is None or not t.alive[i]:
+                continue
+            ux, uy = self.positions[uav]
+            if math.hypot(ux - float(t.x[i]), uy - float(t.y[i])) <= ra + float(t.speed[i]) * travel_s + 1.0:
+                return True
+        return False
+
     def _sense(self, now_s: float, state) -> None:
         sc = self.scenario
         rs = sc.uav_model.detect_radius_m
@@ -212,9 +232,10 @@ class World:
             self._next_mission = now_s + 1.0
             self._mission(now_s)
         sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb
-        if self._claims or sense or adsb:  # the truth is only worked out when something needs it
+        strikes = bool(self._claims) and self._may_strike(now_s)
+        if strikes or sense or adsb:  # the truth is only worked out when something needs it
             state = self._state(now_s)
-            if self._claims:
+            if strikes:
                 self._resolve_strikes(now_s, state)
             if sense:
                 self._next_sensor = now_s + 1.0 / self.sensor_rate_hz

@@ -167,6 +167,31 @@ def test_latency_within_its_bounds():
     assert min(times) >= 0.2 and max(times) <= 0.2501
 
 
+def test_frames_of_fixed_and_jittered_links_come_out_in_the_order_they_fall_due():
+    model = LinkModel(uav_settings=LinkSettings(latency_s=0.5), seed=3)
+    r = Router(model)
+    l1, l2, l3 = r.add_link("uav1", "onboard", 1), r.add_link("uav2", "onboard", 2), r.add_link("uav3", "onboard", 3)
+    model._links[l3].settings = LinkSettings(latency_s=0.1, jitter_s=0.8)  # into uav3: jittered
+    sent = {}
+    for k in range(300):
+        raw = pos(1, float(k))
+        sent[raw] = k * 0.01
+        r.receive(l1, raw, k * 0.01)
+    got = []
+    for j in range(1, 500):
+        got += [(j * 0.01, link, raw) for link, raw in r.poll(j * 0.01)]
+    assert {link for _, link, _ in got} == {l2, l3} and len(got) == 600
+    # uav2's frames each 0.5 s late, uav3's within its jitter; none out before it is due, none
+    # held past the poll after
+    lat = {l2: [], l3: []}
+    for t, link, raw in got:
+        lat[link].append(t - sent[raw])
+    assert all(0.5 - 1e-9 <= d <= 0.51 + 1e-9 for d in lat[l2])
+    assert all(0.1 - 1e-9 <= d <= 0.91 + 1e-9 for d in lat[l3])
+    assert max(lat[l3]) - min(lat[l3]) > 0.5   # the jitter did reorder uav3's frames
+    assert [raw for _, link, raw in got if link == l2] == list(sent)  # a fixed latency keeps the order
+
+
 def test_bandwidth_cap_holds():
     cap = 2000.0  # bytes per second
     r, l1, l2, _ = _uav_router(bandwidth_Bps=cap, max_queue_s=0.5)

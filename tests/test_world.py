@@ -93,6 +93,30 @@ def test_a_strike_resolves_at_ra_and_only_once():
     assert "DISOMP_TARGET_REPORT" not in kinds and "ADSB_VEHICLE" not in kinds
 
 
+@pytest.mark.parametrize("gap_m", [100.0, 260.0])  # closed within the first step (8 s), and in the second
+def test_a_claim_on_a_moving_target_resolves_the_first_moment_it_is_within_ra(gap_m):
+    sc = load_scenario("paper")
+    sc = dataclasses.replace(sc, target_model=dataclasses.replace(sc.target_model, speed_mps=20.0),
+                             target=(Target(4, 10000.0, 10000.0, 20.0, 0.0),))
+    w = World(sc)
+    ra = sc.uav_model.attack_radius_m
+    ux = 10000.0 + ra + gap_m  # on the target's path (it drives east at 20 m/s)
+    w.receive(WORLD_LINK, _claim(w, 1, 4), 0.0)
+    hit = None
+    for k in range(1, 1000):  # 50 Hz
+        t = k * 0.02
+        if k % 25 == 1:
+            w.receive(WORLD_LINK, _pos_frame(w, 1, ux, 10000.0), t)
+            w.receive(WORLD_LINK, _claim(w, 1, 4), t)
+        if any(m.get_type() == "DISOMP_TARGET_STATUS" for _, m in _decode(w, w.poll(t))):
+            hit = t
+            break
+    # the target is within ra once it has driven gap_m (the position is sent rounded to 1e-7 deg)
+    assert hit == pytest.approx(gap_m / 20.0, abs=0.03)
+    x, _ = w.destroyed_at[4]
+    assert abs(ux - x) <= ra and abs(ux - x) > ra - 20.0 * 0.02 - 0.05
+
+
 def test_targets_move_in_simulation_time_and_show_as_adsb():
     sc = load_scenario("paper")  # Table 1: target 1 at (3, 3) km moving east at 20 m/s
     w = World(sc)
