@@ -210,6 +210,10 @@ class AgentLink:
         self._out: list[bytes] = []
         self._next_heartbeat = -math.inf
         self._next_take = -math.inf
+        # poll does nothing before _wake_s unless its vehicle was heard since (_heard): what
+        # it does is either due at a time or follows from what the vehicle said
+        self._heard = True
+        self._wake_s = -math.inf
         self._pending: dict[tuple[int, float], _Pending] = {}  # (command id or -1 for a guided item, param1)
         # what the vehicle says
         self._autopilot: int | None = None
@@ -288,6 +292,8 @@ class AgentLink:
             self.stats.received += 1
             mid, src, comp = fr.msgid, fr.sysid, fr.compid
             if comp == AUTOPILOT_COMPID and src != WORLD_SYSID:
+                if src == me:
+                    self._heard = True
                 if mid == _ID_GPI:
                     self._on_position(fr, now_s)
                 elif mid == _ID_SYSTEM_TIME:
@@ -532,6 +538,29 @@ class AgentLink:
     # ------------------------------------------------------------------ output
 
     def poll(self, now_s: float) -> list[Outgoing]:
+        if now_s < self._wake_s and not self._heard and not self._out:
+            return []
+        self._heard = False
+        out = self._poll(now_s)
+        self._wake_s = self._next_wake()
+        return out
+
+    def _next_wake(self) -> float:
+        """When :meth:`_poll` next has something to do that no frame from the vehicle brings:
+        a heartbeat, the mission's end, a retry of control, a decision, a command's retry."""
+        t = self._next_heartbeat
+        if self.state is not ControlState.DONE:
+            t = min(t, self.clock.time_of(self.end_step))
+        if self.state is ControlState.TAKING:
+            t = min(t, self._next_take)
+        if self._next_step < self.end_step:
+            t = min(t, self._decision_time(self._next_step))
+        timeout = self.cfg.command_timeout_s - 1e-9  # _retry compares now - sent: no later than it would
+        for p in self._pending.values():
+            t = min(t, p.sent_s + timeout)
+        return t
+
+    def _poll(self, now_s: float) -> list[Outgoing]:
         D = self.D
         if now_s >= self._next_heartbeat:
             self._next_heartbeat = now_s + 1.0
