@@ -32,7 +32,12 @@ def test_the_arduplane_fixture_reads_as_its_readme_says(fixture_report):
     reached = {r["seq"]: r["t_s"] for r in u["waypoints_reached"] if r["seq"] > 0}
     assert reached == pytest.approx({1: 69.8, 2: 99.6, 3: 163.1, 4: 226.6, 5: 292.1}, abs=0.1)
     # its clock spans about 353 s (1.8 to 354.6), though the host clock spans 35.5 s at x10
-    assert u["flight_time_s"] == pytest.approx(354.6 - 1.8, abs=0.2)
+    assert u["log_span_s"] == pytest.approx(354.6 - 1.8, abs=0.2)
+    # in the air from the take-off roll (armed at 23.1 s, moving at over 3 m/s a second later) to
+    # the end, still flying: mavflighttime.py says 0:33 of host time on this log, 330 s at x10
+    assert len(u["flights"]) == 1 and 23.1 < u["flights"][0][0] < 26.0 and u["flights"][0][1] == pytest.approx(354.6, abs=0.1)
+    assert u["flight_time_s"] == pytest.approx(330.0, abs=5.0) and u["ranges_over"] == "the air (flights)"
+    assert u["in_air_time_s"] is None  # ArduPlane sends no EXTENDED_SYS_STATE
     assert u["clock_s"] == pytest.approx([1.8, 354.6], abs=0.1)
     assert fixture_report["logs"][0]["sources"]["1:1"]["span_s"] == pytest.approx(35.5, abs=0.5)
     assert u["alt_rel_m"][1] == pytest.approx(122.1, abs=0.1) and u["max_bank_deg"] == pytest.approx(60.6, abs=0.1)
@@ -129,7 +134,7 @@ def test_analyze_writes_the_report_and_tables_and_says_what_it_found(tmp_path, c
     assert report["sources"]["1:1"] == {"messages": 42910, "lost": 0}
     assert (out / "modes.csv").read_text().splitlines()[1:3] == ["1,1.825,INITIALISING", "1,1.825,MANUAL"]
     said = capsys.readouterr().out
-    assert "UAV 1: 352.7 s of its clock" in said and "INITIALISING -> MANUAL -> TAKEOFF -> AUTO -> GUIDED -> AUTO -> RTL" in said
+    assert "UAV 1: 330.2 s in the air of 352.7 s of its clock" in said and "INITIALISING -> MANUAL -> TAKEOFF -> AUTO -> GUIDED -> AUTO -> RTL" in said
     page = (out / "report.html").read_text()
     for plot in ("map.png", "bank.png", "loss.png"):
         assert (out / plot).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -259,7 +264,7 @@ def test_a_log_without_the_dialect_is_measured_over_a_given_scenario_in_its_vehi
     m = report["mission"]
     assert m["source"] == "scenario" and m["targets_destroyed"] is None and m["events"] is None
     assert m["clock"]["log_rate"] == pytest.approx(352.7 / 35.5, rel=0.02)
-    first_fix_s = report["uavs"]["1"]["flight_time_s"] - m["window_s"][1]
+    first_fix_s = report["uavs"]["1"]["log_span_s"] - m["window_s"][1]
     assert 0.0 <= first_fix_s < 10.0  # the window is the flight from its first fix, in vehicle seconds
     steps = m["coverage_curve"][-1]["step"]
     assert steps == int(report["uavs"]["1"]["distance_m"] // sc.uav_model.step_m)  # one step per d flown
@@ -273,7 +278,8 @@ def test_a_vehicle_that_reboots_inside_a_log_counts_the_flight_of_both_boots(tmp
     twice = records + [(stamp + span + 1_000_000, raw) for stamp, raw in records]
     u = analyze_logs([_write(twice, tmp_path / "twice.tlog")])["uavs"]["1"]
     assert u["reboots"] == 1
-    assert u["flight_time_s"] == pytest.approx(2 * 352.7, abs=0.2)
+    assert u["log_span_s"] == pytest.approx(2 * 352.7, abs=0.2)
+    assert u["flight_time_s"] == pytest.approx(2 * u["flights"][0][1] - 2 * u["flights"][0][0], abs=1.0)
 
 
 def test_a_hostile_mission_message_is_refused_in_one_line(tmp_path):

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..geodesy import LocalFrame
+from .dataflash import read_dataflash
+from .formats import sniff
 from .logs import LogScan, scan_tlog
 from .mission import MAX_WINDOW_S, MissionCollector, MissionSeries, mission_of
 
@@ -43,9 +45,20 @@ class UavLog:
     boot_us: list[int] = field(default_factory=list)         # the log's stamp of each
     fixes: list[tuple[int, float, float, float, float]] = field(default_factory=list)  # (stamp_us, t_s, lat, lon, alt_rel_m)
     amsl: list[float] = field(default_factory=list)
-    airspeed: list[float] = field(default_factory=list)
+    airspeed: list[tuple[float, float]] = field(default_factory=list)   # (t_s, m/s)
     roll_deg: list[tuple[float, float]] = field(default_factory=list)   # (t_s, roll)
     yaw_rate_deg_s: list[float] = field(default_factory=list)
+    yaw_deg: list[tuple[float, float]] = field(default_factory=list)    # (t_s, heading), where no rate is logged
+    speed: list[tuple[float, float, bool]] = field(default_factory=list)  # (t_s, ground speed m/s, 3-D fix)
+    in_air: list[tuple[float, bool]] = field(default_factory=list)      # the autopilot's own flag, where logged
+    errors: list[dict] = field(default_factory=list)
+    events: list[dict] = field(default_factory=list)
+    ekf: dict | None = None
+    mission_items: list[dict] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+    clock: str = "time_boot_ms"
+    utc_minus_clock_s: float | None = None   # UTC of the clock's 0, from its GPS (DataFlash, ULog)
+    log: str | None = None                    # the log it was read from, for a DataFlash log or ULog
     params: dict[str, float] = field(default_factory=dict)
     modes: list[dict] = field(default_factory=list)
     armed: list[tuple[float | None, bool]] = field(default_factory=list)
@@ -73,6 +86,7 @@ class _Collector:
     def __init__(self):
         self.uavs: dict[int, UavLog] = {}
         self.senders: dict[int, int] = {}   # sysid -> MAV_TYPE heard in its HEARTBEAT
+        self._gps_raw: dict[int, bool] = {}  # sysid -> its GPS_RAW_INT was heard
 
     def uav(self, sysid: int) -> UavLog:
         u = self.uavs.get(sysid)
@@ -131,11 +145,23 @@ class _Collector:
                 return  # no fix yet, or no place on earth
             u.fixes.append((stamp_us, t, lat, lon, msg.relative_alt / 1000.0))
             u.amsl.append(msg.alt / 1000.0)
+            if not self._gps_raw.get(src) and t is not None:  # ground speed from the EKF when no GPS_RAW_INT is logged
+                u.speed.append((t, math.hypot(msg.vx, msg.vy) / 100.0, True))
+        elif kind == "GPS_RAW_INT":
+            if t is not None and msg.vel != 0xFFFF:
+                if not self._gps_raw.get(src):
+                    self._gps_raw[src] = True
+                    u.speed = []  # the receiver's, as mavflighttime.py reads it, from the start again
+                u.speed.append((t, msg.vel / 100.0, msg.fix_type >= 3))
+        elif kind == "EXTENDED_SYS_STATE":
+            if t is not None and msg.landed_state:  # 0: undefined
+                u.in_air.append((t, msg.landed_state in (2, 3, 4)))  # in air, taking off, landing
         elif kind == "ATTITUDE":
             u.roll_deg.append((t, math.degrees(msg.roll)))
             u.yaw_rate_deg_s.append(math.degrees(msg.yawspeed))
         elif kind == "VFR_HUD":
-            u.airspeed.append(msg.airspeed)
+            if t is not None and math.isfinite(msg.airspeed):
+                u.airspeed.append((t, msg.airspeed))
         elif kind == "PARAM_VALUE":
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             u.params[name.rstrip("\x00")] = float(msg.param_value)
@@ -184,12 +210,106 @@ def _range(values) -> list[float] | None:
     return [round(float(min(values)), 3), round(float(max(values)), 3)] if values else None
 
 
+GROUND_SPEED_MPS = 3.0   # moving, as mavflighttime.py's default
+
+
+def _boots(times) -> list[int]:
+    """Each time's boot: a clock that goes back by more than ``REBOOT_S`` started again."""
+    out, k, last = [], 0, None
+    for t in times:
+        if t is not None and last is not None and t < last - REBOOT_S:
+            k += 1
+        if t is not None:
+            last = t
+        out.append(k)
+    return out
+
+
+def _flights(u: UavLog) -> list[tuple[float, float]]:
+    """The stretches in the air: armed, with a 3-D fix and over ``GROUND_SPEED_MPS`` over the
+    ground (mavflighttime.py's rule, and armed), from one sample to the first one below it; a
+    reboot ends a flight at the last sample before it."""
+    armed_at: dict[int, list[tuple[float, bool]]] = {}
+    for (t, on), k in zip(u.armed, _boots([t for t, _ in u.armed])):
+        if t is not None:
+            armed_at.setdefault(k, []).append((t, on))
+    known = bool(u.armed)
+    out, start, last, boot = [], None, None, 0
+    armed, j, on = armed_at.get(0, []), 0, not known
+    for (t, v, fix), k in zip(u.speed, _boots([s[0] for s in u.speed])):
+        if k != boot:
+            if start is not None:
+                out.append((start, last))
+                start = None
+            boot, armed, j, on, last = k, armed_at.get(k, []), 0, not known, None
+        while j < len(armed) and armed[j][0] <= t:
+            on = armed[j][1]
+            j += 1
+        if not fix:
+            continue
+        last = t
+        if start is None and on and v > GROUND_SPEED_MPS:
+            start = t
+        elif start is not None and (v < GROUND_SPEED_MPS or not on):
+            out.append((start, t))
+            start = None
+    if start is not None and last is not None:
+        end = u.now_s if u.now_s is not None and u.now_s >= last else last
+        out.append((start, end))
+    return out
+
+
+def _flag_time(flags: list[tuple[float, bool]], end: float | None) -> float | None:
+    if not flags:
+        return None
+    total = 0.0
+    for (t, on), nxt in zip(flags, flags[1:] + [(end if end is not None else flags[-1][0], None)]):
+        if on:
+            total += max(0.0, nxt[0] - t)
+    return round(total, 3)
+
+
+def _inside(t: float | None, spans: list[tuple[float, float]]) -> bool:
+    return t is not None and any(a <= t <= b for a, b in spans)
+
+
+def _max_turn_rate(u: UavLog, air: list[tuple[float, float]]) -> float | None:
+    """The largest yaw rate: ATTITUDE's own, or (a log of headings) from consecutive headings
+    in the air, where an EKF's yaw alignment on the ground is no turn."""
+    if u.yaw_rate_deg_s:
+        return round(max(abs(r) for r in u.yaw_rate_deg_s), 3)
+    yaw_deg = [(t, y) for t, y in u.yaw_deg if _inside(t, air)] if air else u.yaw_deg
+    if len(yaw_deg) < 2:
+        return None
+    t = np.array([a for a, _ in yaw_deg])
+    yaw = np.unwrap(np.radians([b for _, b in yaw_deg]))
+    dt = np.diff(t)
+    ok = (dt > 1e-3) & (dt < 1.0)  # neighbours in time, not the two sides of a gap
+    if not ok.any():
+        return None
+    return round(float(np.degrees(np.abs(np.diff(yaw)[ok] / dt[ok])).max()), 3)
+
+
+def _flag_spans(flags: list[tuple[float, bool]], end: float | None) -> list[tuple[float, float]]:
+    out = []
+    for (t, on), nxt in zip(flags, flags[1:] + [(end if end is not None else flags[-1][0], None)]):
+        if on and nxt[0] >= t:
+            out.append((t, nxt[0]))
+    return out
+
+
 def _uav_report(u: UavLog) -> dict:
-    fixes = u.fixes
+    flights = _flights(u)
+    # the ranges over the air: the autopilot's own in-air flag where the log has it (a take-off
+    # roll is moving but on the ground), else the flights
+    air = _flag_spans(u.in_air, u.now_s) if u.in_air else flights
+    fixes = [f for f in u.fixes if _inside(f[1], air)] if air else u.fixes
+    amsl = [a for f, a in zip(u.fixes, u.amsl) if _inside(f[1], air)] if air else u.amsl
+    airspeed = [v for t, v in u.airspeed if _inside(t, air)] if air else [v for _, v in u.airspeed]
     distance = 0.0
-    if len(fixes) > 1:
-        frame = LocalFrame(fixes[0][2], fixes[0][3])
-        xy = np.array([frame.to_local(lat, lon) for _, _, lat, lon, _ in fixes])
+    if len(u.fixes) > 1:
+        frame = LocalFrame(u.fixes[0][2], u.fixes[0][3])
+        xy = np.array([frame.to_local(lat, lon) for _, _, lat, lon, _ in u.fixes])
         distance = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     limit = _bank_limit(u.params)
     rolls = [abs(r) for _, r in u.roll_deg]
@@ -204,28 +324,42 @@ def _uav_report(u: UavLog) -> dict:
         if on and t0 is not None and nxt[0] is not None:
             armed_s += nxt[0] - t0
     spans = _clock_spans(u.boot_ms)
-    return {
-        "flight_time_s": round(sum(b - a for a, b in spans) / 1000.0, 3),
+    out = {
+        "clock": u.clock,
+        "log_span_s": round(sum(b - a for a, b in spans) / 1000.0, 3),
+        "flight_time_s": round(sum(b - a for a, b in flights), 3),
+        "flights": [[round(a, 3), round(b, 3)] for a, b in flights],
+        "in_air_time_s": _flag_time(u.in_air, end),   # the autopilot's own flag, where the log has it
         "reboots": max(0, len(spans) - 1),
         "clock_s": _range([b / 1000.0 for b in u.boot_ms]),
         "armed_time_s": round(armed_s, 3),
         "distance_m": round(distance, 1),
-        "alt_rel_m": _range([f[4] for f in fixes]),
-        "alt_amsl_m": _range(u.amsl),
-        "airspeed_mps": _range(u.airspeed),
+        "ranges_over": ("the air (the autopilot's in-air flag)" if u.in_air and air else "the air (flights)" if air
+                        else "the whole log (no flight in it)"),
+        "alt_rel_m": _range([f[4] for f in fixes if math.isfinite(f[4])]),
+        "alt_amsl_m": _range([a for a in amsl if math.isfinite(a)]),
+        "airspeed_mps": _range(airspeed),
         "max_bank_deg": round(max(rolls), 3) if rolls else None,
         "bank_limit_deg": limit,
         "time_over_bank_limit_s": over,     # |roll| above the limit by more than 2 deg
-        "max_turn_rate_deg_s": round(max(abs(r) for r in u.yaw_rate_deg_s), 3) if u.yaw_rate_deg_s else None,
+        "max_turn_rate_deg_s": _max_turn_rate(u, air),
         "modes": [{"t_s": None if m["t_s"] is None else round(m["t_s"], 3), "mode": m["mode"]} for m in u.modes],
         "commands": u.commands,
         "mission_uploads": u.mission_uploads,
+        "mission_items": u.mission_items,
         "waypoints_reached": [{"t_s": round(r["t_s"], 3) if r["t_s"] is not None else None, "seq": r["seq"]}
                               for r in u.reached],
         "statustext": u.statustext,
+        "errors": u.errors,
+        "events": u.events,
+        "ekf": u.ekf,
         "autopilot": _enum("MAV_AUTOPILOT", u.autopilot) if u.autopilot is not None else None,
-        "positions": len(fixes),
+        "positions": len(u.fixes),
+        "parameters": len(u.params),
     }
+    if u.log is not None:
+        out["log"] = u.log
+    return out
 
 
 def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -> tuple[float | None, float | None]:
@@ -266,17 +400,32 @@ def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -
     ids = sorted(series)
     for a in range(len(ids)):
         for b in range(a + 1, len(ids)):
-            (ta, xa, za), (tb, xb, zb) = series[ids[a]], series[ids[b]]
-            lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
-            if hi <= lo:
-                continue
-            grid = np.arange(lo, hi, SEPARATION_GRID_S)
-            d = np.hypot(np.interp(grid, ta, xa[:, 0]) - np.interp(grid, tb, xb[:, 0]),
-                         np.interp(grid, ta, xa[:, 1]) - np.interp(grid, tb, xb[:, 1]))
-            best3 = min(best3, float(np.sqrt(d * d + (np.interp(grid, ta, za) - np.interp(grid, tb, zb)) ** 2).min()))
+            best3 = min(best3, _closest_3d(series[ids[a]], series[ids[b]]))
     if not math.isfinite(horizontal):
         return None, None
     return (round(best3, 2) if math.isfinite(best3) else None), round(horizontal, 2)
+
+
+def _closest_3d(sa, sb) -> float:
+    """The closest approach of two tracks (t, xy, alt), each interpolated linearly between its
+    own samples: exact, on the union of their sample times (between two of them the distance
+    vector is linear in time, so its smallest length has a closed form)."""
+    (ta, xa, za), (tb, xb, zb) = sa, sb
+    lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+    if hi < lo:
+        return math.inf
+    t = np.unique(np.concatenate((ta[(ta >= lo) & (ta <= hi)], tb[(tb >= lo) & (tb <= hi)], [lo, hi])))
+    d = np.stack([np.interp(t, ta, xa[:, 0]) - np.interp(t, tb, xb[:, 0]),
+                  np.interp(t, ta, xa[:, 1]) - np.interp(t, tb, xb[:, 1]),
+                  np.interp(t, ta, za) - np.interp(t, tb, zb)], axis=-1)
+    best = float(np.sqrt((d * d).sum(axis=1)).min())
+    if len(t) > 1:
+        p, q = d[:-1], d[1:] - d[:-1]           # d(s) = p + s q, s in [0, 1]
+        qq = (q * q).sum(axis=1)
+        s = np.clip(np.where(qq > 0, -(p * q).sum(axis=1) / np.where(qq > 0, qq, 1.0), 0.0), 0.0, 1.0)
+        m = p + s[:, None] * q
+        best = min(best, float(np.sqrt((m * m).sum(axis=1)).min()))
+    return best
 
 
 def _sources_report(scan: LogScan) -> dict:
@@ -321,12 +470,31 @@ def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: 
     mcol = MissionCollector()
     logs = []
     scans = []
+    flight_logs: list[UavLog] = []   # one vehicle each: DataFlash logs (and ULogs)
     for p in paths:
+        kind = sniff(p)
+        if kind in ("dataflash", "dataflash-text"):
+            u = UavLog(1, log=str(p))
+            fs = read_dataflash(p, u, text=kind == "dataflash-text")
+            flight_logs.append(u)
+            logs.append({"path": str(p), "format": kind, "records": fs.records, "bytes": fs.bytes,
+                         "damage": [{"offset": o, "length": n, "kind": k} for o, n, k in fs.damage],
+                         "vehicle": fs.vehicle, "types": dict(sorted(fs.counts.items())), "notes": fs.notes, "sources": {}})
+            if progress is not None:
+                progress(fs.bytes)
+            continue
         scan = scan_tlog(p, on_message=col, progress=progress, on_frame=mcol, frame_ids=mcol.ids)
         scans.append(scan)
-        logs.append({"path": str(p), "records": scan.records, "bytes": scan.bytes, "undecoded": scan.undecoded,
+        logs.append({"path": str(p), "format": "tlog", "records": scan.records, "bytes": scan.bytes,
+                     "undecoded": scan.undecoded,
                      "damage": [{"offset": d.offset, "length": d.length, "kind": d.kind} for d in scan.damage],
                      "sources": _sources_report(scan)})
+    for u in flight_logs:  # each its own vehicle: a sysid another log has too is numbered on
+        if u.sysid in col.uavs:
+            was, u.sysid = u.sysid, next(i for i in range(1, 1 << 16) if i not in col.uavs)
+            logs[[log["path"] for log in logs].index(u.log)]["notes"].append(
+                f"its vehicle says sysid {was}, which another log has: reported as UAV {u.sysid}")
+        col.uavs[u.sysid] = u
     sources: dict = {}
     for log in logs:
         for key, st in log["sources"].items():

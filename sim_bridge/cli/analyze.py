@@ -1,4 +1,4 @@
-"""``disomp analyze``: what telemetry logs say, per UAV, per link and for the mission."""
+"""``disomp analyze``: what telemetry and flight logs say, per vehicle, per link and for the mission."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ from .common import UserError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("analyze", help="report on tlogs (ours or any autopilot's): per UAV, per source, the mission")
-    p.add_argument("logs", nargs="+", metavar="LOG.tlog")
+    p = sub.add_parser("analyze", help="report on telemetry and flight logs (tlogs, ArduPilot DataFlash .bin/.log, "
+                                        "PX4 ULog): per vehicle, per source, the mission")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="tlog, DataFlash (.bin, .log) or ULog (.ulg) files, any mix")
     p.add_argument("--scenario", metavar="NAME|FILE", default=None,
                    help="the mission's scenario, for coverage, threat clearance and targets (default: the run folder's "
                         "scenario.toml beside the log, or the one the log's DISOMP_MISSION names)")
@@ -33,13 +34,13 @@ def write_tables(report: dict, out: Path) -> list[Path]:
             w.writerows(rows)
         written.append(path)
 
-    cols = ["sysid", "flight_time_s", "armed_time_s", "distance_m", "max_bank_deg", "bank_limit_deg",
-            "max_turn_rate_deg_s", "alt_rel_min_m", "alt_rel_max_m", "airspeed_min_mps", "airspeed_max_mps"]
+    cols = ["uav", "flight_time_s", "in_air_time_s", "armed_time_s", "log_span_s", "distance_m", "max_bank_deg",
+            "bank_limit_deg", "max_turn_rate_deg_s", "alt_rel_min_m", "alt_rel_max_m", "airspeed_min_mps", "airspeed_max_mps"]
     rows = []
     for sysid, u in report["uavs"].items():
         alt, spd = u["alt_rel_m"] or [None, None], u["airspeed_mps"] or [None, None]
-        rows.append([sysid, u["flight_time_s"], u["armed_time_s"], u["distance_m"], u["max_bank_deg"], u["bank_limit_deg"],
-                     u["max_turn_rate_deg_s"], alt[0], alt[1], spd[0], spd[1]])
+        rows.append([sysid, u["flight_time_s"], u["in_air_time_s"], u["armed_time_s"], u["log_span_s"], u["distance_m"],
+                     u["max_bank_deg"], u["bank_limit_deg"], u["max_turn_rate_deg_s"], alt[0], alt[1], spd[0], spd[1]])
     table("uavs.csv", cols, rows)
     table("modes.csv", ["sysid", "t_s", "mode"],
           [[s, m["t_s"], m["mode"]] for s, u in report["uavs"].items() for m in u["modes"]])
@@ -66,10 +67,20 @@ def main(args) -> int:
     from disomp_mav.outputs import write_json
     from disomp_mav.scenario import ScenarioError, load_scenario
 
+    from disomp_mav.analysis.formats import LogFormatError, sniff
+
     for log in args.logs:
         p = Path(log)
         if not p.is_file():
+            if p.is_dir() and (p / "tlogs" / "merged.tlog").is_file():
+                raise UserError(f"{log}: a run folder; its log is {p / 'tlogs' / 'merged.tlog'}")
             raise UserError(f"{log}: no such file" if not p.exists() else f"{log}: not a file")
+        try:
+            sniff(p)
+        except LogFormatError as e:
+            raise UserError(str(e)) from None
+        except OSError as e:
+            raise UserError(f"{log}: cannot be read: {e.strerror or e}") from None
     scenario = None
     if args.scenario is not None:
         try:
@@ -109,12 +120,17 @@ def main(args) -> int:
         write_html(analysis, out, write_plots(analysis, out))
     for log in report["logs"]:
         for d in log["damage"]:
-            print(f"analyze: {log['path']}: {d['length']} bytes at offset {d['offset']} are no record ({d['kind']}); "
-                  "read on past them", file=sys.stderr)
+            if d["kind"] == "truncated":
+                print(f"analyze: {log['path']}: the log ends inside a record (its last {d['length']} bytes, from offset "
+                      f"{d['offset']})", file=sys.stderr)
+            else:
+                print(f"analyze: {log['path']}: {d['length']} bytes at offset {d['offset']} are no record (corrupt); "
+                      "read on past them", file=sys.stderr)
     for sysid, u in report["uavs"].items():
         modes = " -> ".join(m["mode"] for m in u["modes"])
-        print(f"UAV {sysid}: {u['flight_time_s']:.1f} s of its clock, {u['distance_m'] / 1000:.2f} km, max bank "
-              f"{u['max_bank_deg']} deg, {len(u['waypoints_reached'])} waypoints reached; {modes}")
+        print(f"UAV {sysid}: {u['flight_time_s']:.1f} s in the air of {u['log_span_s']:.1f} s of its clock, "
+              f"{u['distance_m'] / 1000:.2f} km, max bank {u['max_bank_deg']} deg, {len(u['waypoints_reached'])} "
+              f"waypoints reached; {modes}")
     for key, st in report["sources"].items():
         print(f"source {key}: {st['messages']} messages, {st['lost']} lost")
     m = report["mission"]

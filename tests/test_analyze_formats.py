@@ -1,0 +1,219 @@
+"""``disomp analyze`` on logs the project did not write: the real ArduPlane's DataFlash logs and
+a ground station's tlogs (tests/fixtures/arduplane-logs, recorded by
+tests/fixtures/record_arduplane_logs.py), held to what pymavlink's own tools say of the same
+files; files of no log kind refused in one line; hostile DataFlash logs and tlogs."""
+
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from disomp_mav.analysis.formats import LogFormatError, sniff
+from disomp_mav.analysis.report import analyze_logs
+from sim_bridge.cli import main
+
+HERE = Path(__file__).parent / "fixtures"
+LOGS = HERE / "arduplane-logs"
+BIN = [LOGS / "arduplane-uav1.BIN", LOGS / "arduplane-uav2.BIN"]
+TLOG = [LOGS / "arduplane-uav1.tlog", LOGS / "arduplane-uav2.tlog"]
+
+
+def _tool(name: str, *args) -> str:
+    """A pymavlink tool's output on the fixtures (the independent reading)."""
+    return subprocess.run([sys.executable, "-m", f"pymavlink.tools.{name}", *map(str, args)], capture_output=True,
+                          text=True, timeout=300, check=True).stdout
+
+
+def _dump_counts(path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for line in _tool("mavlogdump", path).splitlines():
+        parts = line.split()
+        if len(parts) >= 3 and parts[2] != "BAD_DATA":
+            counts[parts[2]] = counts.get(parts[2], 0) + 1
+    return counts
+
+
+def _flight_time_s(path) -> int:
+    m = re.search(r"Total time in air: (\d+):(\d\d)", _tool("mavflighttime", path))
+    return int(m.group(1)) * 60 + int(m.group(2))
+
+
+@pytest.fixture(scope="module")
+def both_bins():
+    return analyze_logs(BIN)
+
+
+@pytest.mark.parametrize("path", BIN + TLOG, ids=lambda p: p.name)
+def test_message_counts_are_what_mavlogdump_counts(path):
+    report = analyze_logs([path])
+    log = report["logs"][0]
+    if log["format"] == "tlog":
+        got: dict[str, int] = {}
+        for src in log["sources"].values():
+            for kind, v in src["types"].items():
+                got[kind] = got.get(kind, 0) + v["count"]
+    else:
+        got = log["types"]
+    assert got == _dump_counts(path)
+
+
+@pytest.mark.parametrize("path", BIN + TLOG, ids=lambda p: p.name)
+def test_flight_time_is_within_2_s_of_mavflighttime(path):
+    u = next(iter(analyze_logs([path])["uavs"].values()))
+    # mavflighttime.py counts whole seconds (it goes through time.localtime) on the GPS clock of
+    # a DataFlash log and the host clock of a tlog, one and the same at speed-up 1
+    assert abs(u["flight_time_s"] - _flight_time_s(path)) <= 2.0
+    assert u["flight_time_s"] < u["armed_time_s"] < u["log_span_s"]  # on the ground armed, and before arming
+
+
+@pytest.mark.parametrize("path", BIN, ids=lambda p: p.name)
+def test_modes_and_their_times_are_the_logs_mode_records(path):
+    from pymavlink import mavutil
+
+    names = mavutil.mode_mapping_bynumber(mavutil.mavlink.MAV_TYPE_FIXED_WING)
+    records = [(int(m.group(1)) / 1e6, names[int(m.group(2))])
+               for m in re.finditer(r"MODE \{TimeUS : (\d+), Mode : \d+, ModeNum : (\d+)", _tool("mavlogdump", "--types",
+                                                                                               "MODE", path))]
+    expected = [records[0]] + [r for prev, r in zip(records, records[1:]) if r[1] != prev[1]]  # a change of mode each
+    u = next(iter(analyze_logs([path])["uavs"].values()))
+    assert [(m["t_s"], m["mode"]) for m in u["modes"]] == [(pytest.approx(t, abs=1e-3), n) for t, n in expected]
+    assert [m["mode"] for m in u["modes"]] == ["MANUAL", "TAKEOFF", "AUTO", "RTL"]
+
+
+def test_a_tlog_reads_the_same_flight_as_its_dataflash_log():
+    t = analyze_logs([TLOG[0]])["uavs"]["1"]
+    b = analyze_logs([BIN[0]])["uavs"]["1"]
+    assert [m["mode"] for m in t["modes"] if m["mode"] != "INITIALISING"] == [m["mode"] for m in b["modes"]]
+    # a tlog dates a change by the vehicle's clock reading last heard before the heartbeat that
+    # says it (heartbeats at 1 Hz, clock readings at 2 Hz)
+    for mt, mb in zip([m for m in t["modes"] if m["mode"] != "INITIALISING"], b["modes"]):
+        assert abs(mt["t_s"] - mb["t_s"]) < 1.5
+    assert [w["seq"] for w in t["waypoints_reached"]] == [w["seq"] for w in b["waypoints_reached"]] == [1, 2]
+    assert t["max_bank_deg"] == pytest.approx(b["max_bank_deg"], abs=2.0)
+    assert t["distance_m"] == pytest.approx(b["distance_m"], rel=0.02)
+
+
+def test_the_dataflash_report_has_parameters_faults_ekf_and_mission(both_bins):
+    u1, u2 = both_bins["uavs"]["1"], both_bins["uavs"]["2"]
+    for u in (u1, u2):
+        assert u["clock"] == "TimeUS" and u["parameters"] > 1000 and u["bank_limit_deg"] == 65.0
+        assert [e["event"] for e in u["events"]] == ["SET_HOME", "ARMED"]
+        assert u["ekf"]["source"] == "XKF4" and u["ekf"]["samples"] > 1000
+        assert max(u["ekf"]["max_test_ratio"].values()) < 1.0  # a healthy filter
+        assert [i["seq"] for i in u["mission_items"]] == [0, 1, 2]  # home and the two waypoints
+        # its in-air flag: from the take-off run to the end, a little longer than armed-and-moving
+        assert u["in_air_time_s"] == pytest.approx(u["flight_time_s"], abs=2.0)
+        assert u["ranges_over"] == "the air (the autopilot's in-air flag)"
+    assert u1["alt_rel_m"][1] == pytest.approx(100.0, abs=5.0) and u2["alt_rel_m"][1] == pytest.approx(150.0, abs=5.0)
+    assert both_bins["logs"][0]["vehicle"].startswith("ArduPlane V4.8")
+
+
+def test_the_closest_approach_of_two_dataflash_logs_is_their_own_fixes_on_the_gps_clock(both_bins):
+    said = subprocess.run([sys.executable, str(HERE / "closest_approach.py"), *map(str, BIN)], capture_output=True,
+                          text=True, timeout=120, check=True).stdout
+    truth = float(re.search(r"closest approach ([\d.]+) m 3-D", said).group(1))
+    assert both_bins["mission"]["min_separation_m"] == pytest.approx(truth, abs=2.0)
+    assert 45.0 < truth < 60.0  # head on, 50 m apart in altitude
+
+
+# ---------------------------------------------------------------------------- not logs
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"", "an empty file, no log"),
+    (b"hello, this is, a text\nfile\n", "a CSV text"),
+    (b"just some words\n", "a text file"),
+    (b'{"json": true}', "a JSON text"),
+    (b"\x89PNG\r\n\x1a\n" + bytes(100), "a PNG image"),
+    (b"\x1f\x8b\x08" + bytes(100), "gzip-compressed data"),
+    (bytes(range(0xA0)) * 30, "no tlog record, DataFlash or ULog header"),  # no byte of a frame's or record's magic
+], ids=["empty", "csv", "text", "json", "png", "gzip", "binary"])
+def test_a_file_of_no_log_kind_is_refused_in_one_line(tmp_path, capsys, content, words):
+    p = tmp_path / "what.log"
+    p.write_bytes(content)
+    with pytest.raises(LogFormatError, match=re.escape(words)):
+        sniff(p)
+    assert main(["analyze", str(p), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0] and "Traceback" not in err[0]
+
+
+def test_a_run_folder_given_for_a_log_says_where_its_log_is(tmp_path, capsys):
+    (tmp_path / "run" / "tlogs").mkdir(parents=True)
+    (tmp_path / "run" / "tlogs" / "merged.tlog").write_bytes(TLOG[0].read_bytes()[:1000])
+    assert main(["analyze", str(tmp_path / "run"), "--out", str(tmp_path / "out")]) == 2
+    assert "a run folder; its log is" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path, kind", [(BIN[0], "dataflash"), (TLOG[0], "tlog")], ids=["bin", "tlog"])
+def test_the_kind_is_read_from_the_content_not_the_name(tmp_path, path, kind):
+    p = tmp_path / "renamed.ulg"
+    p.write_bytes(path.read_bytes()[:50_000])
+    assert sniff(p) == kind
+
+
+# ---------------------------------------------------------------------------- hostile
+
+
+_HEAD = {kind: path.read_bytes()[:120_000] for kind, path in (("bin", BIN[0]), ("tlog", TLOG[0]))}
+
+
+def _damage(data: bytes, cuts) -> bytes:
+    b = bytearray(data)
+    for op, at, n, byte in cuts:
+        at %= max(1, len(b))
+        if op == "overwrite":
+            b[at:at + n] = bytes([byte]) * min(n, len(b) - at)
+        elif op == "insert":
+            b[at:at] = bytes([byte]) * n
+        elif op == "cut":
+            del b[at:at + n]
+        else:  # truncate
+            del b[at:]
+    return bytes(b)
+
+
+_CUTS = st.lists(st.tuples(st.sampled_from(["overwrite", "insert", "cut", "truncate"]), st.integers(0, 10**6),
+                           st.integers(1, 3000), st.integers(0, 255)), max_size=6)
+
+
+@pytest.mark.parametrize("kind", ["bin", "tlog"])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=_CUTS)
+def test_a_damaged_log_gives_a_report_or_one_line_never_a_traceback(tmp_path, kind, cuts):
+    p = tmp_path / f"damaged.{kind}"
+    p.write_bytes(_damage(_HEAD[kind], cuts))
+    try:
+        report = analyze_logs([p])
+    except LogFormatError as e:
+        assert "\n" not in str(e) and str(p) in str(e)
+        return
+    for u in report["uavs"].values():  # what it says is numbers, not NaN
+        for key in ("flight_time_s", "log_span_s", "distance_m"):
+            assert u[key] is None or math.isfinite(u[key])
+
+
+def test_a_dataflash_log_with_a_huge_declared_length_and_nan_fields_reads(tmp_path):
+    """A FMT record that declares a 255-byte message; records full of NaN."""
+    data = bytearray(_HEAD["bin"])
+    i = data.find(b"\xa3\x95\x80")  # the first FMT: the FMT of FMT; the next ones define the types
+    j = data.find(b"\xa3\x95\x80", i + 3)
+    data[j + 4] = 255                 # its message length
+    p = tmp_path / "hostile.BIN"
+    p.write_bytes(bytes(data))
+    # pymavlink's reader cannot lay out the records of a type whose format lies about its
+    # length: the log is refused in one line that names it (no traceback, nothing printed)
+    with pytest.raises(LogFormatError, match=r"hostile.BIN: not readable as a DataFlash log \(error: unpack requires"):
+        analyze_logs([p])
+    nan = bytearray(_HEAD["bin"])
+    gps = nan.find(b"GPS\x00", nan.find(b"GPS\x00") + 4)  # past its FMT: inside the records
+    nan[gps:gps + 400] = b"\x00\x00\xc0\x7f" * 100
+    p.write_bytes(bytes(nan))
+    report = analyze_logs([p])
+    u = report["uavs"]["1"]
+    assert report["logs"][0]["format"] == "dataflash" and u["log_span_s"] > 0
+    assert all(math.isfinite(v) for v in (u["alt_rel_m"] or []) + (u["airspeed_mps"] or []))
