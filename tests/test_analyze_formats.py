@@ -217,3 +217,61 @@ def test_a_dataflash_log_with_a_huge_declared_length_and_nan_fields_reads(tmp_pa
     u = report["uavs"]["1"]
     assert report["logs"][0]["format"] == "dataflash" and u["log_span_s"] > 0
     assert all(math.isfinite(v) for v in (u["alt_rel_m"] or []) + (u["airspeed_mps"] or []))
+
+
+# ---------------------------------------------------------------------------- ULog
+
+ULOG = HERE / "ulog" / "sample_log_small.ulg"
+
+
+def _pyulog(tool: str, path) -> str:
+    import shutil
+
+    exe = shutil.which(tool) or str(Path(sys.executable).parent / tool)
+    return subprocess.run([exe, str(path)], capture_output=True, text=True, timeout=120, check=True).stdout
+
+
+def test_a_ulog_counts_its_topics_as_ulog_info_does():
+    report = analyze_logs([ULOG])
+    log = report["logs"][0]
+    want = {}
+    for m in re.finditer(r"^ (\S+) \((\d+), \d+\)\s+(\d+)\s+\d+$", _pyulog("ulog_info", ULOG), re.M):
+        name, multi, n = m.group(1), int(m.group(2)), int(m.group(3))
+        want[name if multi == 0 else f"{name}:{multi}"] = n
+    assert log["format"] == "ulog" and log["types"] == want and log["records"] == sum(want.values())
+    assert "dropped data 1 times" in " ".join(log["notes"])
+    u = report["uavs"]["1"]
+    assert u["log_span_s"] == pytest.approx(19 * 60 + 34, abs=1.0)  # ulog_info: duration 0:19:34
+
+
+def test_a_ulog_says_its_messages_and_its_hop_as_ulog_messages_does():
+    u = analyze_logs([ULOG])["uavs"]["1"]
+    said = [(int(h) * 3600 + int(m) * 60 + float(s), text)
+            for h, m, s, text in re.findall(r"^(\d+):(\d\d):([\d.]+) \w+: (.*)$", _pyulog("ulog_messages", ULOG), re.M)]
+    assert [(pytest.approx(t, abs=1e-3), text) for t, text in said] == [(s["t_s"], s["text"]) for s in u["statustext"]]
+    published = (HERE / "ulog" / "sample_log_small_messages.txt").read_text().splitlines()
+    assert [line.split(": ", 1)[1] for line in published] == [s["text"] for s in u["statustext"]]
+    # in the air from take-off to landing, by the autopilot's own land detector
+    takeoff, landing = said[0][0], said[1][0]
+    assert u["in_air_time_s"] == pytest.approx(landing - takeoff, abs=0.1)
+    assert u["armed_time_s"] == pytest.approx(said[2][0] - u["modes"][0]["t_s"], abs=0.5)
+    assert u["clock"] == "timestamp" and u["parameters"] > 900 and u["bank_limit_deg"] == 35.0  # FW_R_LIM
+    assert u["ekf"]["source"] == "estimator_status" and u["ekf"]["fault_samples"] == 0
+
+
+_ULOG_HEAD = ULOG.read_bytes()[:150_000]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=_CUTS)
+def test_a_damaged_ulog_gives_a_report_or_one_line_never_a_traceback(tmp_path, cuts):
+    p = tmp_path / "damaged.ulg"
+    p.write_bytes(_damage(_ULOG_HEAD, cuts))
+    try:
+        report = analyze_logs([p])
+    except LogFormatError as e:
+        assert "\n" not in str(e) and str(p) in str(e)
+        return
+    for u in report["uavs"].values():
+        for key in ("flight_time_s", "log_span_s", "distance_m"):
+            assert u[key] is None or math.isfinite(u[key])

@@ -22,6 +22,7 @@ from ..geodesy import LocalFrame
 from .dataflash import read_dataflash
 from .formats import sniff
 from .logs import LogScan, scan_tlog
+from .ulog import read_ulog
 from .mission import MAX_WINDOW_S, MissionCollector, MissionSeries, mission_of
 
 __all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S", "REBOOT_S"]
@@ -191,6 +192,8 @@ def _bank_limit(params: dict[str, float]) -> float | None:
         return params["ROLL_LIMIT_DEG"]
     if "LIM_ROLL_CD" in params:
         return params["LIM_ROLL_CD"] / 100.0
+    if "FW_R_LIM" in params:  # PX4 fixed-wing
+        return params["FW_R_LIM"]
     return None
 
 
@@ -327,7 +330,7 @@ def _uav_report(u: UavLog) -> dict:
     out = {
         "clock": u.clock,
         "log_span_s": round(sum(b - a for a, b in spans) / 1000.0, 3),
-        "flight_time_s": round(sum(b - a for a, b in flights), 3),
+        "flight_time_s": round(float(sum(b - a for a, b in flights)), 3),
         "flights": [[round(a, 3), round(b, 3)] for a, b in flights],
         "in_air_time_s": _flag_time(u.in_air, end),   # the autopilot's own flag, where the log has it
         "reboots": max(0, len(spans) - 1),
@@ -473,9 +476,9 @@ def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: 
     flight_logs: list[UavLog] = []   # one vehicle each: DataFlash logs (and ULogs)
     for p in paths:
         kind = sniff(p)
-        if kind in ("dataflash", "dataflash-text"):
+        if kind in ("dataflash", "dataflash-text", "ulog"):
             u = UavLog(1, log=str(p))
-            fs = read_dataflash(p, u, text=kind == "dataflash-text")
+            fs = read_ulog(p, u) if kind == "ulog" else read_dataflash(p, u, text=kind == "dataflash-text")
             flight_logs.append(u)
             logs.append({"path": str(p), "format": kind, "records": fs.records, "bytes": fs.bytes,
                          "damage": [{"offset": o, "length": n, "kind": k} for o, n, k in fs.damage],
