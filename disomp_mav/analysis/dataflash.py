@@ -252,8 +252,7 @@ def _read(r, u, scan: DataflashScan, modes: dict) -> None:
         if not isinstance(us, int) or us < 0:
             us = None
         if us is not None:
-            u.boot_ms.append(us // 1000)
-            u.boot_us.append(us)
+            u.add_clock(us // 1000, us)
         t = u.now_s
         if kind == "PARM":
             name, value = getattr(m, "Name", None), _num(getattr(m, "Value", None))
@@ -278,10 +277,12 @@ def _read(r, u, scan: DataflashScan, modes: dict) -> None:
                      m.Id == 10 if kind == "EV" else bool(getattr(m, "Armed", 0)))
             if armed_from is None or armed_from == kind or (armed_from == "STAT" and kind != "STAT"):
                 if armed_from == "STAT" and kind != "STAT":
-                    u.armed = []  # a better source than the 10 Hz flag: from the start again
+                    u.armed, u.armed_boot = [], []  # a better source than the 10 Hz flag: from the start again
                 armed_from = kind
-                if not u.armed or u.armed[-1][1] != state:
-                    u.armed.append((t, state))
+                # ARM and EV are events, each said (a log of several boots arms in each); the
+                # 10 Hz flag only where it changes
+                if kind != "STAT" or not u.armed or u.armed[-1][1] != state:
+                    u.add_armed(t, state)
         elif kind == "EV":
             u.events.append({"t_s": t, "event": EVENTS.get(getattr(m, "Id", None), str(getattr(m, "Id", None)))})
         elif kind == "ERR":
@@ -293,7 +294,7 @@ def _read(r, u, scan: DataflashScan, modes: dict) -> None:
             status, spd = getattr(m, "Status", 0), _num(getattr(m, "Spd", None))
             fix = isinstance(status, int) and status >= 3
             if t is not None and spd is not None:
-                u.speed.append((t, spd, fix))
+                u.add_speed(t, spd, fix)
             wk, ms = getattr(m, "GWk", 0), getattr(m, "GMS", 0)
             if fix and u.utc_minus_clock_s is None and isinstance(wk, int) and isinstance(ms, int) and wk > 0 and us:
                 u.utc_minus_clock_s = GPS_EPOCH_UTC_S + wk * 604800.0 + ms / 1000.0 - GPS_LEAP_S - us / 1e6

@@ -70,9 +70,28 @@ class UavLog:
     _mode: str | None = None
     _pending: list = field(default_factory=list)             # mode changes before the first clock reading
 
+    boot: int = 0                              # boots seen so far (its clock went back by more than REBOOT_S)
+    armed_boot: list[int] = field(default_factory=list)   # the boot of each ``armed`` entry
+    speed_boot: list[int] = field(default_factory=list)   # the boot of each ``speed`` sample
+
     @property
     def now_s(self) -> float | None:
         return self.boot_ms[-1] / 1000.0 if self.boot_ms else None
+
+    def add_clock(self, boot_ms: int, stamp_us: int) -> None:
+        """A reading of its clock, logged at ``stamp_us``."""
+        if self.boot_ms and boot_ms < self.boot_ms[-1] - REBOOT_S * 1000:
+            self.boot += 1
+        self.boot_ms.append(boot_ms)
+        self.boot_us.append(stamp_us)
+
+    def add_armed(self, t_s: float | None, on: bool) -> None:
+        self.armed.append((t_s, on))
+        self.armed_boot.append(self.boot)
+
+    def add_speed(self, t_s: float, speed_mps: float, fix: bool) -> None:
+        self.speed.append((t_s, speed_mps, fix))
+        self.speed_boot.append(self.boot)
 
 
 def _mode_name(msg) -> str:
@@ -111,7 +130,7 @@ class _Collector:
                 (u.modes if u.now_s is not None else u._pending).append(entry)
             armed = bool(msg.base_mode & _ARMED)
             if not u.armed or u.armed[-1][1] != armed:
-                u.armed.append((u.now_s, armed))
+                u.add_armed(u.now_s, armed)
             return
         target = getattr(msg, "target_system", None)
         if kind in ("COMMAND_LONG", "COMMAND_INT") and target in self.uavs:
@@ -132,8 +151,7 @@ class _Collector:
         u = self.uavs[src]
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None:
-            u.boot_ms.append(tb)
-            u.boot_us.append(stamp_us)
+            u.add_clock(tb, stamp_us)
             if u._pending:
                 for e in u._pending:
                     e["t_s"] = u.now_s
@@ -147,13 +165,13 @@ class _Collector:
             u.fixes.append((stamp_us, t, lat, lon, msg.relative_alt / 1000.0))
             u.amsl.append(msg.alt / 1000.0)
             if not self._gps_raw.get(src) and t is not None:  # ground speed from the EKF when no GPS_RAW_INT is logged
-                u.speed.append((t, math.hypot(msg.vx, msg.vy) / 100.0, True))
+                u.add_speed(t, math.hypot(msg.vx, msg.vy) / 100.0, True)
         elif kind == "GPS_RAW_INT":
             if t is not None and msg.vel != 0xFFFF:
                 if not self._gps_raw.get(src):
                     self._gps_raw[src] = True
-                    u.speed = []  # the receiver's, as mavflighttime.py reads it, from the start again
-                u.speed.append((t, msg.vel / 100.0, msg.fix_type >= 3))
+                    u.speed, u.speed_boot = [], []  # the receiver's, as mavflighttime.py reads it, from the start again
+                u.add_speed(t, msg.vel / 100.0, msg.fix_type >= 3)
         elif kind == "EXTENDED_SYS_STATE":
             if t is not None and msg.landed_state:  # 0: undefined
                 u.in_air.append((t, msg.landed_state in (2, 3, 4)))  # in air, taking off, landing
@@ -216,30 +234,18 @@ def _range(values) -> list[float] | None:
 GROUND_SPEED_MPS = 3.0   # moving, as mavflighttime.py's default
 
 
-def _boots(times) -> list[int]:
-    """Each time's boot: a clock that goes back by more than ``REBOOT_S`` started again."""
-    out, k, last = [], 0, None
-    for t in times:
-        if t is not None and last is not None and t < last - REBOOT_S:
-            k += 1
-        if t is not None:
-            last = t
-        out.append(k)
-    return out
-
-
 def _flights(u: UavLog) -> list[tuple[float, float]]:
     """The stretches in the air: armed, with a 3-D fix and over ``GROUND_SPEED_MPS`` over the
     ground (mavflighttime.py's rule, and armed), from one sample to the first one below it; a
     reboot ends a flight at the last sample before it."""
     armed_at: dict[int, list[tuple[float, bool]]] = {}
-    for (t, on), k in zip(u.armed, _boots([t for t, _ in u.armed])):
+    for (t, on), k in zip(u.armed, u.armed_boot):
         if t is not None:
             armed_at.setdefault(k, []).append((t, on))
     known = bool(u.armed)
     out, start, last, boot = [], None, None, 0
     armed, j, on = armed_at.get(0, []), 0, not known
-    for (t, v, fix), k in zip(u.speed, _boots([s[0] for s in u.speed])):
+    for (t, v, fix), k in zip(u.speed, u.speed_boot):
         if k != boot:
             if start is not None:
                 out.append((start, last))
@@ -272,8 +278,19 @@ def _flag_time(flags: list[tuple[float, bool]], end: float | None) -> float | No
     return round(total, 3)
 
 
-def _inside(t: float | None, spans: list[tuple[float, float]]) -> bool:
-    return t is not None and any(a <= t <= b for a, b in spans)
+def _inside(times, spans: list[tuple[float, float]]) -> np.ndarray:
+    """Which of ``times`` fall in any of ``spans`` (a None time in none)."""
+    t = np.array([np.nan if x is None else x for x in times], dtype=float)
+    if not spans or not len(t):
+        return np.zeros(len(t), dtype=bool)
+    sp = sorted(spans)
+    starts = np.array([a for a, _ in sp])
+    ends = np.maximum.accumulate(np.array([b for _, b in sp]))  # the farthest end of the spans begun by then
+    i = np.searchsorted(starts, t, side="right") - 1
+    ok = i >= 0
+    out = np.zeros(len(t), dtype=bool)
+    out[ok] = t[ok] <= ends[i[ok]]
+    return out
 
 
 def _max_turn_rate(u: UavLog, air: list[tuple[float, float]]) -> float | None:
@@ -281,7 +298,7 @@ def _max_turn_rate(u: UavLog, air: list[tuple[float, float]]) -> float | None:
     in the air, where an EKF's yaw alignment on the ground is no turn."""
     if u.yaw_rate_deg_s:
         return round(max(abs(r) for r in u.yaw_rate_deg_s), 3)
-    yaw_deg = [(t, y) for t, y in u.yaw_deg if _inside(t, air)] if air else u.yaw_deg
+    yaw_deg = [ty for ty, ok in zip(u.yaw_deg, _inside([t for t, _ in u.yaw_deg], air)) if ok] if air else u.yaw_deg
     if len(yaw_deg) < 2:
         return None
     t = np.array([a for a, _ in yaw_deg])
@@ -306,9 +323,11 @@ def _uav_report(u: UavLog) -> dict:
     # the ranges over the air: the autopilot's own in-air flag where the log has it (a take-off
     # roll is moving but on the ground), else the flights
     air = _flag_spans(u.in_air, u.now_s) if u.in_air else flights
-    fixes = [f for f in u.fixes if _inside(f[1], air)] if air else u.fixes
-    amsl = [a for f, a in zip(u.fixes, u.amsl) if _inside(f[1], air)] if air else u.amsl
-    airspeed = [v for t, v in u.airspeed if _inside(t, air)] if air else [v for _, v in u.airspeed]
+    in_air = _inside([f[1] for f in u.fixes], air) if air else np.ones(len(u.fixes), dtype=bool)
+    fixes = [f for f, ok in zip(u.fixes, in_air) if ok]
+    amsl = [a for a, ok in zip(u.amsl, in_air) if ok]
+    airspeed = ([v for (t, v), ok in zip(u.airspeed, _inside([t for t, _ in u.airspeed], air)) if ok] if air
+                else [v for _, v in u.airspeed])
     distance = 0.0
     if len(u.fixes) > 1:
         frame = LocalFrame(u.fixes[0][2], u.fixes[0][3])

@@ -133,7 +133,7 @@ def _read(log, u, scan: UlogScan) -> None:
             if arming is not None:
                 on = int(arming[i]) == _ARMED
                 if not u.armed or u.armed[-1][1] != on:
-                    u.armed.append((float(t[i]), on))
+                    u.add_armed(float(t[i]), on)
             if failsafe is not None and i and bool(failsafe[i]) != bool(failsafe[i - 1]):
                 u.events.append({"t_s": float(t[i]), "event": "FAILSAFE_ON" if failsafe[i] else "FAILSAFE_OFF"})
     ld = _topic(log, "vehicle_land_detected")
@@ -152,7 +152,7 @@ def _read(log, u, scan: UlogScan) -> None:
         for i in range(len(t)):
             ok = fix is not None and int(fix[i]) >= 3
             if vel is not None and math.isfinite(float(vel[i])):
-                u.speed.append((float(t[i]), float(vel[i]), ok))
+                u.add_speed(float(t[i]), float(vel[i]), ok)
             if ok and utc is not None and u.utc_minus_clock_s is None and int(utc[i]) > 0:
                 u.utc_minus_clock_s = int(utc[i]) / 1e6 - float(t[i])
     gp = _topic(log, "vehicle_global_position")
