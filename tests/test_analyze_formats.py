@@ -181,12 +181,19 @@ _CUTS = st.lists(st.tuples(st.sampled_from(["overwrite", "insert", "cut", "trunc
                            st.integers(1, 3000), st.integers(0, 255)), max_size=6)
 
 
-@pytest.mark.parametrize("kind", ["bin", "tlog"])
+@pytest.fixture(scope="module")
+def heads(tmp_path_factory):
+    text = tmp_path_factory.mktemp("text") / "00000001.log"
+    _as_text_log(BIN[0], text)
+    return {**_HEAD, "log": text.read_bytes()[:120_000]}
+
+
+@pytest.mark.parametrize("kind", ["bin", "log", "tlog"])
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cuts=_CUTS)
-def test_a_damaged_log_gives_a_report_or_one_line_never_a_traceback(tmp_path, kind, cuts):
+def test_a_damaged_log_gives_a_report_or_one_line_never_a_traceback(tmp_path, heads, kind, cuts):
     p = tmp_path / f"damaged.{kind}"
-    p.write_bytes(_damage(_HEAD[kind], cuts))
+    p.write_bytes(_damage(heads[kind], cuts))
     try:
         report = analyze_logs([p])
     except LogFormatError as e:
@@ -275,3 +282,33 @@ def test_a_damaged_ulog_gives_a_report_or_one_line_never_a_traceback(tmp_path, c
     for u in report["uavs"].values():
         for key in ("flight_time_s", "log_span_s", "distance_m"):
             assert u[key] is None or math.isfinite(u[key])
+
+
+def _as_text_log(src: Path, dst: Path) -> None:
+    """The binary log written out as a DataFlash text log (``FMT, ...`` and one line per record,
+    as Mission Planner converts one), record by record through pymavlink's reader."""
+    from pymavlink import DFReader
+
+    r = DFReader.DFReader_binary(str(src))
+    with dst.open("w") as out:
+        while (m := r.recv_msg()) is not None:
+            if m.fmt.name == "FMT":
+                out.write(f"FMT, {m.Type}, {m.Length}, {m.Name}, {m.Format}, {m.Columns}\n")
+                continue
+            vals = [(v.decode(errors="replace") if isinstance(v, bytes) else str(v)) for v in
+                    (getattr(m, c) for c in m.fmt.columns)]
+            out.write(", ".join([m.fmt.name] + vals) + "\n")
+
+
+def test_a_text_dataflash_log_reads_as_its_binary_log(tmp_path):
+    text = tmp_path / "00000001.log"
+    _as_text_log(BIN[0], text)
+    assert sniff(text) == "dataflash-text"
+    a, b = analyze_logs([text]), analyze_logs([BIN[0]])
+    ua, ub = a["uavs"]["1"], b["uavs"]["1"]
+    assert a["logs"][0]["format"] == "dataflash-text"
+    for key in ("modes", "flights", "flight_time_s", "in_air_time_s", "armed_time_s", "log_span_s", "alt_rel_m",
+                "airspeed_mps", "max_bank_deg", "bank_limit_deg", "waypoints_reached", "mission_items", "parameters",
+                "events", "errors", "positions", "distance_m"):
+        assert ua[key] == ub[key], key
+    assert b["logs"][0]["types"]["GPS"] == a["logs"][0]["types"]["GPS"]

@@ -28,7 +28,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .formats import LogFormatError
+from .formats import LogFormatError, quiet
 
 __all__ = ["DataflashScan", "read_dataflash", "ERR_SUBSYSTEMS", "EVENTS", "GPS_EPOCH_UTC_S"]
 
@@ -136,32 +136,6 @@ class _Ekf:
                 "test_ratio_over_1_samples": dict(self.over_1)}
 
 
-@contextlib.contextmanager
-def _quiet(said: io.StringIO):
-    """What the reader prints (its index is compiled code that writes to the process's own
-    stdout), caught into ``said`` instead of the user's terminal."""
-    import os
-    import sys
-    import tempfile
-
-    with tempfile.TemporaryFile(mode="w+b") as tmp, contextlib.redirect_stderr(said), contextlib.redirect_stdout(said):
-        for f in (sys.__stdout__, sys.__stderr__):
-            if f is not None:
-                f.flush()
-        saved = [os.dup(1), os.dup(2)]
-        try:
-            os.dup2(tmp.fileno(), 1)
-            os.dup2(tmp.fileno(), 2)
-            yield
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-            tmp.seek(0)
-            said.write(tmp.read(1 << 20).decode("utf-8", errors="replace"))
-
-
 def _num(v) -> float | None:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
 
@@ -175,7 +149,7 @@ def read_dataflash(path: str | Path, uav, text: bool = False) -> DataflashScan:
     scan = DataflashScan(str(p), "dataflash-text" if text else "dataflash", bytes=p.stat().st_size)
     said = io.StringIO()
     try:
-        with _quiet(said):
+        with quiet(said):
             r = DFReader.DFReader_text(str(p)) if text else DFReader.DFReader_binary(str(p))
     except (MemoryError, RecursionError) as exc:
         raise LogFormatError(f"{p}: a DataFlash log too damaged to read ({type(exc).__name__})") from None
@@ -184,11 +158,13 @@ def read_dataflash(path: str | Path, uav, text: bool = False) -> DataflashScan:
     try:
         names = getattr(r, "id_to_name", {}) or {}
         counts = getattr(r, "counts", None)
-        if counts is not None and names:
+        if isinstance(counts, dict):  # the text reader counts by name
+            scan.counts = {str(k): int(c) for k, c in counts.items() if c}
+        elif counts is not None and names:
             scan.counts = {names[i]: int(c) for i, c in enumerate(counts) if c and i in names}
             _cut_short(r, scan)
         modes = mavutil.mode_mapping_bynumber(getattr(r, "mav_type", None) or mavutil.mavlink.MAV_TYPE_FIXED_WING) or {}
-        with _quiet(said):
+        with quiet(said):
             _read(r, uav, scan, modes)
     finally:
         with contextlib.suppress(Exception):

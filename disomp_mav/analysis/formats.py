@@ -12,12 +12,14 @@ DataFlash text with an ``FMT,`` line; ULog with its magic ``ULog\\x01\\x12\\x35`
 
 from __future__ import annotations
 
+import contextlib
+import io
 import string
 from pathlib import Path
 
 from ..mavlink.framing import Framer
 
-__all__ = ["LogFormatError", "sniff", "KINDS"]
+__all__ = ["LogFormatError", "sniff", "quiet", "KINDS"]
 
 KINDS = ("tlog", "dataflash", "dataflash-text", "ulog")
 ULOG_MAGIC = b"ULog\x01\x12\x35"
@@ -81,3 +83,30 @@ def _text_kind(line: str) -> str:
     if line.count(",") >= 2:
         return "a CSV text"
     return "a text file"
+
+
+@contextlib.contextmanager
+def quiet(said: io.StringIO):
+    """What a reader of a log prints (pymavlink's DataFlash index is compiled code that writes
+    to the process's own stdout; pyulog prints its warnings), caught into ``said`` instead of
+    the user's terminal."""
+    import os
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryFile(mode="w+b") as tmp, contextlib.redirect_stderr(said), contextlib.redirect_stdout(said):
+        for f in (sys.__stdout__, sys.__stderr__):
+            if f is not None:
+                f.flush()
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            said.write(tmp.read(1 << 20).decode("utf-8", errors="replace"))

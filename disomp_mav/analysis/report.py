@@ -318,6 +318,13 @@ def _flag_spans(flags: list[tuple[float, bool]], end: float | None) -> list[tupl
     return out
 
 
+def _time_base(u: UavLog) -> str:
+    """What puts this vehicle's samples beside another's (separation across logs)."""
+    if u.log is None:
+        return "log stamps"                # a tlog: the recorder's clock, one for all it recorded
+    return "GPS time" if u.utc_minus_clock_s is not None else "own clock"
+
+
 def _uav_report(u: UavLog) -> dict:
     flights = _flights(u)
     # the ranges over the air: the autopilot's own in-air flag where the log has it (a take-off
@@ -348,6 +355,7 @@ def _uav_report(u: UavLog) -> dict:
     spans = _clock_spans(u.boot_ms)
     out = {
         "clock": u.clock,
+        "time_base": _time_base(u),
         "log_span_s": round(sum(b - a for a, b in spans) / 1000.0, 3),
         "flight_time_s": round(float(sum(b - a for a, b in flights)), 3),
         "flights": [[round(a, 3), round(b, 3)] for a, b in flights],
@@ -524,6 +532,11 @@ def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: 
             agg["messages"] += st["messages"]
             agg["lost"] += st["lost"]
     mission, series, window = mission_of(mcol, list(col.uavs.values()), [Path(p) for p in paths], scenario, scenario_as)
+    bases = {_time_base(u) for u in col.uavs.values() if u.fixes}
+    if len(bases) > 1 or "own clock" in bases and len([u for u in col.uavs.values() if u.fixes]) > 1:
+        mission.setdefault("notes", []).append(
+            f"the vehicles' positions are on different clocks ({', '.join(sorted(bases))}): their separation is only as "
+            "good as those clocks agree")
     sep3, sep2 = _separation(list(col.uavs.values()), window)
     if "min_separation_m" in mission:  # the mission's own (the summary's) horizontal measure, on its steps
         sep2 = mission.pop("min_separation_m")

@@ -21,12 +21,13 @@ for instance k). A file pyulog marks corrupt, and the logger's dropouts, are sai
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .formats import LogFormatError
+from .formats import LogFormatError, quiet
 
 __all__ = ["read_ulog", "NAV_STATES"]
 
@@ -60,6 +61,40 @@ class UlogScan:
         return sum(self.counts.values())
 
 
+class _GoingRound(Exception):
+    pass
+
+
+class _Guarded(io.BytesIO):
+    """The file's bytes as pyulog reads them, with two guards against a damaged file:
+
+    - pyulog skips a corrupt record by reading its header and body, then seeking back by the
+      body's declared size less one byte; at the end of a file the body it got is shorter
+      than declared, and that seek lands before the header, to read it again for ever. Such
+      a seek is made to land where pyulog meant it to (one byte past the header).
+    - whatever else makes it go round: reading more than ``_BUDGET`` times the file ends it."""
+
+    _BUDGET = 20
+
+    def __init__(self, data: bytes):
+        super().__init__(data)
+        self._left = self._BUDGET * len(data) + (1 << 20)
+        self._asked = self._got = 0
+
+    def read(self, n=-1):
+        data = super().read(n)
+        self._asked, self._got = (n if n is not None and n >= 0 else len(data)), len(data)
+        self._left -= len(data) + 1
+        if self._left < 0:
+            raise _GoingRound()
+        return data
+
+    def seek(self, offset, whence=0):
+        if whence == 1 and self._got < self._asked and offset == -2 - self._asked:
+            offset = -2 - self._got
+        return super().seek(offset, whence)
+
+
 def _col(d, *names):
     for n in names:
         if n in d.data:
@@ -74,15 +109,19 @@ def read_ulog(path: str | Path, uav) -> UlogScan:
 
     p = Path(path)
     scan = UlogScan(p)
+    said = io.StringIO()
     try:
-        log = ULog(str(p))
+        with quiet(said):
+            log = ULog(_Guarded(p.read_bytes()))
+    except _GoingRound:
+        raise LogFormatError(f"{p}: a ULog too damaged to read (pyulog went over the same bytes again and again)") from None
     except (MemoryError, RecursionError) as exc:
         raise LogFormatError(f"{p}: a ULog too damaged to read ({type(exc).__name__})") from None
     except Exception as exc:  # pyulog's own failure on what is no ULog after all
         raise LogFormatError(f"{p}: not readable as a ULog ({type(exc).__name__}: {exc})"[:300]) from None
     if log.file_corruption:
-        scan.damage.append((0, 0, "corrupt"))
-        scan.notes.append("pyulog found the file corrupt in places and read on past them")
+        warned = sum(1 for line in said.getvalue().splitlines() if line.strip())
+        scan.notes.append(f"pyulog found the file corrupt in places and read on past them ({warned} warnings)")
     drops = getattr(log, "dropouts", []) or []
     if drops:
         scan.notes.append(f"the logger dropped data {len(drops)} times, "

@@ -126,6 +126,8 @@ def main(args) -> int:
             else:
                 print(f"analyze: {log['path']}: {d['length']} bytes at offset {d['offset']} are no record (corrupt); "
                       "read on past them", file=sys.stderr)
+        for note in log.get("notes", []):
+            print(f"analyze: {log['path']}: {note}", file=sys.stderr)
     for sysid, u in report["uavs"].items():
         modes = " -> ".join(m["mode"] for m in u["modes"])
         print(f"UAV {sysid}: {u['flight_time_s']:.1f} s in the air of {u['log_span_s']:.1f} s of its clock, "
