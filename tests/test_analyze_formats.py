@@ -5,6 +5,7 @@ files; files of no log kind refused in one line; hostile DataFlash logs and tlog
 
 import math
 import re
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -312,3 +313,30 @@ def test_a_text_dataflash_log_reads_as_its_binary_log(tmp_path):
                 "events", "errors", "positions", "distance_m"):
         assert ua[key] == ub[key], key
     assert b["logs"][0]["types"]["GPS"] == a["logs"][0]["types"]["GPS"]
+
+
+def test_a_tlog_recorded_at_speed_up_10_reads_in_the_vehicles_time(tmp_path):
+    """The two fixture tlogs merged into one recorder's log, as at speed-up 1, and again with the
+    recorder's clock running a tenth as fast as the vehicles' (a SITL run at speed-up 10)."""
+    from disomp_mav.mavlink.tlog import read_tlog
+
+    records = sorted(read_tlog(TLOG[0]) + read_tlog(TLOG[1]), key=lambda r: r[0])
+    t0 = records[0][0]
+    logs = {}
+    for k in (1, 10):
+        path = tmp_path / f"merged-x{k}.tlog"
+        with path.open("wb") as fh:
+            for stamp, raw in records:
+                fh.write(struct.pack(">Q", t0 + (stamp - t0) // k) + raw)
+        logs[k] = analyze_logs([path])
+    one, ten = logs[1], logs[10]
+    src1, src10 = one["logs"][0]["sources"]["1:1"], ten["logs"][0]["sources"]["1:1"]
+    assert src1["clock_rate"] == 1.0 and src10["clock_rate"] == pytest.approx(10.0, rel=0.01)
+    # the vehicle streams at 2 Hz of its own time, whatever the recorder's clock
+    for src in (src1, src10):
+        assert src["types"]["GLOBAL_POSITION_INT"]["rate_hz"] == pytest.approx(2.0, rel=0.05)
+    # the separation grid is 0.25 s of the vehicles' time in both, and the exact 3-D approach the same
+    h1, h10 = one["mission"]["min_separation_horizontal_m"], ten["mission"]["min_separation_horizontal_m"]
+    assert h10 == pytest.approx(h1, abs=2.0) and h1 < 15.0  # head on: they pass within metres
+    assert ten["mission"]["min_separation_m"] == pytest.approx(one["mission"]["min_separation_m"], abs=0.5)
+    assert one["mission"]["min_separation_m"] == pytest.approx(50.0, abs=2.0)

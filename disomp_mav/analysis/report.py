@@ -395,14 +395,22 @@ def _uav_report(u: UavLog) -> dict:
 def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -> tuple[float | None, float | None]:
     """(3-D, horizontal) closest approach of any two UAVs, time-aligned on the log's time
     (within ``window``, log seconds, when given). The horizontal one is the summary's own
-    measure (:func:`~disomp_mav.world.metrics.min_separation`); the 3-D one takes the
-    altitudes, sampled on the same grid."""
+    measure (:func:`~disomp_mav.world.metrics.min_separation`), on a grid of
+    ``SEPARATION_GRID_S`` of the vehicles' time: a tlog's stamps are the recorder's clock, so
+    a SITL log at speed-up k has its times stretched by the vehicles' clock rate first. The 3-D
+    one is exact (:func:`_closest_3d`)."""
     from ..world.metrics import Track, min_separation
+    from .mission import _clock_rate
 
     tracks = [u for u in uavs if len(u.fixes) > 1]
     if len(tracks) < 2:
         return None, None
     frame = LocalFrame(tracks[0].fixes[0][2], tracks[0].fixes[0][3])
+    recorded = [u for u in tracks if u.log is None]  # on a recorder's clock (tlogs), one rate for all
+    rate = _clock_rate(recorded) if recorded else 1.0
+    if abs(rate - 1.0) < 0.01:
+        rate = 1.0  # real time, or lockstep: the stamps are the vehicles' time already
+    t0 = min(u.fixes[0][0] for u in tracks) / 1e6
     series = {}
     for u in tracks:
         t = np.array([f[0] for f in u.fixes], dtype=float) / 1e6
@@ -419,6 +427,8 @@ def _separation(uavs: list[UavLog], window: tuple[float, float] | None = None) -
             ts = np.concatenate(([a], t[inside], [b])) if b > a else np.array([a])
             xy = np.stack([np.interp(ts, t, xy[:, 0]), np.interp(ts, t, xy[:, 1])], axis=-1)
             t, alt = ts, np.interp(ts, t, alt)
+        if u.log is None and rate != 1.0:
+            t = t0 + (t - t0) * rate
         series[u.sysid] = (t, xy, alt)
     if len(series) < 2:
         return None, None
@@ -458,20 +468,37 @@ def _closest_3d(sa, sb) -> float:
     return best
 
 
-def _sources_report(scan: LogScan) -> dict:
-    """Per source: messages, lost, rates per type and gaps (times in seconds from the log's first record)."""
+def _vehicle_rates(uavs: dict[int, UavLog]) -> dict[int, float]:
+    """Each vehicle's clock seconds per log second (1 within 1%: real time, or lockstep)."""
+    from .mission import _clock_rate
+
+    out = {}
+    for sysid, u in uavs.items():
+        r = _clock_rate([u])
+        out[sysid] = 1.0 if abs(r - 1.0) < 0.01 else r
+    return out
+
+
+def _sources_report(scan: LogScan, rates: dict[int, float] | None = None) -> dict:
+    """Per source: messages, lost, rates per type and gaps (times in seconds of the log, from
+    its first record). A vehicle's rates are per second of its own clock (``rates``: sysid ->
+    its clock's seconds per log second, from its time_boot_ms), so a SITL log at speed-up 10
+    says 4 Hz where the vehicle sent 4 Hz; other sources' are per second of the log."""
+    rates = rates or {}
     out = {}
     t0 = min((st.first_us for st in scan.sources.values() if st.first_us is not None), default=0)
     for (sysid, compid), st in sorted(scan.sources.items()):
         span = (st.last_us - st.first_us) / 1e6 if st.first_us is not None else 0.0
+        rate = rates.get(sysid, 1.0)
         out[f"{sysid}:{compid}"] = {
+            "clock_rate": round(rate, 4),   # its clock's seconds per second of the log
             "messages": st.messages, "lost": st.lost, "lost_estimated": st.lost_estimated,
             "loss": round(st.lost / (st.messages + st.lost), 6) if st.messages + st.lost else 0.0,
             "span_s": round(span, 3),
             "gaps": st.gaps,   # silences over logs.GAP_US, log time
             "longest_gap_s": round(st.longest_gap_us / 1e6, 3),
             "longest_gap_from_s": None if st.longest_gap_from_us is None else round((st.longest_gap_from_us - t0) / 1e6, 3),
-            "types": {k: {"count": v, "rate_hz": round(v / span, 3) if span > 0 else None}
+            "types": {k: {"count": v, "rate_hz": round(v / (span * rate), 3) if span > 0 else None}
                       for k, v in sorted(st.types.items())},
         }
     return out
@@ -518,7 +545,7 @@ def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: 
         logs.append({"path": str(p), "format": "tlog", "records": scan.records, "bytes": scan.bytes,
                      "undecoded": scan.undecoded,
                      "damage": [{"offset": d.offset, "length": d.length, "kind": d.kind} for d in scan.damage],
-                     "sources": _sources_report(scan)})
+                     "sources": _sources_report(scan, _vehicle_rates(col.uavs))})
     for u in flight_logs:  # each its own vehicle: a sysid another log has too is numbered on
         if u.sysid in col.uavs:
             was, u.sysid = u.sysid, next(i for i in range(1, 1 << 16) if i not in col.uavs)
