@@ -200,9 +200,9 @@ def test_a_damaged_log_gives_a_report_or_one_line_never_a_traceback(tmp_path, he
     except LogFormatError as e:
         assert "\n" not in str(e) and str(p) in str(e)
         return
-    for u in report["uavs"].values():  # what it says is numbers, not NaN
+    for u in report["uavs"].values():  # what it says is numbers, not NaN (or None)
         for key in ("flight_time_s", "log_span_s", "distance_m"):
-            assert u[key] is None or math.isfinite(u[key])
+            assert math.isfinite(u[key])
 
 
 def test_a_dataflash_log_with_a_huge_declared_length_and_nan_fields_reads(tmp_path):
@@ -224,7 +224,8 @@ def test_a_dataflash_log_with_a_huge_declared_length_and_nan_fields_reads(tmp_pa
     report = analyze_logs([p])
     u = report["uavs"]["1"]
     assert report["logs"][0]["format"] == "dataflash" and u["log_span_s"] > 0
-    assert all(math.isfinite(v) for v in (u["alt_rel_m"] or []) + (u["airspeed_mps"] or []))
+    assert u["alt_rel_m"] is not None and u["airspeed_mps"] is not None
+    assert all(math.isfinite(v) for v in u["alt_rel_m"] + u["airspeed_mps"])
 
 
 # ---------------------------------------------------------------------------- ULog
@@ -282,7 +283,7 @@ def test_a_damaged_ulog_gives_a_report_or_one_line_never_a_traceback(tmp_path, c
         return
     for u in report["uavs"].values():
         for key in ("flight_time_s", "log_span_s", "distance_m"):
-            assert u[key] is None or math.isfinite(u[key])
+            assert math.isfinite(u[key])
 
 
 def _as_text_log(src: Path, dst: Path) -> None:
