@@ -1,15 +1,20 @@
 """What the logs say, per UAV, per source and for the mission: the data of ``report.json``.
 
-Times of a UAV are its own clock (``time_boot_ms``): a SITL log at speed-up 10 spans a tenth
-of the flight in host time. A clock that goes back by more than ``REBOOT_S`` is a reboot: the
-flight time adds up the clock's spans between reboots. Positions before a fix (latitude and longitude both within
-0.001 deg of zero, as autopilots report before their EKF has an origin) are not a place.
-Separation between UAVs is taken on the log's own time (every UAV's messages were logged by
-one router or ground station), interpolated on a 0.25 s grid over the time they share, and
-over the mission's steps only when the logs say them (:mod:`.mission`, which also gives the
-mission's coverage, threat clearance and targets).
+The logs are tlogs (:mod:`.logs`), DataFlash logs (:mod:`.dataflash`) and ULogs (:mod:`.ulog`),
+told apart by their content (:mod:`.formats`); each reader fills a :class:`UavLog` per vehicle.
+Times of a UAV are its own clock (``time_boot_ms``, DataFlash ``TimeUS``, ULog ``timestamp``):
+a SITL log at speed-up 10 spans a tenth of the flight in host time. A clock that goes back by
+more than ``REBOOT_S`` is a reboot: the log's span adds up the clock's spans between reboots.
+The flight time is the time in the air (:func:`_flights`: armed, with a 3-D fix and moving,
+mavflighttime.py's rule), beside the autopilot's own in-air flag where the log has one.
+Positions before a fix (latitude and longitude both within 0.001 deg of zero, as autopilots
+report before their EKF has an origin) are not a place. Separation between UAVs is taken on a
+time they share: a tlog's stamps (every UAV's messages logged by one router or ground station),
+stretched by the vehicles' clock rate, or the GPS time of DataFlash logs and ULogs; the 3-D
+closest approach is exact between the tracks' own fixes, the horizontal one the summary's
+measure on a 0.25 s grid, over the mission's steps only when the logs say them (:mod:`.mission`,
+which also gives the mission's coverage, threat clearance and targets).
 """
-
 from __future__ import annotations
 
 import math
@@ -129,7 +134,7 @@ class _Collector:
                 entry = {"t_s": u.now_s, "mode": mode}
                 (u.modes if u.now_s is not None else u._pending).append(entry)
             armed = bool(msg.base_mode & _ARMED)
-            if not u.armed or u.armed[-1][1] != armed:
+            if not u.armed or u.armed[-1][1] != armed or u.armed_boot[-1] != u.boot:  # each boot says its own
                 u.add_armed(u.now_s, armed)
             return
         target = getattr(msg, "target_system", None)
