@@ -21,6 +21,13 @@ ADSB_VEHICLE and each destruction as a STATUSTEXT, from sysid 251. Once a second
 time 0 the world says which mission this is (DISOMP_MISSION: its clock, steps, area, sensor
 radius, scenario name and :func:`~disomp_mav.scenario.mission_fingerprint`), so that a log of
 the run can be read back on the mission's own steps.
+
+The autopilots' own logs get the mission too: at the start of each step the world sends
+NAMED_VALUE_FLOAT ``DISOMPSTEP`` (the step; ``time_boot_ms`` the mission time), and it says
+each UAV's first sight of each target and each destruction in a STATUSTEXT ("UAV 2 detected
+target 5", "UAV 1 destroyed target 3"). ArduPilot logs what it receives of both (NVAL and MSG
+``SRC=251/1:...``), so that ``disomp analyze`` of the DataFlash logs alone puts them on the
+mission's steps and finds its events.
 """
 
 from __future__ import annotations
@@ -34,12 +41,12 @@ from disomp_mav import dialect
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.mavlink.core import Outgoing
 from disomp_mav.mavlink.framing import Framer, pack
-from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, WORLD_SYSID
+from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, STEP_MARK, WORLD_SYSID
 from disomp_mav.physical import MissionClock
 from disomp_mav.scenario import Scenario, mission_fingerprint
 from disomp_mav.world.truth import TargetTruth, sensed_threats
 
-__all__ = ["World", "WorldEvent", "WORLD_SYSID", "CAMERA_COMPID", "WORLD_LINK", "camera_link"]
+__all__ = ["World", "WorldEvent", "WORLD_SYSID", "CAMERA_COMPID", "WORLD_LINK", "STEP_MARK", "camera_link"]
 
 WORLD_LINK = "world"
 _GLOBAL_POSITION_INT = 33
@@ -89,6 +96,7 @@ class World:
         self._next_sensor = -math.inf
         self._next_adsb = -math.inf
         self._next_mission = -math.inf
+        self._said_step = -1
         self._fingerprint = mission_fingerprint(sc)
         self._out: list[Outgoing] = []
         self._detected: set[tuple[int, int]] = set()
@@ -157,8 +165,11 @@ class World:
                 m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
                 self._out.append(Outgoing(WORLD_LINK, pack(m.disomp_target_status_encode(
                     uav, PLANNER_COMPID, self._boot_ms(now_s), tid, uav, self.D.DISOMP_TARGET_STATE_DESTROYED, 0.0, 0), m)))
-                self._out.append(Outgoing(WORLD_LINK, pack(m.statustext_encode(
-                    self.D.MAV_SEVERITY_NOTICE, f"UAV {uav} destroyed target {tid}".encode()), m)))
+                self._say(f"UAV {uav} destroyed target {tid}", self.D.MAV_SEVERITY_NOTICE)
+
+    def _say(self, text: str, severity: int) -> None:
+        m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
+        self._out.append(Outgoing(WORLD_LINK, pack(m.statustext_encode(severity, text.encode()), m)))
 
     def _may_strike(self, now_s: float) -> bool:
         """Whether a claim could resolve now: one that :meth:`_resolve_strikes` would try, on
@@ -199,6 +210,7 @@ class World:
                 if (uav, self.targets.ids[i]) not in self._detected:
                     self._detected.add((uav, self.targets.ids[i]))
                     self.events.append(WorldEvent(now_s, uav, self.targets.ids[i], "detected"))
+                    self._say(f"UAV {uav} detected target {self.targets.ids[i]}", self.D.MAV_SEVERITY_INFO)
             for th in sensed_threats(sc, ux, uy):
                 lat, lon = self.frame.to_global(th.x_m, th.y_m)
                 self._out.append(Outgoing(link, pack(cam.disomp_threat_report_encode(
@@ -231,6 +243,12 @@ class World:
         if now_s >= self._next_mission and now_s >= 0.0:  # before mission time 0 there is no clock reading to give
             self._next_mission = now_s + 1.0
             self._mission(now_s)
+        step = math.floor(self.clock.step_at(now_s) + 1e-9)
+        if step > self._said_step and step >= 0 and now_s >= 0.0 and (self.steps is None or step <= self.steps):
+            self._said_step = step
+            m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
+            self._out.append(Outgoing(WORLD_LINK, pack(m.named_value_float_encode(
+                self._boot_ms(now_s), STEP_MARK.encode(), float(step)), m)))
         sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb
         strikes = bool(self._claims) and self._may_strike(now_s)
         if strikes or sense or adsb:  # the truth is only worked out when something needs it

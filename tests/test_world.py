@@ -168,3 +168,28 @@ def test_the_world_takes_positions_and_claims_only_from_its_uavs():
     assert 99 not in w.positions and w.targets.alive.all()
     assert not any(m.get_type() == "DISOMP_TARGET_REPORT" for _, m in out)  # nothing sensed for it
     assert w.refused_frames == 2
+
+
+def test_each_step_start_and_each_first_sighting_is_said_for_the_autopilots_logs():
+    """NAMED_VALUE_FLOAT DISOMPSTEP once per step, the first moment its start has passed, with
+    the mission time in time_boot_ms (never before mission time 0, never past the last step);
+    a STATUSTEXT on each UAV's first sight of each target."""
+    sc = _scenario(target=(Target(1, 10000.0, 10000.0, 30.0, 0.0),))
+    w = World(sc, clock=MissionClock(8.0, t0_s=7.0), steps=3)
+    w.receive(WORLD_LINK, _pos_frame(w, 1, 10000.0, 10000.0), 0.0)
+    marks, words = [], []
+    for k in range(0, 500):
+        now = -1.0 + 0.1 * k
+        if k % 10 == 0:
+            w.receive(WORLD_LINK, _pos_frame(w, 1, 10000.0, 10000.0), now)
+        for link, m in _decode(w, w.poll(now)):
+            if m.get_type() == "NAMED_VALUE_FLOAT":
+                marks.append((link, m.get_srcSystem(), m.name, m.value, m.time_boot_ms))
+            elif m.get_type() == "STATUSTEXT":
+                words.append(m.text)
+    assert [(link, sysid, name, value) for link, sysid, name, value, _ in marks] == [
+        (WORLD_LINK, WORLD_SYSID, "DISOMPSTEP", float(k)) for k in range(4)]
+    for (_, _, _, value, ms) in marks:
+        start_ms = 1000 * (7.0 + 8.0 * value)
+        assert start_ms <= ms <= start_ms + 100 + 1   # the first poll at or after the step's start (0.1 s apart)
+    assert words == ["UAV 1 detected target 1"]

@@ -16,6 +16,7 @@ __all__ = [
     "GCS_SYSID",
     "MAX_UAV_SYSID",
     "VIRTUAL_EPOCH_US",
+    "STEP_MARK",
 ]
 
 AUTOPILOT_COMPID = 1      # MAV_COMP_ID_AUTOPILOT1
@@ -25,5 +26,9 @@ WORLD_SYSID = 251
 MONITOR_SYSID = 252       # the SITL launcher's own ground link (progress), never a vehicle
 GCS_SYSID = 255
 MAX_UAV_SYSID = 250
+
+# the world's NAMED_VALUE_FLOAT at the start of each step (the step; time_boot_ms the mission
+# time), which autopilot logs keep (ArduPilot's NVAL) to put themselves on the mission's steps
+STEP_MARK = "DISOMPSTEP"
 
 VIRTUAL_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z: where virtual time 0 falls
