@@ -332,16 +332,71 @@ def test_arduplane_options_that_do_not_go_together_are_refused_in_one_line(argv,
     assert rc == 2 and words in err and "\n" not in err
 
 
-def test_fly_can_launch_its_own_arduplanes(arduplane_binary, tmp_path):
-    out = tmp_path / "fly"
+FLY_STEPS = 40  # at x10 on paper with disomp+ and seed 0: two targets found, one destroyed by step 38
+
+
+@pytest.fixture(scope="module")
+def fly_launched(arduplane_binary, tmp_path_factory):
+    """``disomp fly --launch-arduplane``: (its output folder, what it printed)."""
+    out = tmp_path_factory.mktemp("fly-launched") / "fly"
     done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "fly", "--launch-arduplane", "--arduplane",
-                           str(arduplane_binary), "--planner", "disomp+", "--steps", "10", "--speedup", "10",
-                           "--out", str(out), "--no-plot"], capture_output=True, text=True, timeout=240)
+                           str(arduplane_binary), "--planner", "disomp+", "--steps", str(FLY_STEPS), "--speedup", "10",
+                           "--out", str(out), "--no-plot"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert "fly: UAV 1: ArduPlane in LOITER" in done.stdout and "fly: UAV 2: ArduPlane in LOITER" in done.stdout
+    return out, done.stdout
+
+
+def test_fly_can_launch_its_own_arduplanes(fly_launched):
+    out, said = fly_launched
+    assert "fly: UAV 1: ArduPlane in LOITER" in said and "fly: UAV 2: ArduPlane in LOITER" in said
     s = json.loads((out / "summary.json").read_text())
-    assert s["steps"] == 10 and all(v["modes"][-1] == 15 for v in s["sitl"]["vehicles"].values())
+    assert s["steps"] == FLY_STEPS and all(v["modes"][-1] == 15 for v in s["sitl"]["vehicles"].values())
     assert not processes_mentioning(str(out))
+
+
+def _median_interval_s(tlog, msg_type: str) -> float:
+    """The median interval of ``msg_type`` in a tlog, in the vehicle's own clock (time_boot_ms)."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog))
+    boot = []
+    while (m := log.recv_match(type=msg_type)) is not None:
+        boot.append(m.time_boot_ms)
+    log.close()
+    gaps = sorted(b - a for a, b in zip(boot, boot[1:]) if b > a)
+    return gaps[len(gaps) // 2] / 1000.0
+
+
+def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
+    """The two DataFlash logs alone (no tlog), with the run's scenario: the summary's
+    coverage, separation, turns, border clearance and targets. The summary has the positions
+    as GLOBAL_POSITION_INT arrived (every ``interval`` of the vehicles' time), the logs at
+    POS's 25 Hz: a position may differ by what a UAV flies in one such interval."""
+    out, _ = fly_launched
+    s = json.loads((out / "summary.json").read_text())
+    bins = sorted(out.glob("arduplane/uav*/logs/*.BIN"))
+    assert len(bins) == 2
+    report_dir = out / "analysis"
+    assert cli(["analyze", *map(str, bins), "--scenario", str(out / "scenario.toml"), "--out", str(report_dir)]) == 0
+    r = json.loads((report_dir / "report.json").read_text())
+    m = r["mission"]
+    assert m["source"] == "step marks"
+    assert m["clock"]["steps"] == FLY_STEPS
+    assert m["clock"]["step_s"] == pytest.approx(s["sitl"]["step_s"], rel=1e-3)
+    assert m["clock"]["step0_s"] == pytest.approx(s["sitl"]["t0_s"], abs=0.15)  # a mark is late by at most a tick
+    interval = max(_median_interval_s(out / "tlogs" / f"vehicle{i}.tlog", "GLOBAL_POSITION_INT") for i in (1, 2))
+    moved = s["sitl"]["airspeed_mps"] * 1.3 * interval  # ground speed with the wind the built-in model has
+    assert m["coverage"] == pytest.approx(s["coverage"], abs=0.002)
+    assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=2 * moved)
+    assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=moved)
+    assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=1.0)
+    for key in ("targets_destroyed", "targets_detected", "attack_value"):
+        assert m[key] == s[key], key
+    assert s["targets_detected"] >= 1, "the run found no target: nothing of the targets is checked"
+    said = [(e["step"], e["uav"], e["target"], e["kind"]) for e in m["events"]]
+    assert said == [(e["step"], e["uav"], e["target"], e["kind"]) for e in s["events"]]
+    for u in r["uavs"].values():
+        assert u["time_base"] == "mission time (the world's step marks)"
 
 
 def test_realtime_an_arduplane_killed_mid_run_is_a_lost_uav_and_the_others_fly_on(arduplane_binary, tmp_path):

@@ -12,7 +12,9 @@ is taken, by message:
   autopilot's own in-air flag); PARM; CMD (mission items); MSG (and "Reached waypoint #n");
 - faults: ERR (subsystem and code, named), EV (events, named), and the EKF's health from
   XKF4 / NKF4 of core 0: its filter-fault and timeout bits and its innovation test ratios;
-- its GPS clock (GPS ``GWk``/``GMS``): UTC of ``TimeUS`` 0, to put several logs on one clock.
+- its GPS clock (GPS ``GWk``/``GMS``): UTC of ``TimeUS`` 0, to put several logs on one clock;
+- the mission, where the project's world flew with it: NVAL ``DISOMPSTEP`` (each step's start
+  and its mission time, as received) and MSG ``SRC=251/1:UAV i detected|destroyed target j``.
 
 Only those types are decoded (the reader's index skips the others); every type is counted, as
 ``mavlogdump.py`` counts. A stretch of bytes that is no record, and a record cut short at the
@@ -28,6 +30,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..mavlink.ids import MAX_UAV_SYSID, STEP_MARK, WORLD_SYSID
 from .formats import LogFormatError, quiet
 
 __all__ = ["DataflashScan", "read_dataflash", "ERR_SUBSYSTEMS", "EVENTS", "GPS_EPOCH_UTC_S"]
@@ -35,7 +38,8 @@ __all__ = ["DataflashScan", "read_dataflash", "ERR_SUBSYSTEMS", "EVENTS", "GPS_E
 GPS_EPOCH_UTC_S = 315964800.0       # 1980-01-06 in UNIX seconds
 GPS_LEAP_S = 18                      # GPS - UTC since 2017 (ArduPilot logs GPS time)
 _WANTED = ["PARM", "MODE", "ARM", "EV", "ERR", "STAT", "GPS", "POS", "ATT", "CTUN", "ARSP", "CMD", "MSG", "VER",
-           "XKF4", "NKF4"]
+           "XKF4", "NKF4", "NVAL"]
+_WORLD_SAYS = re.compile(rf"^SRC={WORLD_SYSID}/\d+:UAV (\d{{1,3}}) (detected|destroyed) target (\d{{1,5}})$")
 _REACHED = re.compile(r"Reached (?:waypoint|command) #(\d+)")
 _SKIPPED = re.compile(r"Skipped (\d+) bad bytes in log at offset (\d+)")
 _BAD_HEADER = re.compile(r"bad header 0x[0-9a-f]+(?: 0x[0-9a-f]+)? at (\d+)")
@@ -308,9 +312,17 @@ def _read(r, u, scan: DataflashScan, modes: dict) -> None:
                                                          "AntennaTracker")):
                 scan.vehicle = text
             u.statustext.append({"t_s": t, "severity": None, "text": text})
+            said = _WORLD_SAYS.match(text)
+            if said and t is not None and 1 <= int(said.group(1)) <= MAX_UAV_SYSID and int(said.group(3)) < 65536:
+                u.world_events.append((t, said.group(2), int(said.group(1)), int(said.group(3))))
             hit = _REACHED.search(text)
             if hit:
                 u.reached.append({"t_s": t, "seq": int(hit.group(1))})
+        elif kind == "NVAL":
+            name, ms, value = getattr(m, "Name", None), getattr(m, "TimeBootMS", None), _num(getattr(m, "Value", None))
+            if (name == STEP_MARK and getattr(m, "SSys", None) == WORLD_SYSID and isinstance(ms, int) and t is not None
+                    and value is not None and 0 <= value <= 1e7 and value == int(value)):
+                u.step_marks.append((t, ms / 1000.0, int(value)))
         elif kind in ("XKF4", "NKF4"):
             if getattr(m, "C", 0) not in (0, None) or (ekf.source not in (None, kind)):
                 continue

@@ -13,9 +13,12 @@ without being said.
 from __future__ import annotations
 
 import struct
+from array import array
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from ..mavlink.framing import Framer
 
@@ -60,6 +63,7 @@ class SourceStats:
     longest_gap_us: int = 0             # the longest silence between two of its frames (log time)
     longest_gap_from_us: int | None = None
     gaps: int = 0                       # silences longer than GAP_US
+    stamps: array = field(default_factory=lambda: array("q"))  # every frame's stamp, for gaps on another clock
     _seq: int | None = None
     _silences: list[tuple[int, int, int]] = field(default_factory=list)  # (index in losses or -1, stamp_us, length_us)
 
@@ -81,11 +85,18 @@ class SourceStats:
                 if silent:
                     self._silences.append((len(self.losses) - 1 if gap else -1, stamp_us, dt))
         self._seq = seq
+        self.stamps.append(stamp_us)
         self.messages += 1
         self.types[kind] += 1
         if self.first_us is None:
             self.first_us = stamp_us
         self.last_us = stamp_us
+
+    def silences(self, rate: float = 1.0, over_us: int = GAP_US) -> int:
+        """Silences longer than ``over_us`` of a clock that runs ``rate`` times the log's."""
+        if len(self.stamps) < 2:
+            return 0
+        return int((np.diff(np.frombuffer(self.stamps, dtype=np.int64)) * rate > over_us).sum())
 
     def settle(self) -> None:
         """Fill in the losses across silences from the source's rate (see the class docstring)."""

@@ -38,9 +38,9 @@ from ..mavlink.ids import CAMERA_COMPID, WORLD_SYSID
 from ..physical import MissionClock, uav_spans
 from ..scenario import MAX_AREA_M, MAX_STEPS, Scenario, ScenarioError, Threat, is_builtin, load_scenario, mission_fingerprint, scenario_from_dict
 from ..world.metrics import StepRow, Track, mission_metrics, threat_clearances
-from ..world.telemetry import TelemetryRecorder
+from ..world.telemetry import TelemetryRecorder, UavTelemetry
 
-__all__ = ["MissionCollector", "MissionSpec", "MissionSeries", "AnalysisError", "mission_of", "GRID_DT_S", "ADSB_BASE"]
+__all__ = ["MissionCollector", "MissionSpec", "MissionSeries", "AnalysisError", "mission_of", "mission_map", "GRID_DT_S", "ADSB_BASE"]
 
 GRID_DT_S = 0.25        # the separation's time grid, as a SITL run's summary takes it
 MAX_WINDOW_S = 2.5e6    # the longest mission measured: 10^7 points of that grid (29 days)
@@ -218,6 +218,19 @@ def _threat_rows(sc: Scenario, tracks: dict[int, Track]) -> list[dict]:
              "clearance_m": None if math.isinf(clear[t.id]) else round(clear[t.id], 3)} for t in sc.threat]
 
 
+def _scenario_near(paths: list[Path], notes: list[str]) -> tuple[Scenario | None, str | None]:
+    """The run's ``scenario.toml`` in a folder at most three above a log (a ``disomp fly``
+    run keeps its ArduPlanes' logs in ``RUN/arduplane/uav<i>/logs/``)."""
+    for path in dict.fromkeys(q / "scenario.toml" for p in paths for q in list(p.parents)[:4]):
+        if not path.is_file():
+            continue
+        try:
+            return load_scenario(path), str(path)
+        except ScenarioError as e:
+            notes.append(f"{path}: not read ({e})")
+    return None, None
+
+
 def _with_dialect(spec: MissionSpec, offset_us: int, col: MissionCollector, sc: Scenario, whole: bool):
     clock = MissionClock(spec.step_s, t0_s=spec.step0_s)
     steps = spec.steps or (max((max(s) for s in col.intents.values()), default=-1) + 1)
@@ -238,29 +251,127 @@ def _with_dialect(spec: MissionSpec, offset_us: int, col: MissionCollector, sc: 
             raise AnalysisError(f"the log's mission clock (steps {min(f for f, _ in spans.values())}..{steps} from "
                                 f"{first:.0f} s to {last:.0f} s) does not fit its telemetry ({min(heard):.0f} s to "
                                 f"{max(heard):.0f} s of mission time)")
+    mission, series, window = _measure(sc, clock, steps, spans, rec)
+    frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
+    series.targets = {tid: np.array([frame.to_local(lat, lon) for _, lat, lon in pts]) for tid, pts in sorted(col.targets.items())}
+    mission = {"source": "dialect", "clock": {"step0_s": spec.step0_s, "step_s": spec.step_s, "steps": steps,
+                                              "log_minus_mission_s": round(offset_us / 1e6, 6)}, **mission}
+    return mission, series, (None if window is None else ((window[0] * 1e6 + offset_us) / 1e6, (window[1] * 1e6 + offset_us) / 1e6))
+
+
+def _measure(sc: Scenario, clock: MissionClock, steps: int, spans: dict, rec: TelemetryRecorder):
+    """The summary's measures of what ``rec`` holds (on mission time), the series for the
+    plots, and the mission's window in mission seconds (None without spans)."""
     rows = rec.rows(clock, spans)
     tracks = rec.tracks(clock, spans)
     events = rec.events(clock)
     m = mission_metrics(sc, steps=steps, rows=rows, tracks=tracks, events=events, grid_dt_s=GRID_DT_S)
-    curve = [{"step": k, "t_s": round(k * spec.step_s, 3), "coverage": c} for k, c in m.pop("coverage_curve")]
+    curve = [{"step": k, "t_s": round(k * clock.step_s, 3), "coverage": c} for k, c in m.pop("coverage_curve")]
     if spans:
-        window = [clock.time_of(min(f for f, _ in spans.values())), clock.time_of(max(last for _, last in spans.values()))]
+        window = (clock.time_of(min(f for f, _ in spans.values())), clock.time_of(max(last for _, last in spans.values())))
     else:
         window = None
-    frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
-    targets = {tid: np.array([frame.to_local(lat, lon) for _, lat, lon in pts]) for tid, pts in sorted(col.targets.items())}
     mission = {
-        "source": "dialect",
-        "clock": {"step0_s": spec.step0_s, "step_s": spec.step_s, "steps": steps,
-                  "log_minus_mission_s": round(offset_us / 1e6, 6)},
         "window_s": None if window is None else [round(w - clock.t0_s, 3) for w in window],
         **m,
         "coverage_curve": curve,
         "events": events,
         "threats": _threat_rows(sc, tracks),
     }
-    series = MissionSeries(sc, tracks, targets, events, curve)
-    return mission, series, (None if window is None else ((window[0] * 1e6 + offset_us) / 1e6, (window[1] * 1e6 + offset_us) / 1e6))
+    return mission, MissionSeries(sc, tracks, {}, events, curve), window
+
+
+# ---------------------------------------------------------------------------- autopilot logs with step marks
+
+
+def mission_map(marks: list[tuple[float, float, int]]):
+    """The map from a log's own clock to mission time that its step marks give (``(t_s,
+    mission s, step)`` each, as the autopilot received them), or None without a usable mark:
+    linear between marks (a SITL that cannot hold its speed-up drifts), and beyond them at
+    the marks' mean rate (1 with one mark)."""
+    pts = sorted((t, m) for t, m, _ in marks if math.isfinite(t) and math.isfinite(m))
+    tv, tm = [], []
+    for t, m in pts:
+        if not tv or (t > tv[-1] and m > tm[-1]):
+            tv.append(t)
+            tm.append(m)
+    if not tv:
+        return None
+    tv_a, tm_a = np.asarray(tv), np.asarray(tm)
+    rate = float((tm_a[-1] - tm_a[0]) / (tv_a[-1] - tv_a[0])) if len(tv) > 1 else 1.0
+
+    def to_mission(t):
+        t = np.asarray(t, dtype=float)
+        out = np.interp(t, tv_a, tm_a)
+        out = np.where(t < tv_a[0], tm_a[0] + (t - tv_a[0]) * rate, out)
+        return np.where(t > tv_a[-1], tm_a[-1] + (t - tv_a[-1]) * rate, out)
+
+    return to_mission
+
+
+def _marks_clock(uavs, sc: Scenario) -> tuple[MissionClock, int, float]:
+    """(the mission clock, the last step marked, the largest lateness of a mark against that
+    clock) from every log's step marks: a step's mark is sent at the first moment its start
+    has passed (never early), so the clock is the marks' rate and their earliest offset."""
+    first: dict[int, float] = {}
+    for u in uavs:
+        for _, m, k in u.step_marks:
+            if k <= MAX_STEPS and math.isfinite(m):
+                first[k] = min(first.get(k, m), m)
+    if not first:
+        raise AnalysisError("the logs' step marks are out of range")
+    ks = np.array(sorted(first), dtype=float)
+    ms = np.array([first[int(k)] for k in ks])
+    step_s = float(np.polyfit(ks, ms, 1)[0]) if len(ks) > 1 else sc.uav_model.step_s
+    if not (math.isfinite(step_s) and 1e-3 <= step_s <= 86_400.0):
+        raise AnalysisError(f"the logs' step marks give a step of {step_s:g} s, not a mission clock")
+    late = ms - ks * step_s
+    t0 = float(late.min())
+    return MissionClock(step_s, t0_s=t0), int(ks[-1]), float((late - t0).max())
+
+
+def _from_marks(sc: Scenario, uavs):
+    """The mission of autopilot logs that hold the world's step marks and events (DataFlash
+    logs of a ``disomp fly`` or ``disomp sitl`` run): each log's positions put on mission
+    time by its own marks, then measured as the run's summary is."""
+    marked = [u for u in uavs if u.step_marks]
+    clock, steps, late = _marks_clock(marked, sc)
+    spans = uav_spans(sc, steps)
+    if steps * max(1, len(spans)) > MAX_ROWS:
+        raise AnalysisError(f"the logs' mission has {steps:,} steps for {len(spans)} UAVs, more than the analysis takes "
+                            f"({MAX_ROWS:,} step positions)")
+    frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
+    rec = TelemetryRecorder(frame)
+    intervals = {}
+    told: dict[tuple[str, int], tuple[float, int]] = {}
+    for u in marked:
+        to_mission = mission_map(u.step_marks)
+        if to_mission is None or len(u.fixes) < 2:
+            continue
+        t = to_mission([f[1] for f in u.fixes])
+        keep = np.concatenate(([True], np.diff(t) > 0))
+        t = t[keep]
+        xy = np.array([frame.to_local(f[2], f[3]) for f in u.fixes])[keep]
+        alt = np.array([f[4] for f in u.fixes], dtype=float)[keep]
+        if len(t) < 2:
+            continue
+        vx, vy = np.gradient(xy[:, 0], t), np.gradient(xy[:, 1], t)
+        rec.uavs[u.sysid] = UavTelemetry(list(t), list(xy[:, 0]), list(xy[:, 1]), list(np.degrees(np.arctan2(vy, vx))),
+                                         list(alt))
+        intervals[u.sysid] = round(float(np.median(np.diff(t))), 4)
+        for tv, kind, uav, target in u.world_events:
+            tm = float(to_mission([tv])[0])
+            if (kind, target) not in told or tm < told[(kind, target)][0]:
+                told[(kind, target)] = (tm, uav)
+    for (kind, target), (tm, uav) in sorted(told.items(), key=lambda kv: kv[1][0]):
+        (rec.detections if kind == "detected" else rec.destructions).append((tm, uav, target))
+    mission, series, window = _measure(sc, clock, steps, spans, rec)
+    mission = {"source": "step marks",
+               "clock": {"step0_s": round(clock.t0_s, 6), "step_s": round(clock.step_s, 6), "steps": steps,
+                         "marks": sum(len(u.step_marks) for u in marked), "latest_mark_s": round(late, 3),
+                         "position_interval_s": intervals},
+               **mission}
+    return mission, series, window
 
 
 def _clock_rate(uavs) -> float:
@@ -340,6 +451,30 @@ def mission_of(col: MissionCollector, uavs, paths: list[Path], scenario: Scenari
         mission, series, window = _with_dialect(spec, offset, col, sc, whole)
         if not whole:
             notes.append("no scenario file: threats are those the cameras reported, and target values are not known")
+        return {**mission, "scenario": sc.name, "scenario_from": origin, "notes": notes}, series, window
+    marked = [u for u in uavs if u.step_marks]
+    if marked:
+        sc, origin = scenario, f"--scenario {scenario_as}"
+        if sc is None:
+            sc, origin = _scenario_near(paths, notes)
+        if sc is None:
+            notes.append("the autopilot logs hold the mission's step marks, but no scenario is known: give --scenario "
+                         "(or keep the run's scenario.toml above the logs)")
+            return {"source": None, "notes": notes}, None, None
+        try:
+            mission, series, window = _from_marks(sc, uavs)
+        except AnalysisError as e:
+            notes.append(f"{e}: the mission is not measured")
+            return {"source": None, "notes": notes}, None, None
+        ids = {u.id for u in sc.uav}
+        for u in uavs:
+            if u.fixes and not u.step_marks:
+                notes.append(f"UAV {u.sysid}: its log holds no step marks: not in the mission's measures")
+            elif u.step_marks and u.sysid not in ids:
+                notes.append(f"UAV {u.sysid}: no UAV of scenario {sc.name!r}: not in the mission's measures")
+        notes.append("positions are each autopilot's own (DataFlash POS), put on mission time by the world's step marks "
+                     "it logged; the run's summary has them as its telemetry arrived, so positions may differ by the "
+                     "distance flown in one sample interval")
         return {**mission, "scenario": sc.name, "scenario_from": origin, "notes": notes}, series, window
     if scenario is not None:
         mission, series = _from_tracks(scenario, uavs)

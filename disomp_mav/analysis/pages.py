@@ -116,13 +116,15 @@ def write_plots(a: Analysis, out: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(8, 3.5), dpi=100)
     t0 = min((st.first_us for sc in a.scans for st in sc.sources.values() if st.first_us is not None), default=0)
+    said = {log["path"]: log["sources"] for log in a.report["logs"]}
     for sc in a.scans:
         for (sysid, compid), st in sorted(sc.sources.items()):
+            rate = said.get(sc.path, {}).get(f"{sysid}:{compid}", {}).get("clock_rate", 1.0)  # on the vehicles' clock
             times = [t0] + [t for t, _ in st.losses] + [st.last_us or t0]
             lost = np.cumsum([0] + [n for _, n in st.losses] + [0])
-            ax.step((np.array(times) - t0) / 1e6, lost, where="post", lw=0.8,
+            ax.step((np.array(times) - t0) / 1e6 * rate, lost, where="post", lw=0.8,
                     label=f"{sysid}:{compid}" + (f" ({Path(sc.path).name})" if len(a.scans) > 1 else ""))
-    ax.set_xlabel("log time (s)")
+    ax.set_xlabel("vehicle time from the log's start (s)")
     ax.set_ylabel("frames lost (cumulative)")
     ax.set_title("link loss from the MAVLink sequence numbers")
     if any(sc.sources for sc in a.scans):

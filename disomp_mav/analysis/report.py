@@ -28,7 +28,7 @@ from .dataflash import read_dataflash
 from .formats import sniff
 from .logs import LogScan, scan_tlog
 from .ulog import read_ulog
-from .mission import MAX_WINDOW_S, MissionCollector, MissionSeries, mission_of
+from .mission import MAX_WINDOW_S, MissionCollector, MissionSeries, mission_map, mission_of
 
 __all__ = ["UavLog", "Analysis", "analyze", "analyze_logs", "SEPARATION_GRID_S", "REBOOT_S"]
 
@@ -72,6 +72,9 @@ class UavLog:
     commands: list[dict] = field(default_factory=list)
     mission_uploads: list[dict] = field(default_factory=list)
     reached: list[dict] = field(default_factory=list)
+    step_marks: list[tuple[float, float, int]] = field(default_factory=list)  # (t_s, mission s, step): the world's DISOMPSTEP
+    world_events: list[tuple[float, str, int, int]] = field(default_factory=list)  # (t_s, kind, uav, target) it was told
+    on_mission_clock: bool = False            # its fixes' stamps are mission time (from its step marks)
     _mode: str | None = None
     _pending: list = field(default_factory=list)             # mode changes before the first clock reading
 
@@ -327,6 +330,8 @@ def _time_base(u: UavLog) -> str:
     """What puts this vehicle's samples beside another's (separation across logs)."""
     if u.log is None:
         return "log stamps"                # a tlog: the recorder's clock, one for all it recorded
+    if u.on_mission_clock:
+        return "mission time (the world's step marks)"
     return "GPS time" if u.utc_minus_clock_s is not None else "own clock"
 
 
@@ -485,25 +490,30 @@ def _vehicle_rates(uavs: dict[int, UavLog]) -> dict[int, float]:
 
 
 def _sources_report(scan: LogScan, rates: dict[int, float] | None = None) -> dict:
-    """Per source: messages, lost, rates per type and gaps (times in seconds of the log, from
-    its first record). A vehicle's rates are per second of its own clock (``rates``: sysid ->
-    its clock's seconds per log second, from its time_boot_ms), so a SITL log at speed-up 10
-    says 4 Hz where the vehicle sent 4 Hz; other sources' are per second of the log."""
+    """Per source: messages, lost, rates per type, span and gaps, all in seconds of the
+    vehicles' clock (times from the log's first record). ``rates`` is sysid -> its clock's
+    seconds per log second (from its time_boot_ms); a source that is no vehicle (the world, a
+    ground station) runs on the vehicles' rate in the same log, since a SITL run paces them
+    all alike: a tlog recorded at speed-up 10 says 4 Hz where the vehicle sent 4 Hz, and a
+    gap is a silence of over a second of flight."""
     rates = rates or {}
     out = {}
+    mine = sorted(rates[s] for s, _ in scan.sources if s in rates)
+    log_rate = mine[len(mine) // 2] if mine else 1.0
     t0 = min((st.first_us for st in scan.sources.values() if st.first_us is not None), default=0)
     for (sysid, compid), st in sorted(scan.sources.items()):
-        span = (st.last_us - st.first_us) / 1e6 if st.first_us is not None else 0.0
-        rate = rates.get(sysid, 1.0)
+        rate = rates.get(sysid, log_rate)
+        span = (st.last_us - st.first_us) / 1e6 * rate if st.first_us is not None else 0.0
         out[f"{sysid}:{compid}"] = {
             "clock_rate": round(rate, 4),   # its clock's seconds per second of the log
             "messages": st.messages, "lost": st.lost, "lost_estimated": st.lost_estimated,
             "loss": round(st.lost / (st.messages + st.lost), 6) if st.messages + st.lost else 0.0,
             "span_s": round(span, 3),
-            "gaps": st.gaps,   # silences over logs.GAP_US, log time
-            "longest_gap_s": round(st.longest_gap_us / 1e6, 3),
-            "longest_gap_from_s": None if st.longest_gap_from_us is None else round((st.longest_gap_from_us - t0) / 1e6, 3),
-            "types": {k: {"count": v, "rate_hz": round(v / (span * rate), 3) if span > 0 else None}
+            "gaps": st.silences(rate),   # silences over logs.GAP_US of its clock
+            "longest_gap_s": round(st.longest_gap_us / 1e6 * rate, 3),
+            "longest_gap_from_s": (None if st.longest_gap_from_us is None
+                                   else round((st.longest_gap_from_us - t0) / 1e6 * rate, 3)),
+            "types": {k: {"count": v, "rate_hz": round(v / span, 3) if span > 0 else None}
                       for k, v in sorted(st.types.items())},
         }
     return out
@@ -551,6 +561,12 @@ def analyze(paths: list[str | Path], progress=None, scenario=None, scenario_as: 
                      "undecoded": scan.undecoded,
                      "damage": [{"offset": d.offset, "length": d.length, "kind": d.kind} for d in scan.damage],
                      "sources": _sources_report(scan, _vehicle_rates(col.uavs))})
+    for u in flight_logs:  # a log with the world's step marks: its positions on mission time, which all such share
+        to_mission = mission_map(u.step_marks) if u.step_marks else None
+        if to_mission is not None and u.fixes:
+            tm = to_mission([f[1] for f in u.fixes])
+            u.fixes = [(int(round(float(m) * 1e6)), *rest) for m, (_, *rest) in zip(tm, u.fixes)]
+            u.on_mission_clock = True
     for u in flight_logs:  # each its own vehicle: a sysid another log has too is numbered on
         if u.sysid in col.uavs:
             was, u.sysid = u.sysid, next(i for i in range(1, 1 << 16) if i not in col.uavs)

@@ -141,7 +141,9 @@ def main(args) -> int:
         if m["targets_destroyed"] is not None:
             said.append(f"{m['targets_destroyed']} targets destroyed, {m['targets_detected']} detected")
         said.append(f"min separation {m['min_separation_horizontal_m']} m horizontal, {m['min_separation_m']} m 3-D")
-        said.append(f"min threat clearance {m['min_threat_clearance_m']} m")
+        clear = m["min_threat_clearance_m"]
+        said.append("no threat in the scenario" if clear is None and not m.get("threats") else
+                    f"min threat clearance {clear} m")
         print(", ".join(said))
     for note in m.get("notes", []):
         print(f"analyze: {note}", file=sys.stderr)
