@@ -21,6 +21,7 @@ HERE = Path(__file__).parent / "fixtures"
 LOGS = HERE / "arduplane-logs"
 BIN = [LOGS / "arduplane-uav1.BIN", LOGS / "arduplane-uav2.BIN"]
 TLOG = [LOGS / "arduplane-uav1.tlog", LOGS / "arduplane-uav2.tlog"]
+X10 = LOGS / "arduplane-x10.tlog"   # both aircraft in one ground station's tlog, at speed-up 10
 
 
 def _tool(name: str, *args) -> str:
@@ -48,7 +49,7 @@ def both_bins():
     return analyze_logs(BIN)
 
 
-@pytest.mark.parametrize("path", BIN + TLOG, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", BIN + TLOG + [X10], ids=lambda p: p.name)
 def test_message_counts_are_what_mavlogdump_counts(path):
     report = analyze_logs([path])
     log = report["logs"][0]
@@ -341,3 +342,132 @@ def test_a_tlog_recorded_at_speed_up_10_reads_in_the_vehicles_time(tmp_path):
     assert h10 == pytest.approx(h1, abs=2.0) and h1 < 15.0  # head on: they pass within metres
     assert ten["mission"]["min_separation_m"] == pytest.approx(one["mission"]["min_separation_m"], abs=0.5)
     assert one["mission"]["min_separation_m"] == pytest.approx(50.0, abs=2.0)
+
+
+def test_a_real_speed_up_10_tlog_of_two_aircraft_reads_in_flight_seconds():
+    """Two ArduPlanes at speed-up 10 in one ground station's tlog: the closest approach is
+    their own fixes on their own clocks (tests/fixtures/closest_approach.py --tlog), and rates,
+    spans and gaps are in the vehicles' seconds (the host clock ran a tenth as fast)."""
+    said = subprocess.run([sys.executable, str(HERE / "closest_approach.py"), "--tlog", str(X10)], capture_output=True,
+                          text=True, timeout=120, check=True).stdout
+    truth3, truth2 = map(float, re.search(r"closest approach ([\d.]+) m 3-D \(([\d.]+) m horizontal", said).groups())
+    r = analyze_logs([X10])
+    assert r["mission"]["min_separation_m"] == pytest.approx(truth3, abs=2.0)
+    assert r["mission"]["min_separation_horizontal_m"] == pytest.approx(truth2, abs=2.0)
+    assert 45.0 < truth3 < 60.0  # head on, 50 m apart in altitude
+    sources = r["logs"][0]["sources"]
+    for key in ("1:1", "2:1"):
+        src = sources[key]
+        assert src["clock_rate"] == pytest.approx(10.0, rel=0.01)
+        assert src["types"]["GLOBAL_POSITION_INT"]["rate_hz"] == pytest.approx(2.0, rel=0.05)  # 2 Hz of its clock
+        assert src["gaps"] == 0 and src["longest_gap_s"] < 1.0  # a frame at least every second of flight
+        assert src["span_s"] == pytest.approx(r["uavs"][key[0]]["log_span_s"], abs=2.0)
+    # the ground station heartbeats once a second of the host: every 10 s of flight, each a gap
+    gcs = sources["255:190"]
+    assert gcs["longest_gap_s"] == pytest.approx(10.0, rel=0.05) and gcs["gaps"] >= 0.8 * gcs["span_s"] / 10.0
+    for u in r["uavs"].values():
+        assert [m["mode"] for m in u["modes"]] == ["INITIALISING", "MANUAL", "TAKEOFF", "AUTO", "RTL"]
+        assert 120.0 < u["flight_time_s"] < 160.0   # the flight at speed-up 1 took 2:18
+
+
+# ---------------------------------------------------------------------------- DataFlash logs of a mission
+
+STEP0_S, STEP_S, STEPS, V = 7.0, 8.0, 30, 25.0
+
+
+def _pose(uav: int, t: float) -> tuple[float, float]:
+    """Two straight crossings of (10 km, 10 km): UAV 1 east at t = 100 s, UAV 2 north at 110 s."""
+    return (10_000.0 + V * (t - 100.0), 10_000.0) if uav == 1 else (10_000.0, 10_000.0 + V * (t - 110.0))
+
+
+def _marked_log(path: Path, uav: int, clock, sc) -> None:
+    """A text DataFlash log of UAV ``uav`` whose clock reads ``clock(mission s)``: POS at 25 Hz
+    of its clock, the world's step marks (sent up to 40 ms after each step's start, received
+    10 ms later) and the world's words on targets, as ArduPlane logs what it receives."""
+    import numpy as np
+
+    from disomp_mav.geodesy import LocalFrame
+
+    frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
+    lines = ["FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+             "FMT, 64, 0, PARM, QNf, TimeUS,Name,Value", "FMT, 65, 0, POS, QLLfff, TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt",
+             "FMT, 66, 0, NVAL, QINfBB, TimeUS,TimeBootMS,Name,Value,SSys,SCom", "FMT, 67, 0, MSG, QZ, TimeUS,Message"]
+    records = [(0.5, f"PARM, {{us}}, SYSID_THISMAV, {uav}")]
+    for k in range(STEPS + 1):
+        sent = STEP0_S + k * STEP_S + 0.02 * (k % 3)
+        records.append((clock(sent) + 0.01, f"NVAL, {{us}}, {int(sent * 1000)}, DISOMPSTEP, {k}, 251, 1"))
+    for t, text in ((50.0, "UAV 1 detected target 3"), (55.0, "UAV 2 detected target 3"), (60.0, "UAV 2 destroyed target 3")):
+        records.append((clock(t) + 0.01, f"MSG, {{us}}, SRC=251/1:{text}"))
+    mission = np.linspace(0.0, 260.0, 200_000)   # its clock's 25 Hz, as mission times
+    for tv in np.arange(clock(0.0), clock(260.0), 0.04):
+        tm = float(np.interp(tv, [clock(t) for t in mission[[0, -1]]], mission[[0, -1]]))
+        lat, lon = frame.to_global(*_pose(uav, tm))
+        records.append((tv, f"POS, {{us}}, {lat:.9f}, {lon:.9f}, 684.0, 100.0, 100.0"))
+    records.sort(key=lambda r: r[0])
+    path.write_text("\n".join(lines + [text.format(us=int(round(t * 1e6))) for t, text in records]) + "\n")
+
+
+def test_dataflash_logs_with_the_worlds_step_marks_are_measured_on_the_missions_steps(tmp_path):
+    """Two logs on clocks that agree with neither each other nor the mission (one 40 s ahead,
+    one started 13 s in and running at 0.95): the marks put both on the mission's steps, so the
+    separation, coverage and events are the mission's."""
+    from disomp_mav.scenario import load_scenario
+    from disomp_mav.world.metrics import StepRow, coverage_of
+
+    sc = load_scenario("paper")
+    clocks = {1: lambda t: t + 40.0, 2: lambda t: 13.0 + 0.95 * t}
+    paths = []
+    for uav, clock in clocks.items():
+        paths.append(tmp_path / f"uav{uav}.log")
+        _marked_log(paths[-1], uav, clock, sc)
+    r = analyze_logs(paths, scenario=sc, scenario_as="paper")
+    m = r["mission"]
+    assert m["source"] == "step marks" and m["clock"]["steps"] == STEPS
+    assert m["clock"]["step_s"] == pytest.approx(STEP_S, abs=0.002)
+    assert m["clock"]["step0_s"] == pytest.approx(STEP0_S, abs=0.02)
+    closest = V * math.sqrt(2 * 5.0 ** 2)   # at t = 105 s, each 125 m from the crossing
+    assert m["min_separation_horizontal_m"] == pytest.approx(closest, abs=0.5)
+    assert m["min_separation_m"] == pytest.approx(closest, abs=0.5)
+    rows = [StepRow(k, k * STEP_S, u, *_pose(u, STEP0_S + k * STEP_S), 0.0 if u == 1 else 90.0)
+            for u in (1, 2) for k in range(STEPS + 1)]
+    assert m["coverage"] == pytest.approx(coverage_of(sc, rows, STEPS)[0], abs=1e-4)
+    assert m["max_turn_deg"] == pytest.approx(0.0, abs=0.5)
+    assert [(e["step"], e["uav"], e["target"], e["kind"]) for e in m["events"]] == [
+        (math.ceil((50.0 - STEP0_S) / STEP_S), 1, 3, "detected"), (math.ceil((60.0 - STEP0_S) / STEP_S), 2, 3, "destroyed")]
+    assert m["targets_detected"] == 1 and m["targets_destroyed"] == 1
+    assert {u["time_base"] for u in r["uavs"].values()} == {"mission time (the world's step marks)"}
+
+
+def test_step_marks_without_a_scenario_say_what_to_give(tmp_path):
+    from disomp_mav.scenario import load_scenario
+
+    path = tmp_path / "uav1.log"
+    _marked_log(path, 1, lambda t: t + 40.0, load_scenario("paper"))
+    m = analyze_logs([path])["mission"]
+    assert m["source"] is None and any("give --scenario" in n for n in m["notes"])
+
+
+@pytest.mark.parametrize("lines, words", [
+    (["NVAL, 9000000, 7000, DISOMPSTEP, 0, 251, 1", "NVAL, 10000000, 4294967295, DISOMPSTEP, 2, 251, 1"],
+     "not a mission clock: the mission is not measured"),
+    (["NVAL, 1000000, 7000, DISOMPSTEP, nan, 251, 1", "NVAL, 9000000, 15000, DISOMPSTEP, 1e30, 251, 1"],
+     "the logs hold no DISOMP_MISSION"),   # no mark at all: measured over the scenario alone
+    (["NVAL, 1000000, 7000, DISOMPSTEP, 0, 251, 1", "NVAL, 9000000, 15000, DISOMPSTEP, 1, 251, 1",
+      "MSG, 5000000, SRC=251/1:UAV 99999999999 detected target 3", "MSG, 5000000, SRC=251/1:UAV 1 destroyed target 9999999"],
+     "put on mission time by the world's step marks"),   # words of no UAV and no target: not taken
+])
+def test_hostile_step_marks_give_a_report_that_says_so(tmp_path, lines, words):
+    from disomp_mav.geodesy import LocalFrame
+    from disomp_mav.scenario import load_scenario
+
+    sc = load_scenario("paper")
+    lat, lon = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg).to_global(5000.0, 5000.0)
+    head = ["FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+            "FMT, 65, 0, POS, QLLfff, TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt",
+            "FMT, 66, 0, NVAL, QINfBB, TimeUS,TimeBootMS,Name,Value,SSys,SCom", "FMT, 67, 0, MSG, QZ, TimeUS,Message"]
+    body = lines + [f"POS, {us}, {lat + us * 1e-13:.9f}, {lon:.9f}, 684.0, 100.0, 100.0" for us in range(0, 20_000_000, 40_000)]
+    path = tmp_path / "hostile.log"
+    path.write_text("\n".join(head + sorted(body, key=lambda ln: int(ln.split(",")[1]))) + "\n")
+    m = analyze_logs([path], scenario=sc, scenario_as="paper")["mission"]
+    assert any(words in n for n in m["notes"]), m["notes"]
+    assert not m.get("events")
