@@ -91,23 +91,30 @@ def _settings(data, where: str) -> LinkSettings:
         raise ConfigError(f"{where}.{exc}") from None
 
 
-_ENDPOINT_KEYS = {"name", "url", "kind", "owner", "settings", "send_only", "allow_msgids_out", "addressed_only"}
+_ENDPOINT_KEYS = {"name", "url", "kind", "owner", "settings", "send_only", "allow_msgids_out", "addressed_only",
+                  "also_msgids_out"}
 
 
 def _out_filter(e: dict, where: str) -> OutFilter | None:
-    """An endpoint's outbound filter: ``send_only``, ``allow_msgids_out``, ``addressed_only``."""
+    """An endpoint's outbound filter: ``send_only``, ``allow_msgids_out``, ``addressed_only``
+    (and the broadcast ids it takes as well, ``also_msgids_out``)."""
     for key in ("send_only", "addressed_only"):
         if not isinstance(e.get(key, False), bool):
             raise ConfigError(f"{where}.{key}: expected true or false, got {show(e[key])}")
-    ids = e.get("allow_msgids_out")
-    if ids is not None and not (isinstance(ids, list) and all(isinstance(i, int) and not isinstance(i, bool)
-                                                               and 0 <= i < 1 << 24 for i in ids)):
-        raise ConfigError(f"{where}.allow_msgids_out: expected a list of message ids, got {show(ids)}")
+    lists = {}
+    for key in ("allow_msgids_out", "also_msgids_out"):
+        ids = lists[key] = e.get(key)
+        if ids is not None and not (isinstance(ids, list) and all(isinstance(i, int) and not isinstance(i, bool)
+                                                                   and 0 <= i < 1 << 24 for i in ids)):
+            raise ConfigError(f"{where}.{key}: expected a list of message ids, got {show(ids)}")
+    ids, also = lists["allow_msgids_out"], lists["also_msgids_out"]
+    if also is not None and not e.get("addressed_only"):
+        raise ConfigError(f"{where}.also_msgids_out: only with addressed_only = true")
     if e.get("send_only"):
         return SEND_ONLY
     if ids is None and not e.get("addressed_only"):
         return None
-    return OutFilter(None if ids is None else frozenset(ids), bool(e.get("addressed_only")))
+    return OutFilter(None if ids is None else frozenset(ids), bool(e.get("addressed_only")), frozenset(also or ()))
 
 
 def check_endpoints(eps: list[Endpoint], where: str = "endpoint") -> None:

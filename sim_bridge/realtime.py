@@ -45,7 +45,7 @@ from disomp_mav.world.telemetry import TelemetryRecorder
 from .children import die_with_parent
 from .firmware import FIRMWARE_LOST_EXIT, PREROLL_S
 from .router import SEND_ONLY
-from .sitl import PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
+from .sitl import FIRMWARE_IN, PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
 
 __all__ = ["run_realtime", "SitlProcessError"]
 
@@ -90,7 +90,7 @@ def _router_toml(plan: SitlPlan, out: Path, gcs: str) -> str:
     eps = [("world", "udpin:127.0.0.1:0", None, WORLD_IN), ("monitor", "udpin:127.0.0.1:0", None, None),
            ("gcs", gcs, None, None)]
     for u in plan.uavs:
-        eps += [(f"vehicle{u.uav}", "udpin:127.0.0.1:0", u.uav, VEHICLE_IN),
+        eps += [(f"vehicle{u.uav}", "udpin:127.0.0.1:0", u.uav, FIRMWARE_IN if plan.autopilot == "arduplane" else VEHICLE_IN),
                 (f"planner{u.uav}", "udpin:127.0.0.1:0", u.uav, PLANNER_IN),
                 (f"camera{u.uav}", "udpin:127.0.0.1:0", u.uav, SEND_ONLY)]
     for name, url, owner, out in eps:
@@ -104,6 +104,8 @@ def _router_toml(plan: SitlPlan, out: Path, gcs: str) -> str:
                 lines.append(f"allow_msgids_out = [{', '.join(str(i) for i in sorted(out.msgids))}]")
             if out.addressed_only:
                 lines.append("addressed_only = true")
+            if out.also:
+                lines.append(f"also_msgids_out = [{', '.join(str(i) for i in sorted(out.also))}]")
     return "\n".join(lines) + "\n"
 
 

@@ -77,15 +77,17 @@ ADDRESSED_IDS = frozenset(i for i, info in MESSAGE_INFO.items() if info.target_s
 @dataclass(frozen=True)
 class OutFilter:
     """What a link takes: only these message ids (None: any), and with ``addressed_only``
-    only addressed messages (commands, missions, parameters), not broadcast telemetry."""
+    only addressed messages (commands, missions, parameters), not broadcast telemetry, but
+    for the broadcast ids in ``also``."""
 
     msgids: frozenset[int] | None = None
     addressed_only: bool = False
+    also: frozenset[int] = frozenset()
 
     def accepts(self, msgid: int) -> bool:
         if self.msgids is not None and msgid not in self.msgids:
             return False
-        return not self.addressed_only or msgid in ADDRESSED_IDS
+        return not self.addressed_only or msgid in ADDRESSED_IDS or msgid in self.also
 
 
 SEND_ONLY = OutFilter(frozenset())  # a sensor's link: nothing is routed to it

@@ -78,6 +78,8 @@ VEHICLE_LOOP_TICKS = round(1.0 / (CONTROL_HZ * TICK_S))  # ticks per control ste
 PLANNER_IN = OutFilter(frozenset({0, 2, 33, 47, 77, 53100, 53101, 53102, 53103}))
 WORLD_IN = OutFilter(frozenset({33, 53101}))
 VEHICLE_IN = OutFilter(addressed_only=True)
+# a firmware logs what it receives: the world's step marks and words go in its DataFlash log too
+FIRMWARE_IN = OutFilter(addressed_only=True, also=frozenset({251, 253}))  # NAMED_VALUE_FLOAT, STATUSTEXT
 AUTOPILOTS = ("ours", "arduplane")
 BACKOFF = True         # start each vehicle behind its start point, so it is there at its first step
 
@@ -510,7 +512,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                     fw.bring_up(now)
                     if fw.bringup.ready:
                         fw.attached = True
-                        hub.add_link(f"vehicle{i}", fw.link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=VEHICLE_IN)
+                        hub.add_link(f"vehicle{i}", fw.link, "onboard", i, tlog=mh.tlog(f"vehicle{i}"), out=FIRMWARE_IN)
                         notes.append((now, f"UAV {i}: ArduPlane armed, in LOITER, flying our {plan.airframe}"))
             if now >= 0.0 and exchange:
                 hub.deliver(now)

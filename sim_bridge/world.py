@@ -23,7 +23,8 @@ radius, scenario name and :func:`~disomp_mav.scenario.mission_fingerprint`), so 
 the run can be read back on the mission's own steps.
 
 The autopilots' own logs get the mission too: at the start of each step the world sends
-NAMED_VALUE_FLOAT ``DISOMPSTEP`` (the step; ``time_boot_ms`` the mission time), and it says
+NAMED_VALUE_FLOAT ``DISOMPSTEP`` (the step; ``time_boot_ms`` the mission time) and
+``DISOMPLAST`` (the mission's last step, when it has one), and it says
 each UAV's first sight of each target and each destruction in a STATUSTEXT ("UAV 2 detected
 target 5", "UAV 1 destroyed target 3"). ArduPilot logs what it receives of both (NVAL and MSG
 ``SRC=251/1:...``), so that ``disomp analyze`` of the DataFlash logs alone puts them on the
@@ -41,7 +42,7 @@ from disomp_mav import dialect
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.mavlink.core import Outgoing
 from disomp_mav.mavlink.framing import Framer, pack
-from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, PLANNER_COMPID, STEP_MARK, WORLD_SYSID
+from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, CAMERA_COMPID, LAST_STEP_MARK, PLANNER_COMPID, STEP_MARK, WORLD_SYSID
 from disomp_mav.physical import MissionClock
 from disomp_mav.scenario import Scenario, mission_fingerprint
 from disomp_mav.world.truth import TargetTruth, sensed_threats
@@ -249,6 +250,9 @@ class World:
             m = self._enc(WORLD_SYSID, AUTOPILOT_COMPID)
             self._out.append(Outgoing(WORLD_LINK, pack(m.named_value_float_encode(
                 self._boot_ms(now_s), STEP_MARK.encode(), float(step)), m)))
+            if self.steps is not None:
+                self._out.append(Outgoing(WORLD_LINK, pack(m.named_value_float_encode(
+                    self._boot_ms(now_s), LAST_STEP_MARK.encode(), float(self.steps)), m)))
         sense, adsb = now_s >= self._next_sensor, now_s >= self._next_adsb
         strikes = bool(self._claims) and self._may_strike(now_s)
         if strikes or sense or adsb:  # the truth is only worked out when something needs it

@@ -39,7 +39,9 @@ def test_the_arduplane_fixture_reads_as_its_readme_says(fixture_report):
     assert u["flight_time_s"] == pytest.approx(330.0, abs=5.0) and u["ranges_over"] == "the air (flights)"
     assert u["in_air_time_s"] is None  # ArduPlane sends no EXTENDED_SYS_STATE
     assert u["clock_s"] == pytest.approx([1.8, 354.6], abs=0.1)
-    assert fixture_report["logs"][0]["sources"]["1:1"]["span_s"] == pytest.approx(35.5, abs=0.5)
+    # its frames span 35.5 s of the host, which the report gives in the vehicle's seconds
+    src = fixture_report["logs"][0]["sources"]["1:1"]
+    assert src["span_s"] == pytest.approx(354.6 - 1.8, abs=1.0) and src["clock_rate"] == pytest.approx(352.8 / 35.5, rel=0.01)
     assert u["alt_rel_m"][1] == pytest.approx(122.1, abs=0.1) and u["max_bank_deg"] == pytest.approx(60.6, abs=0.1)
     # armed at 23.1 s: the next heartbeat (1 Hz) says so
     assert u["armed_time_s"] == pytest.approx(354.6 - 23.1, abs=1.0)
@@ -96,8 +98,11 @@ def test_a_source_silent_for_five_seconds_shows_its_gap_where_it_was(tmp_path):
     # rest is the source's rate's estimate, to the nearest count the sequence number allows
     assert src["1:1"]["gaps"] == 1 and src["1:1"]["lost"] % 256 == len(cut) % 256
     assert src["1:1"]["lost"] == pytest.approx(len(cut), abs=256) and src["1:1"]["lost_estimated"] == src["1:1"]["lost"] - len(cut) % 256
-    assert src["1:1"]["longest_gap_s"] == pytest.approx((after - before) / 1e6, abs=1e-3)
-    assert src["1:1"]["longest_gap_from_s"] == pytest.approx((before - t0) / 1e6, abs=1e-3)
+    # in the vehicle's seconds: the log was recorded at speed-up ~10
+    rate = src["1:1"]["clock_rate"]
+    assert rate == pytest.approx(352.8 / 35.5, rel=0.01)
+    assert src["1:1"]["longest_gap_s"] == pytest.approx((after - before) / 1e6 * rate, abs=1e-3)
+    assert src["1:1"]["longest_gap_from_s"] == pytest.approx((before - t0) / 1e6 * rate, abs=1e-3)
     assert src["255:190"]["gaps"] == 0  # the ground station went on talking
 
 

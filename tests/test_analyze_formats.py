@@ -362,9 +362,11 @@ def test_a_real_speed_up_10_tlog_of_two_aircraft_reads_in_flight_seconds():
         assert src["types"]["GLOBAL_POSITION_INT"]["rate_hz"] == pytest.approx(2.0, rel=0.05)  # 2 Hz of its clock
         assert src["gaps"] == 0 and src["longest_gap_s"] < 1.0  # a frame at least every second of flight
         assert src["span_s"] == pytest.approx(r["uavs"][key[0]]["log_span_s"], abs=2.0)
-    # the ground station heartbeats once a second of the host: every 10 s of flight, each a gap
+    # the ground station heartbeats to each once a second of the host: up to 10 s of flight
+    # without a frame from it, a gap
     gcs = sources["255:190"]
-    assert gcs["longest_gap_s"] == pytest.approx(10.0, rel=0.05) and gcs["gaps"] >= 0.8 * gcs["span_s"] / 10.0
+    assert gcs["longest_gap_s"] == pytest.approx(10.0, rel=0.05)
+    assert gcs["span_s"] / 10.0 - 2 <= gcs["gaps"] < gcs["messages"]
     for u in r["uavs"].values():
         assert [m["mode"] for m in u["modes"]] == ["INITIALISING", "MANUAL", "TAKEOFF", "AUTO", "RTL"]
         assert 120.0 < u["flight_time_s"] < 160.0   # the flight at speed-up 1 took 2:18

@@ -116,6 +116,25 @@ def test_its_tlog_is_the_firmware_flying_our_flight_model(flown):
     assert max(gaps) < 60.0  # its estimate sits on our flight model (under a second of flight apart)
 
 
+def test_its_dataflash_logs_alone_give_the_runs_summary(flown, capsys):
+    """In lockstep the firmware logs the world's step marks at the mission's own ticks: its two
+    DataFlash logs, with the run's scenario.toml found above them, give the summary to what
+    25 Hz POS records against 4 Hz GLOBAL_POSITION_INT allow."""
+    out = flown[0]
+    s = json.loads((out / "summary.json").read_text())
+    bins = sorted(out.glob("arduplane/uav*/logs/*.BIN"))
+    assert len(bins) == 2
+    assert cli(["analyze", *map(str, bins), "--out", str(out / "analysis"), "--no-plot"]) == 0
+    m = json.loads((out / "analysis" / "report.json").read_text())["mission"]
+    assert m["source"] == "step marks" and m["scenario_from"] == str(out / "scenario.toml")
+    assert (m["clock"]["step0_s"], m["clock"]["step_s"], m["clock"]["steps"]) == (s["sitl"]["t0_s"], s["sitl"]["step_s"], 40)
+    assert m["coverage"] == pytest.approx(s["coverage"], abs=1e-3)
+    assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=1.0)
+    assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=1.0)
+    assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=0.5)
+    assert (m["targets_destroyed"], m["targets_detected"]) == (s["targets_destroyed"], s["targets_detected"])
+
+
 def test_the_same_seed_flies_the_same_mission(flown):
     a, b = (_without_timing(json.loads((out / "summary.json").read_text())) for out in flown)
     for s in (a, b):
@@ -332,16 +351,34 @@ def test_arduplane_options_that_do_not_go_together_are_refused_in_one_line(argv,
     assert rc == 2 and words in err and "\n" not in err
 
 
-FLY_STEPS = 40  # at x10 on paper with disomp+ and seed 0: two targets found, one destroyed by step 38
+FLY_STEPS = 30
+# paper with a target at each UAV's start point, where its ArduPlane circles before the mission
+# (R_S is 600 m): found at once, whatever the realtime run's timing does to the planner's choices
+NEAR = """base = "paper"
+name = "paper-near"
+[[target]]
+id = 1
+x_m = 8000.0
+y_m = 12000.0
+value = 40.0
+[[target]]
+id = 2
+x_m = 8000.0
+y_m = 8000.0
+value = 40.0
+"""
 
 
 @pytest.fixture(scope="module")
 def fly_launched(arduplane_binary, tmp_path_factory):
-    """``disomp fly --launch-arduplane``: (its output folder, what it printed)."""
-    out = tmp_path_factory.mktemp("fly-launched") / "fly"
+    """``disomp fly --launch-arduplane`` on NEAR: (its output folder, what it printed)."""
+    work = tmp_path_factory.mktemp("fly-launched")
+    (work / "near.toml").write_text(NEAR)
+    out = work / "fly"
     done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "fly", "--launch-arduplane", "--arduplane",
-                           str(arduplane_binary), "--planner", "disomp+", "--steps", str(FLY_STEPS), "--speedup", "10",
-                           "--out", str(out), "--no-plot"], capture_output=True, text=True, timeout=300)
+                           str(arduplane_binary), "--scenario", str(work / "near.toml"), "--planner", "disomp+",
+                           "--steps", str(FLY_STEPS), "--speedup", "10", "--out", str(out), "--no-plot"],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     return out, done.stdout
 
@@ -392,7 +429,7 @@ def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
     assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=1.0)
     for key in ("targets_destroyed", "targets_detected", "attack_value"):
         assert m[key] == s[key], key
-    assert s["targets_detected"] >= 1, "the run found no target: nothing of the targets is checked"
+    assert s["targets_detected"] == 2
     said = [(e["step"], e["uav"], e["target"], e["kind"]) for e in m["events"]]
     assert said == [(e["step"], e["uav"], e["target"], e["kind"]) for e in s["events"]]
     for u in r["uavs"].values():

@@ -154,7 +154,7 @@ def router_data(draw):
         if k == 0 and eps:
             e = draw(st.sampled_from(eps))
             e[draw(st.sampled_from(["name", "url", "kind", "owner", "settings", "send_only", "addressed_only",
-                                    "allow_msgids_out"]))] = draw(st.one_of(
+                                    "allow_msgids_out", "also_msgids_out"]))] = draw(st.one_of(
                 HOSTILE, st.lists(st.integers(-1, 1 << 25), max_size=3),
                 st.sampled_from(["tcp:host:99999", "udpin:\x00:1", "udpin:a\nb:1", "../../x", "onboard", "e0"])))
         elif k == 1:

@@ -350,6 +350,29 @@ def test_outbound_filters_route_to_each_link_only_what_it_takes():
     assert camera not in got
 
 
+def test_an_autopilots_link_takes_the_broadcast_ids_it_logs_as_well(tmp_path):
+    """``also_msgids_out`` (with ``addressed_only``): a firmware takes the world's step marks
+    and words (NAMED_VALUE_FLOAT, STATUSTEXT), not the rest of the broadcast telemetry."""
+    from sim_bridge.drivers import ConfigError, load_config
+
+    conf = tmp_path / "r.toml"
+    conf.write_text("[[endpoint]]\nname = 'fw'\nurl = 'udpin:127.0.0.1:0'\naddressed_only = true\n"
+                    "also_msgids_out = [251, 253]\n")
+    (fw,) = load_config(conf).endpoints
+    r = Router()
+    world, vehicle = r.add_link("world"), r.add_link("fw", out=fw.out)
+    m = M.MAVLink(None, srcSystem=251, srcComponent=1)
+    mark = m.named_value_float_encode(7000, b"DISOMPSTEP", 0.0).pack(m)
+    words = m.statustext_encode(6, b"UAV 1 detected target 3").pack(m)
+    beat = m.heartbeat_encode(6, 8, 0, 0, 4).pack(m)
+    for f in (mark, words, beat):
+        r.receive(world, f, 0.0)
+    assert [raw for link, raw in r.poll(0.0) if link == vehicle] == [mark, words]
+    conf.write_text("[[endpoint]]\nname = 'fw'\nurl = 'udpin:127.0.0.1:0'\nalso_msgids_out = [251]\n")
+    with pytest.raises(ConfigError, match="also_msgids_out: only with addressed_only = true"):
+        load_config(conf)
+
+
 def test_a_link_added_or_removed_after_traffic_changes_where_broadcasts_go():
     r = Router()
     a, b = r.add_link("a"), r.add_link("b")

@@ -172,8 +172,8 @@ def test_the_world_takes_positions_and_claims_only_from_its_uavs():
 
 def test_each_step_start_and_each_first_sighting_is_said_for_the_autopilots_logs():
     """NAMED_VALUE_FLOAT DISOMPSTEP once per step, the first moment its start has passed, with
-    the mission time in time_boot_ms (never before mission time 0, never past the last step);
-    a STATUSTEXT on each UAV's first sight of each target."""
+    the mission time in time_boot_ms (never before mission time 0, never past the last step),
+    each with DISOMPLAST, the last step; a STATUSTEXT on each UAV's first sight of each target."""
     sc = _scenario(target=(Target(1, 10000.0, 10000.0, 30.0, 0.0),))
     w = World(sc, clock=MissionClock(8.0, t0_s=7.0), steps=3)
     w.receive(WORLD_LINK, _pos_frame(w, 1, 10000.0, 10000.0), 0.0)
@@ -188,7 +188,9 @@ def test_each_step_start_and_each_first_sighting_is_said_for_the_autopilots_logs
             elif m.get_type() == "STATUSTEXT":
                 words.append(m.text)
     assert [(link, sysid, name, value) for link, sysid, name, value, _ in marks] == [
-        (WORLD_LINK, WORLD_SYSID, "DISOMPSTEP", float(k)) for k in range(4)]
+        (WORLD_LINK, WORLD_SYSID, name, value) for k in range(4) for name, value in (("DISOMPSTEP", float(k)),
+                                                                                   ("DISOMPLAST", 3.0))]
+    marks = [m for m in marks if m[2] == "DISOMPSTEP"]
     for (_, _, _, value, ms) in marks:
         start_ms = 1000 * (7.0 + 8.0 * value)
         assert start_ms <= ms <= start_ms + 100 + 1   # the first poll at or after the step's start (0.1 s apart)

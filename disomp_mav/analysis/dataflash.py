@@ -14,7 +14,7 @@ is taken, by message:
   XKF4 / NKF4 of core 0: its filter-fault and timeout bits and its innovation test ratios;
 - its GPS clock (GPS ``GWk``/``GMS``): UTC of ``TimeUS`` 0, to put several logs on one clock;
 - the mission, where the project's world flew with it: NVAL ``DISOMPSTEP`` (each step's start
-  and its mission time, as received) and MSG ``SRC=251/1:UAV i detected|destroyed target j``.
+  and its mission time, as received), ``DISOMPLAST`` (its last step) and MSG ``SRC=251/1:UAV i detected|destroyed target j``.
 
 Only those types are decoded (the reader's index skips the others); every type is counted, as
 ``mavlogdump.py`` counts. A stretch of bytes that is no record, and a record cut short at the
@@ -30,7 +30,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..mavlink.ids import MAX_UAV_SYSID, STEP_MARK, WORLD_SYSID
+from ..mavlink.ids import LAST_STEP_MARK, MAX_UAV_SYSID, STEP_MARK, WORLD_SYSID
 from .formats import LogFormatError, quiet
 
 __all__ = ["DataflashScan", "read_dataflash", "ERR_SUBSYSTEMS", "EVENTS", "GPS_EPOCH_UTC_S"]
@@ -320,9 +320,12 @@ def _read(r, u, scan: DataflashScan, modes: dict) -> None:
                 u.reached.append({"t_s": t, "seq": int(hit.group(1))})
         elif kind == "NVAL":
             name, ms, value = getattr(m, "Name", None), getattr(m, "TimeBootMS", None), _num(getattr(m, "Value", None))
-            if (name == STEP_MARK and getattr(m, "SSys", None) == WORLD_SYSID and isinstance(ms, int) and t is not None
-                    and value is not None and 0 <= value <= 1e7 and value == int(value)):
-                u.step_marks.append((t, ms / 1000.0, int(value)))
+            if (name in (STEP_MARK, LAST_STEP_MARK) and getattr(m, "SSys", None) == WORLD_SYSID and isinstance(ms, int)
+                    and t is not None and value is not None and 0 <= value <= 1e7 and value == int(value)):
+                if name == STEP_MARK:
+                    u.step_marks.append((t, ms / 1000.0, int(value)))
+                else:
+                    u.last_step = max(u.last_step or 0, int(value))
         elif kind in ("XKF4", "NKF4"):
             if getattr(m, "C", 0) not in (0, None) or (ekf.source not in (None, kind)):
                 continue

@@ -93,10 +93,13 @@ class SourceStats:
         self.last_us = stamp_us
 
     def silences(self, rate: float = 1.0, over_us: int = GAP_US) -> int:
-        """Silences longer than ``over_us`` of a clock that runs ``rate`` times the log's."""
+        """Silences longer than ``over_us`` of a clock that runs ``rate`` times the log's, and
+        longer than twice the source's usual (median) interval: a ground station that
+        heartbeats once a second of the host, in a log at speed-up 10, is not silent between."""
         if len(self.stamps) < 2:
             return 0
-        return int((np.diff(np.frombuffer(self.stamps, dtype=np.int64)) * rate > over_us).sum())
+        dt = np.diff(np.frombuffer(self.stamps, dtype=np.int64)) * rate
+        return int((dt > max(over_us, 2.0 * float(np.median(dt)))).sum())
 
     def settle(self) -> None:
         """Fill in the losses across silences from the source's rate (see the class docstring)."""

@@ -336,6 +336,9 @@ def _from_marks(sc: Scenario, uavs):
     time by its own marks, then measured as the run's summary is."""
     marked = [u for u in uavs if u.step_marks]
     clock, steps, late = _marks_clock(marked, sc)
+    said = [u.last_step for u in marked if u.last_step is not None and u.last_step <= MAX_STEPS]
+    if said:
+        steps = max(steps, max(said))  # the last step's mark may come after a log ends (the run stops at that moment)
     spans = uav_spans(sc, steps)
     if steps * max(1, len(spans)) > MAX_ROWS:
         raise AnalysisError(f"the logs' mission has {steps:,} steps for {len(spans)} UAVs, more than the analysis takes "

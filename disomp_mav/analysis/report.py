@@ -74,6 +74,7 @@ class UavLog:
     reached: list[dict] = field(default_factory=list)
     step_marks: list[tuple[float, float, int]] = field(default_factory=list)  # (t_s, mission s, step): the world's DISOMPSTEP
     world_events: list[tuple[float, str, int, int]] = field(default_factory=list)  # (t_s, kind, uav, target) it was told
+    last_step: int | None = None              # the mission's last step, as the world's DISOMPLAST says
     on_mission_clock: bool = False            # its fixes' stamps are mission time (from its step marks)
     _mode: str | None = None
     _pending: list = field(default_factory=list)             # mode changes before the first clock reading
@@ -509,7 +510,7 @@ def _sources_report(scan: LogScan, rates: dict[int, float] | None = None) -> dic
             "messages": st.messages, "lost": st.lost, "lost_estimated": st.lost_estimated,
             "loss": round(st.lost / (st.messages + st.lost), 6) if st.messages + st.lost else 0.0,
             "span_s": round(span, 3),
-            "gaps": st.silences(rate),   # silences over logs.GAP_US of its clock
+            "gaps": st.silences(rate),   # silences over logs.GAP_US of its clock and twice its usual interval
             "longest_gap_s": round(st.longest_gap_us / 1e6 * rate, 3),
             "longest_gap_from_s": (None if st.longest_gap_from_us is None
                                    else round((st.longest_gap_from_us - t0) / 1e6 * rate, 3)),

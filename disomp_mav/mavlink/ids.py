@@ -17,6 +17,7 @@ __all__ = [
     "MAX_UAV_SYSID",
     "VIRTUAL_EPOCH_US",
     "STEP_MARK",
+    "LAST_STEP_MARK",
 ]
 
 AUTOPILOT_COMPID = 1      # MAV_COMP_ID_AUTOPILOT1
@@ -30,5 +31,6 @@ MAX_UAV_SYSID = 250
 # the world's NAMED_VALUE_FLOAT at the start of each step (the step; time_boot_ms the mission
 # time), which autopilot logs keep (ArduPilot's NVAL) to put themselves on the mission's steps
 STEP_MARK = "DISOMPSTEP"
+LAST_STEP_MARK = "DISOMPLAST"  # beside each: the mission's last step (a log may end before its mark)
 
 VIRTUAL_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z: where virtual time 0 falls
