@@ -32,6 +32,13 @@ flies on through the step's end instead of starting to circle it as ArduPlane do
 gets near a GUIDED point; the next decision replaces it before it gets there. It goes as
 COMMAND_INT DO_REPOSITION (ArduPlane takes it only so), with the change-mode flag only while
 taking control; a vehicle that answers UNSUPPORTED gets MISSION_ITEM_INT with current = 2.
+PX4 (its HEARTBEAT says MAV_AUTOPILOT_PX4) has no GUIDED: its guided point is Hold's
+(AUTO.LOITER) centre, moved by DO_REPOSITION, which PX4 1.15 takes only with the change-mode
+flag (without it the command is refused as UNSUPPORTED, yet its navigator moves the point
+anyway) and whose altitude it reads as above mean sea level whatever the frame says; so to
+PX4 every step goes with the flag, in MAV_FRAME_GLOBAL, at the home's altitude (its
+GLOBAL_POSITION_INT's ``alt - relative_alt``) plus the mission's. It too circles a Hold point
+it reaches, which the carried point keeps it from.
 
 Control, as a table (:data:`TRANSITIONS`): the agent waits for its vehicle to be heard,
 armed and placed; asks for the telemetry rates it needs, GUIDED and the mission airspeed;
@@ -233,6 +240,7 @@ class AgentLink:
         self._goal: tuple[float, float] | None = None    # local metres of the guided point
         self._last_wp: tuple[float, float] | None = None
         self._alt_m = m.cruise_alt_m
+        self._home_amsl_m: float | None = None           # its home's altitude above mean sea level
         self._finished_sent = False
 
     # ------------------------------------------------------------------ helpers
@@ -352,13 +360,15 @@ class AgentLink:
                 self._intents.append(StepIntent(src, msg.step, lx, ly, 90.0 - msg.course_deg))
 
     def _on_position(self, fr, now_s: float) -> None:
-        boot_ms, lat, lon, _, _, vx, vy, _, _ = _GPI.unpack(fr.payload.ljust(_GPI.size, b"\0"))
+        boot_ms, lat, lon, alt_mm, rel_mm, vx, vy, _, _ = _GPI.unpack(fr.payload.ljust(_GPI.size, b"\0"))
         if lat == 0 and lon == 0:
             return  # no fix yet: not a place
         if not _real_place(lat, lon):
             self.stats.refused += 1
             return
         if fr.sysid == self.sysid:
+            if abs(alt_mm - rel_mm) < 20_000_000:  # within 20 km of sea level: a home's altitude
+                self._home_amsl_m = (alt_mm - rel_mm) / 1000.0
             x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
             vn, ve = vx / 100.0, vy / 100.0
             speed = math.hypot(vn, ve)
@@ -416,7 +426,16 @@ class AgentLink:
         lat, lon = self.frame.to_global(*goal_xy)
         x, y = int(round(lat * 1e7)), int(round(lon * 1e7))
         D = self.D
-        if self.guided_mode == "mission_item":
+        if self._autopilot == _PX4 and self.guided_mode != "mission_item":
+            if self._home_amsl_m is None:  # its altitude is above sea level: without the home's, no point
+                self._note(now_s, "no home altitude from GLOBAL_POSITION_INT yet: guided point not sent")
+                return
+            raw = self._send(self.mav.command_int_encode(self.sysid, AUTOPILOT_COMPID, D.MAV_FRAME_GLOBAL,
+                                                         D.MAV_CMD_DO_REPOSITION, 0, 0, -1.0,
+                                                         float(D.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), 0.0, math.nan,
+                                                         x, y, (self._home_amsl_m or 0.0) + self._alt_m))
+            self._pending[(D.MAV_CMD_DO_REPOSITION, -1.0)] = _Pending(raw, now_s)
+        elif self.guided_mode == "mission_item":
             raw = self._send(self.mav.mission_item_int_encode(self.sysid, AUTOPILOT_COMPID, 0, D.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                                               D.MAV_CMD_NAV_WAYPOINT, 2, 0, 0, 0, 0, 0, x, y, self._alt_m))
             self._pending[(-1, 0.0)] = _Pending(raw, now_s)
@@ -435,8 +454,10 @@ class AgentLink:
         interval_us = 1e6 / self.cfg.position_rate_hz
         self._command(now_s, D.MAV_CMD_SET_MESSAGE_INTERVAL, D.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, interval_us)
         self._command(now_s, D.MAV_CMD_SET_MESSAGE_INTERVAL, D.MAVLINK_MSG_ID_SYSTEM_TIME, 1e6)
-        guided = _GUIDED_MODE.get(self._autopilot, _GUIDED_MODE[_ARDUPILOT])
-        self._command(now_s, D.MAV_CMD_DO_SET_MODE, _MODE_FLAG_CUSTOM, float(guided))
+        if self._autopilot == _PX4:  # PX4's custom mode is two numbers: AUTO (4), its sub-mode LOITER (3)
+            self._command(now_s, D.MAV_CMD_DO_SET_MODE, _MODE_FLAG_CUSTOM, 4.0, 3.0)
+        else:
+            self._command(now_s, D.MAV_CMD_DO_SET_MODE, _MODE_FLAG_CUSTOM, float(_GUIDED_MODE[_ARDUPILOT]))
         own = self._own
         h = math.radians(own.heading_deg)
         ahead = self._clip(own.x_m, own.y_m, h, self.carry_m + self.sc.uav_model.step_m)
@@ -619,7 +640,7 @@ class AgentLink:
             self._note(now_s, "mission over: RTL")
         elif self.cfg.at_end == "loiter" and self._last_wp is not None:
             self._go(self._last_wp, now_s)
-            self._note(now_s, "mission over: circling the last step's end in GUIDED")
+            self._note(now_s, "mission over: circling the last step's end in " + ("Hold" if self._autopilot == _PX4 else "GUIDED"))
 
     @property
     def done(self) -> bool:

@@ -30,10 +30,10 @@ class FakeAutopilot:
     def enc(self, sysid, compid=1):
         return self.mav.setdefault((sysid, compid), D.MAVLink(None, srcSystem=sysid, srcComponent=compid))
 
-    def heartbeat(self, mode, armed=True, sysid=None):
+    def heartbeat(self, mode, armed=True, sysid=None, autopilot=D.MAV_AUTOPILOT_ARDUPILOTMEGA):
         m = self.enc(sysid or self.sysid)
         base = D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (D.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        return m.heartbeat_encode(D.MAV_TYPE_FIXED_WING, D.MAV_AUTOPILOT_ARDUPILOTMEGA, base, mode, D.MAV_STATE_ACTIVE).pack(m)
+        return m.heartbeat_encode(D.MAV_TYPE_FIXED_WING, autopilot, base, mode, D.MAV_STATE_ACTIVE).pack(m)
 
     def position(self, x, y, heading_deg, speed, boot_ms=0, sysid=None):
         m = self.enc(sysid or self.sysid)
@@ -143,6 +143,39 @@ def test_a_pilot_takes_over_and_gives_back():
     assert link.state is ControlState.FLYING
     out = _decode(link.poll(clock.time_of(2) - 4.0))
     assert [m.param2 for m in out if m.get_type() == "COMMAND_INT"] == [0.0] and link.decisions[-1]["step"] == 2
+
+
+def _px4_mode(main, sub=0):
+    return (main << 16) | (sub << 24)
+
+
+PX4_HOLD, PX4_MISSION = _px4_mode(4, 3), _px4_mode(4, 4)
+
+
+def test_px4_is_flown_in_hold_by_repositions_with_the_change_mode_flag_above_sea_level():
+    """PX4 (its HEARTBEAT says so): Hold asked for as AUTO (4) / LOITER (3); every step a
+    DO_REPOSITION with the change-mode flag, in MAV_FRAME_GLOBAL, at the home's altitude above
+    sea level (GLOBAL_POSITION_INT alt - relative_alt: 684 - 100 m) plus the mission's; a pilot's
+    Mission mode is left alone until Hold is back."""
+    sc, clock, link, ap = _setup()
+    _feed(link, [ap.heartbeat(PX4_HOLD, autopilot=D.MAV_AUTOPILOT_PX4), ap.position(8000, 12000, 0.0, 25.0)], 0.0)
+    out = _decode(link.poll(0.0))
+    (mode,) = [m for m in out if m.get_type() == "COMMAND_LONG" and m.command == D.MAV_CMD_DO_SET_MODE]
+    assert (mode.param1, mode.param2, mode.param3) == (1.0, 4.0, 3.0)
+    (rep,) = [m for m in out if m.get_type() == "COMMAND_INT"]
+    assert (rep.command, rep.param2, rep.frame) == (D.MAV_CMD_DO_REPOSITION, 1.0, D.MAV_FRAME_GLOBAL)
+    assert rep.z == pytest.approx(584.0 + sc.uav_model.cruise_alt_m) and math.isnan(rep.param4)
+    _feed(link, [ap.ack(D.MAV_CMD_DO_REPOSITION, D.MAV_RESULT_ACCEPTED), ap.heartbeat(PX4_HOLD, autopilot=D.MAV_AUTOPILOT_PX4)], 0.5)
+    link.poll(0.5)
+    assert link.state is ControlState.FLYING
+    out = _decode(link.poll(clock.time_of(0) - 4.0))
+    (rep,) = [m for m in out if m.get_type() == "COMMAND_INT"]
+    assert (rep.param2, rep.frame) == (1.0, D.MAV_FRAME_GLOBAL) and link.decisions[-1]["step"] == 0
+    _feed(link, [ap.heartbeat(PX4_MISSION, autopilot=D.MAV_AUTOPILOT_PX4)], clock.time_of(0))
+    link.poll(clock.time_of(0))
+    assert link.state is ControlState.PAUSED
+    out = _decode(link.poll(clock.time_of(1) - 4.0))
+    assert not any(m.get_type() == "COMMAND_INT" for m in out)
 
 
 def test_unsupported_reposition_falls_back_to_mission_item_current_2():
