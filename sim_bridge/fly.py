@@ -28,13 +28,16 @@ __all__ = ["run_fly", "VehicleCheck", "SILENT_WALL_S"]
 
 SILENT_WALL_S = 10.0   # wall seconds without a heartbeat from an autopilot before it is said, and again
 ROLL_PARAM = "ROLL_LIMIT_DEG"
+PX4_ROLL_PARAM = "FW_R_LIM"       # PX4's roll limit; its range is 35..65 deg
+_PX4 = 12                         # MAV_AUTOPILOT_PX4
 
 
 class VehicleCheck:
     """A ground core of ``disomp fly`` (sysid ``MONITOR_SYSID``): which autopilots heartbeat,
-    and each one's ``ROLL_LIMIT_DEG``, asked with PARAM_REQUEST_READ once it is heard (again
-    each second until it answers). :attr:`warnings` gets one line for a vehicle allowed to
-    bank more than ``roll_limit_deg``, the bank the scenario's turn limit needs."""
+    and each one's roll limit (ArduPilot's ``ROLL_LIMIT_DEG``, PX4's ``FW_R_LIM``, by the
+    autopilot its HEARTBEAT names), asked with PARAM_REQUEST_READ once it is heard (again each
+    second until it answers). :attr:`warnings` gets one line for a vehicle allowed to bank more
+    than ``roll_limit_deg``, the bank the scenario's turn limit needs."""
 
     def __init__(self, uavs, roll_limit_deg: float, airspeed_mps: float):
         from disomp_mav import dialect
@@ -47,7 +50,8 @@ class VehicleCheck:
         self.roll_limit_deg = roll_limit_deg
         self.airspeed_mps = airspeed_mps
         self.heard_s: dict[int, float] = {}           # sysid -> when its last HEARTBEAT came (driver's clock)
-        self.roll_limits: dict[int, float] = {}       # sysid -> its ROLL_LIMIT_DEG
+        self.roll_limits: dict[int, float] = {}       # sysid -> its roll limit
+        self.autopilots: dict[int, int] = {}          # sysid -> MAV_AUTOPILOT of its HEARTBEAT
         self.warnings: list[str] = []
         self._asked: dict[int, float] = {}
 
@@ -57,22 +61,33 @@ class VehicleCheck:
                 continue
             if fr.msgid == 0:
                 self.heard_s[fr.sysid] = now_s
+                if len(fr.payload) >= 6:
+                    self.autopilots[fr.sysid] = fr.payload[5]
             elif fr.msgid == 22 and fr.sysid not in self.roll_limits:  # PARAM_VALUE
                 try:
                     msg = self._rx.decode(bytearray(fr.raw))
                 except self.D.MAVError:
                     continue
                 name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else ""
-                if name == ROLL_PARAM and math.isfinite(msg.param_value):
+                if name == self.roll_param(fr.sysid) and math.isfinite(msg.param_value):
                     self._got(fr.sysid, float(msg.param_value))
+
+    def roll_param(self, sysid: int) -> str:
+        return PX4_ROLL_PARAM if self.autopilots.get(sysid) == _PX4 else ROLL_PARAM
 
     def _got(self, sysid: int, value: float) -> None:
         self.roll_limits[sysid] = value
-        if value > self.roll_limit_deg + 0.05:
-            self.warnings.append(
-                f"UAV {sysid}: {ROLL_PARAM} is {value:g}: it lets the aircraft bank more than the "
-                f"{self.roll_limit_deg:.1f} deg that the scenario's turn limit allows at {self.airspeed_mps:g} m/s "
-                f"(set {ROLL_PARAM} {self.roll_limit_deg:.1f})")
+        if value <= self.roll_limit_deg + 0.05:
+            return
+        name = self.roll_param(sysid)
+        said = (f"UAV {sysid}: {name} is {value:g}: it lets the aircraft bank more than the "
+                f"{self.roll_limit_deg:.1f} deg that the scenario's turn limit allows at {self.airspeed_mps:g} m/s")
+        if name == PX4_ROLL_PARAM:  # PX4 takes no roll limit under 35 deg
+            said += ("; PX4 takes no FW_R_LIM under 35, so the turn per step holds only as it follows the planner's "
+                     "steps (the run's max_turn_deg, from its telemetry, says whether it did)")
+        else:
+            said += f" (set {name} {self.roll_limit_deg:.1f})"
+        self.warnings.append(said)
 
     def poll(self, now_s: float) -> list[Outgoing]:
         out = []
@@ -80,7 +95,7 @@ class VehicleCheck:
             if sysid in self.roll_limits or now_s < self._asked.get(sysid, -math.inf) + 1.0:
                 continue
             self._asked[sysid] = now_s
-            msg = self.mav.param_request_read_encode(sysid, AUTOPILOT_COMPID, ROLL_PARAM.encode(), -1)
+            msg = self.mav.param_request_read_encode(sysid, AUTOPILOT_COMPID, self.roll_param(sysid).encode(), -1)
             out.append(Outgoing("mavlink", pack(msg, self.mav)))
         return out
 
@@ -158,7 +173,8 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
     extra = {"mode": "fly", "speedup": speedup,
              "roll_limit_deg": {str(i): (None if check.roll_limits.get(i) is None else round(check.roll_limits[i], 3))
-                                for i in sorted(connects)}}
+                                for i in sorted(connects)},
+             "roll_limit_param": {str(i): check.roll_param(i) for i in sorted(connects)}}
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
     return SitlResult(run, plan, recorder, decisions, notes, agents=agents, warnings=list(check.warnings))
 

@@ -39,7 +39,8 @@ from disomp_mav.scenario import ScenarioError
 
 from .children import die_with_parent
 
-__all__ = ["Px4Error", "Px4Process", "ENV", "find_px4", "free_instance", "unshare_argv", "GCS_PORT"]
+__all__ = ["Px4Error", "Px4Process", "Px4Bringup", "Px4Airborne", "ENV", "find_px4", "free_instance", "unshare_argv",
+           "GCS_PORT", "launch_px4_fleet", "stop_px4_fleet", "px4_mode"]
 
 ENV = "DISOMP_PX4"
 GCS_PORT = 14550             # where PX4's ground-station link sends, inside its namespace
@@ -92,12 +93,14 @@ class Px4Process:
     home: tuple[float, float, float]          # lat, lon (deg), ground altitude AMSL (m)
     instance: int = 0
     speed_factor: float = 1.0
+    sysid_override: int | None = None         # MAV_SYS_ID (default: instance + 1, as PX4 sets it)
+    params: dict[str, float] = field(default_factory=dict)   # set at start, after the airframe's
     _proc: subprocess.Popen | None = field(default=None, repr=False)
     _relay: "_HostRelay | None" = field(default=None, repr=False)
 
     @property
     def sysid(self) -> int:
-        return self.instance + 1
+        return self.sysid_override if self.sysid_override is not None else self.instance + 1
 
     @property
     def url(self) -> str:
@@ -111,9 +114,10 @@ class Px4Process:
             if f.name.startswith("px4-") and not f.name.endswith(".sh") and not (w / "bin" / f.name).exists():
                 (w / "bin" / f.name).symlink_to(self.px4_dir / "bin" / "px4")
         lat, lon, alt = self.home
-        (w / "rc" / "px4-rc.params").write_text(
-            f"param set SIH_LOC_LAT0 {round(lat * 1e7)}\nparam set SIH_LOC_LON0 {round(lon * 1e7)}\n"
-            f"param set SIH_LOC_H0 {alt:.2f}\nparam set SDLOG_MODE -1\n")
+        values = {"SIH_LOC_LAT0": round(lat * 1e7), "SIH_LOC_LON0": round(lon * 1e7), "SIH_LOC_H0": f"{alt:.2f}",
+                  "SDLOG_MODE": -1, **({"MAV_SYS_ID": self.sysid} if self.sysid_override is not None else {}),
+                  **self.params}
+        (w / "rc" / "px4-rc.params").write_text("".join(f"param set {k} {v}\n" for k, v in values.items()))
         env = dict(os.environ, PATH=f"{w / 'rc'}:{w / 'bin'}:{os.environ.get('PATH', '')}",
                    PX4_SIM_SPEED_FACTOR=f"{self.speed_factor:g}", PX4_SYS_AUTOSTART=str(AIRFRAME),
                    PX4_SIMULATOR="sihsim", PX4_SIM_MODEL="sihsim_airplane")
@@ -163,6 +167,190 @@ class Px4Process:
         if self._relay is not None:
             self._relay.close()
             self._relay = None
+
+
+# ---------------------------------------------------------------------------- up and flying
+
+_PX4_TAKEOFF = (4, 2)     # AUTO.TAKEOFF: (main, sub) of PX4's custom mode
+_PX4_LOITER = (4, 3)      # AUTO.LOITER, which QGroundControl calls Hold
+
+
+def px4_mode(custom_mode: int) -> tuple[int, int]:
+    """(main, sub) of a PX4 HEARTBEAT's custom mode."""
+    return (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+
+
+class Px4Bringup:
+    """Gets one PX4 SIH airplane from boot to circling in Hold ``takeoff_alt_m`` above home, as
+    a pilot would from a ground station: AUTO.TAKEOFF, then arm (PX4 refuses until its
+    estimator is ready, about 35 s of its clock after boot: asked again every 2 s), its own
+    runway take-off and Hold; then a DO_REPOSITION over home at that altitude (PX4 takes it
+    with the change-mode flag, the altitude above sea level), until it is there. A core of
+    ours (``receive``/``poll``, times the caller's clock); past ``timeout_s`` :attr:`error`
+    says what it waited for."""
+
+    def __init__(self, sysid: int, home: tuple[float, float, float], *, takeoff_alt_m: float = 100.0,
+                 timeout_s: float = 300.0):
+        from disomp_mav import dialect
+        from disomp_mav.mavlink.framing import Framer
+        from disomp_mav.mavlink.ids import MONITOR_SYSID
+
+        self.sysid, self.home, self.takeoff_alt_m, self.timeout_s = sysid, home, takeoff_alt_m, timeout_s
+        self.D = dialect.load()
+        self.mav = self.D.MAVLink(None, srcSystem=MONITOR_SYSID, srcComponent=190)
+        self._rx = self.D.MAVLink(None)
+        self._framer = Framer()
+        self.mode: tuple[int, int] | None = None
+        self.armed = False
+        self.rel_alt_m: float | None = None
+        self.home_amsl_m: float | None = None
+        self.phase = "boot"
+        self.error: str | None = None
+        self.texts: list[str] = []
+        self._t0: float | None = None
+        self._next = -1e18
+        self._out: list[bytes] = []
+
+    @property
+    def ready(self) -> bool:
+        return self.phase == "ready"
+
+    def receive(self, link: str, data: bytes, now_s: float, datagram: bool = True) -> None:
+        for fr in self._framer.feed(data, datagram=datagram):
+            if fr.sysid != self.sysid or fr.compid != 1 or fr.msgid not in (0, 33, 253):
+                continue
+            try:
+                msg = self._rx.decode(bytearray(fr.raw))
+            except self.D.MAVError:
+                continue
+            kind = msg.get_type()
+            if kind == "HEARTBEAT":
+                self.mode, self.armed = px4_mode(msg.custom_mode), bool(msg.base_mode & 128)
+            elif kind == "GLOBAL_POSITION_INT" and (msg.lat or msg.lon):
+                self.rel_alt_m = msg.relative_alt / 1000.0
+                self.home_amsl_m = (msg.alt - msg.relative_alt) / 1000.0
+            elif kind == "STATUSTEXT":
+                self.texts.append(msg.text)
+
+    def _command(self, command: int, *p: float) -> None:
+        p = list(p) + [0.0] * (7 - len(p))
+        self._out.append(self.mav.command_long_encode(self.sysid, 1, command, 0, *p).pack(self.mav))
+
+    def poll(self, now_s: float):
+        from disomp_mav.mavlink.core import Outgoing
+
+        D = self.D
+        if self._t0 is None:
+            self._t0 = now_s
+        if self.phase in ("ready", "failed"):
+            return self._flush(Outgoing)
+        if now_s - self._t0 > self.timeout_s:
+            self.phase, self.error = "failed", (f"PX4 sysid {self.sysid}: not flying after {self.timeout_s:g} s waiting for "
+                                                f"{self._waiting_for()}" + (f"; it last said: {self.texts[-1]}" if self.texts else ""))
+            return self._flush(Outgoing)
+        if now_s < self._next:
+            return self._flush(Outgoing)
+        self._next = now_s + 2.0
+        self._out.append(self.mav.heartbeat_encode(D.MAV_TYPE_GCS, D.MAV_AUTOPILOT_INVALID, 0, 0, D.MAV_STATE_ACTIVE).pack(self.mav))
+        if self.phase == "boot" and self.mode is not None and self.home_amsl_m is not None:
+            self.phase = "takeoff"
+        if self.phase == "takeoff":
+            if self.armed and self.mode == _PX4_LOITER:
+                self.phase = "climb"
+            elif self.mode != _PX4_TAKEOFF and not self.armed:
+                self._command(D.MAV_CMD_DO_SET_MODE, 1.0, *map(float, _PX4_TAKEOFF))
+            elif not self.armed:
+                self._command(D.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        if self.phase == "climb":
+            if self.rel_alt_m is not None and self.rel_alt_m >= self.takeoff_alt_m - 10.0 and self.mode == _PX4_LOITER:
+                self.phase = "ready"
+            else:
+                lat, lon, _ = self.home
+                self._out.append(self.mav.command_int_encode(
+                    self.sysid, 1, D.MAV_FRAME_GLOBAL, D.MAV_CMD_DO_REPOSITION, 0, 0, -1.0,
+                    float(D.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), 0.0, float("nan"), int(round(lat * 1e7)),
+                    int(round(lon * 1e7)), self.home_amsl_m + self.takeoff_alt_m).pack(self.mav))
+        return self._flush(Outgoing)
+
+    def _waiting_for(self) -> str:
+        if self.phase == "boot":
+            return "its first HEARTBEAT and position"
+        if self.phase == "takeoff":
+            return f"AUTO.TAKEOFF and arming (mode {self.mode}, armed {self.armed})"
+        return f"the climb to {self.takeoff_alt_m:g} m in Hold (at {self.rel_alt_m} m, mode {self.mode})"
+
+    def _flush(self, Outgoing):
+        out, self._out = self._out, []
+        return [Outgoing("mavlink", f) for f in out]
+
+
+@dataclass
+class Px4Airborne:
+    """One PX4 of :func:`launch_px4_fleet`, circling in Hold above its home; a client listens
+    at :attr:`url` (``disomp fly --connect N=URL``, QGroundControl, MAVProxy)."""
+
+    uav: int
+    process: Px4Process
+    bringup: Px4Bringup
+
+    @property
+    def url(self) -> str:
+        return self.process.url
+
+
+def launch_px4_fleet(px4_dir: Path, homes: dict[int, tuple[float, float, float]], workdir: Path, *,
+                     speed_factor: float = 5.0, params: dict[int, dict[str, float]] | None = None,
+                     takeoff_alt_m: float = 100.0, timeout_wall_s: float = 180.0) -> list[Px4Airborne]:
+    """PX4 SIH airplanes, one per ``homes`` entry (sysid -> lat, lon, ground altitude AMSL),
+    each in ``workdir/uavN`` with MAV_SYS_ID N and ``params[N]``, taken off and circling in Hold
+    ``takeoff_alt_m`` above home. On any failure every instance started is stopped and
+    Px4Error says which and why, in one line."""
+    import time
+
+    from disomp_mav.mavlink.links import UdpLink
+    from .arduplane import free_udp_port
+
+    fleet: list[Px4Airborne] = []
+    links: list[UdpLink] = []
+    try:
+        instance = 0
+        for uav, home in sorted(homes.items()):
+            instance = free_instance(instance)
+            port = free_udp_port()
+            proc = Px4Process(Path(px4_dir), Path(workdir) / f"uav{uav}", port, home, instance=instance,
+                              speed_factor=speed_factor, sysid_override=uav, params=dict((params or {}).get(uav, {})))
+            proc.workdir.mkdir(parents=True, exist_ok=True)
+            links.append(UdpLink(proc.url))
+            proc.start()
+            fleet.append(Px4Airborne(uav, proc, Px4Bringup(uav, home, takeoff_alt_m=takeoff_alt_m,
+                                                          timeout_s=timeout_wall_s * speed_factor)))
+            instance += 1
+        t0 = time.monotonic()
+        while not all(a.bringup.ready for a in fleet):
+            now = (time.monotonic() - t0) * speed_factor
+            for a, link in zip(fleet, links):
+                if not a.process.running:
+                    raise Px4Error(f"UAV {a.uav}: PX4 ended at start; it last said: {a.process.last_words()} "
+                                   f"(log: {a.process.workdir / 'px4.log'})")
+                for data in link.recv_all():
+                    a.bringup.receive("mavlink", data, now)
+                link.send([o.data for o in a.bringup.poll(now)])
+                if a.bringup.error:
+                    raise Px4Error(f"UAV {a.uav}: {a.bringup.error} (log: {a.process.workdir / 'px4.log'})")
+            time.sleep(0.01)
+    except BaseException:
+        stop_px4_fleet(fleet)
+        raise
+    finally:
+        for link in links:
+            link.close()
+    return fleet
+
+
+def stop_px4_fleet(fleet: list[Px4Airborne]) -> None:
+    """Every instance stopped and waited for."""
+    for a in fleet:
+        a.process.stop()
 
 
 class _HostRelay:

@@ -340,8 +340,10 @@ def test_realtime_flies_arduplanes_paced_and_a_lost_ones_firmware_dies_with_it(a
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["fly"], "--connect SYSID=URL for each autopilot, or --launch-arduplane (not both)"),
-    (["fly", "--launch-arduplane", "--connect", "1=udpin:127.0.0.1:14551"], "(not both)"),
+    (["fly"], "--connect SYSID=URL for each autopilot, or --launch-arduplane, or --launch-px4 (one of them)"),
+    (["fly", "--launch-arduplane", "--connect", "1=udpin:127.0.0.1:14551"], "(one of them)"),
+    (["fly", "--launch-arduplane", "--launch-px4"], "(one of them)"),
+    (["fly", "--connect", "1=udpin:127.0.0.1:14551", "--px4", "/tmp"], "--px4: only with --launch-px4"),
     (["fly", "--connect", "1=udpin:127.0.0.1:14551", "--arduplane", "/bin/true"], "--arduplane: only with --launch-arduplane"),
     (["sitl", "--arduplane", "/bin/true"], "--arduplane: only with --autopilot arduplane"),
 ])

@@ -20,6 +20,11 @@ def add_parser(sub) -> None:
                         "to LOITER and fly it; stopped at the end")
     p.add_argument("--arduplane", metavar="PATH", default=None,
                    help="with --launch-arduplane: the ArduPlane SITL executable (default: $DISOMP_ARDUPLANE)")
+    p.add_argument("--launch-px4", action="store_true",
+                   help="start one PX4 SITL (its SIH airplane) per UAV at its start point, take it off to Hold and "
+                        "fly it (at 15 m/s, its trim airspeed, unless --airspeed-mps); stopped at the end")
+    p.add_argument("--px4", metavar="DIR", default=None,
+                   help="with --launch-px4: the PX4 SITL folder, bin/px4 and etc/ (default: $DISOMP_PX4)")
     p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
     p.add_argument("--steps", type=steps_int, default=None)
     p.add_argument("--seed", type=seed_int, default=0)
@@ -45,15 +50,21 @@ def main(args) -> int:
         if sid in connects:
             raise UserError(f"--connect: UAV {sid} given twice")
         connects[sid] = addr
-    if args.launch_arduplane == bool(connects):
-        raise UserError("--connect SYSID=URL for each autopilot, or --launch-arduplane (not both)")
+    if args.launch_arduplane + args.launch_px4 + bool(connects) != 1:
+        raise UserError("--connect SYSID=URL for each autopilot, or --launch-arduplane, or --launch-px4 (one of them)")
     if args.arduplane and not args.launch_arduplane:
         raise UserError("--arduplane: only with --launch-arduplane")
+    if args.px4 and not args.launch_px4:
+        raise UserError("--px4: only with --launch-px4")
+    airspeed = args.airspeed_mps if args.airspeed_mps is not None or not args.launch_px4 else PX4_TRIM_MPS
     plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
-                     airspeed_mps=args.airspeed_mps)
+                     airspeed_mps=airspeed)
     fleet = []
     if args.launch_arduplane:
         fleet = _launch(plan, args)
+        connects = {a.uav: a.url for a in fleet}
+    elif args.launch_px4:
+        fleet = _launch_px4(plan, args)
         connects = {a.uav: a.url for a in fleet}
     print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s "
           f"(turn limit {plan.scenario.uav_model.max_turn_deg:g} deg per step: ROLL_LIMIT_DEG {plan.roll_limit_deg:.1f} needed), "
@@ -67,7 +78,11 @@ def main(args) -> int:
         print("fly: interrupted", file=sys.stderr)
         return 130
     finally:
-        if fleet:
+        if fleet and args.launch_px4:
+            from ..px4 import stop_px4_fleet
+
+            stop_px4_fleet(fleet)
+        elif fleet:
             from ..arduplane import stop_fleet
 
             stop_fleet(fleet)
@@ -75,6 +90,29 @@ def main(args) -> int:
     s = result.run.summary
     print(f"fly: {s['steps']} steps, {s['targets_destroyed']} targets destroyed, coverage {100 * s['coverage']:.1f}% -> {args.out}")
     return 0
+
+
+PX4_TRIM_MPS = 15.0   # the PX4 SIH airplane's FW_AIRSPD_TRIM (its FW_AIRSPD_MAX is 20)
+
+
+def _launch_px4(plan, args):
+    """One PX4 SIH airplane per UAV of the plan, circling in Hold above its start point at the
+    cruise altitude, its trim airspeed the mission's, at ``--speedup``."""
+    from pathlib import Path
+
+    from ..px4 import find_px4, launch_px4_fleet
+
+    px4_dir = find_px4(args.px4)
+    alt = plan.flown.area.origin_alt_m
+    homes = {u.uav: (u.lat_deg, u.lon_deg, alt) for u in plan.uavs}
+    print(f"fly: starting {len(homes)} PX4s ({px4_dir}) at the UAVs' start points, x{args.speedup:g}", flush=True)
+    fleet = launch_px4_fleet(px4_dir, homes, Path(args.out) / "px4", speed_factor=args.speedup,
+                             params={u: {"FW_AIRSPD_TRIM": plan.airspeed_mps} for u in homes},
+                             takeoff_alt_m=plan.flown.uav_model.cruise_alt_m)
+    for a in fleet:
+        print(f"fly: UAV {a.uav}: PX4 in Hold at {a.bringup.rel_alt_m:.0f} m, MAVLink on {a.url} "
+              f"(log: {a.process.workdir / 'px4.log'})", flush=True)
+    return fleet
 
 
 def _launch(plan, args):
