@@ -8,7 +8,8 @@ PX4 SITL is a third-party executable (``bin/px4`` with its start-up scripts in `
 PX4 binds its MAVLink UDP ports on every interface and sends its ground-station link to port
 14550, so each instance (:class:`Px4Process`) runs in a private network namespace
 (``unshare -n``, or ``-rn`` when not root; only its loopback up) and a working folder of its own, fresh for the run
-(it writes ``parameters.bson``, ``dataman`` and ``eeprom/`` there; logging is off). Two small
+(it writes ``parameters.bson``, ``dataman`` and ``eeprom/`` there; logging is off unless its
+``params`` set SDLOG_MODE, and its MAV_SYS_ID is ``instance + 1`` unless given). Two small
 relays carry its ground-station link out, datagram for datagram, through a pair of Unix
 datagram sockets in that folder (the one thing both namespaces see): inside, one stands at
 127.0.0.1:14550 of the namespace; outside, a thread of ours sends what PX4 says to

@@ -60,3 +60,88 @@ def test_fly_reads_px4s_roll_limit_and_says_what_it_means_for_the_turn_limit(flo
     assert s["roll_limit_deg"] == {"1": 50.0, "2": 50.0}   # the SIH airplane's FW_R_LIM
     warned = [ln for ln in said.splitlines() if "FW_R_LIM is 50" in ln]
     assert len(warned) == 2 and all("takes no FW_R_LIM under 35" in ln for ln in warned)
+
+
+@pytest.fixture(scope="module")
+def airborne(px4_dir, tmp_path_factory):
+    """One PX4 SIH airplane circling in Hold at 100 m above paper-case4's UAV 1 start, at x5."""
+    from sim_bridge.px4 import launch_px4_fleet, stop_px4_fleet
+
+    plan = plan_sitl(load_scenario("paper-case4"), planner="disomp+", steps=12, seed=0, airspeed_mps=15.0)
+    u = next(u for u in plan.uavs if u.uav == 1)
+    work = tmp_path_factory.mktemp("px4-mission")
+    (a,) = launch_px4_fleet(px4_dir, {1: (u.lat_deg, u.lon_deg, plan.flown.area.origin_alt_m)}, work, speed_factor=5.0,
+                            params={1: {"FW_AIRSPD_TRIM": 15.0}}, takeoff_alt_m=100.0)
+    yield a
+    stop_px4_fleet([a])
+    assert not processes_mentioning(str(work)), "a PX4 was left running"
+
+
+def _items(plan_file):
+    return [(it["command"], *it["params"][4:7]) for it in json.loads(plan_file.read_text())["mission"]["items"]]
+
+
+def test_an_exported_mission_uploads_downloads_and_px4_flies_it_through_every_waypoint(airborne, tmp_path, capsys):
+    import math
+    import time
+
+    from pymavlink import mavutil
+
+    from sim_bridge.cli import main as cli
+
+    run, plan_file, back = tmp_path / "run", tmp_path / "m.plan", tmp_path / "back.plan"
+    assert cli(["run", "--scenario", "paper-case4", "--planner", "disomp+", "--steps", "12", "--out", str(run),
+                "--no-plot", "--quiet"]) == 0
+    assert cli(["export", str(run), "--uav", "1", "--format", "plan", "--firmware", "px4", "--speed-mps", "15",
+                "--out", str(plan_file)]) == 0
+    sent = json.loads(plan_file.read_text())
+    assert len(sent["geoFence"]["circles"]) == 3   # the scenario's threats, as keep-out circles
+    capsys.readouterr()
+    assert cli(["upload", str(plan_file), "--connect", airborne.url]) == 0
+    said = capsys.readouterr().out
+    assert "verified" in said
+    # the SIH airplane's MIS_TKO_LAND_REQ is 2: PX4 would not start a mission without a landing
+    assert ("upload: warning: PX4's MIS_TKO_LAND_REQ is 2 (a landing item required): it will not start this mission "
+            "in AUTO.MISSION") in said
+    gcs = mavutil.mavlink_connection(airborne.url, source_system=255, source_component=190)
+    try:  # as the warning says; PX4 checks a mission when it arrives, so it goes again
+        assert gcs.wait_heartbeat(timeout=30) is not None
+        gcs.mav.param_set_send(1, 1, b"MIS_TKO_LAND_REQ", 0.0, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+        assert gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=10) is not None
+    finally:
+        gcs.close()
+    assert cli(["upload", str(plan_file), "--connect", airborne.url]) == 0
+    said = capsys.readouterr().out
+    assert "verified" in said and "warning" not in said
+    assert cli(["download", "--connect", airborne.url, "--out", str(back)]) == 0
+    got = json.loads(back.read_text())
+    # PX4 keeps no home item: what went is what comes back, to the 1e-7 degree the protocol carries
+    assert [(c, pytest.approx(lat, abs=1.5e-7), pytest.approx(lon, abs=1.5e-7), alt) for c, lat, lon, alt in _items(back)] \
+        == _items(plan_file)
+    assert len(got["geoFence"]["circles"]) == 3
+    waypoints = [(seq, it["params"][4], it["params"][5]) for seq, it in enumerate(sent["mission"]["items"])
+                 if it["command"] == 16]
+    # AUTO.MISSION, then its own telemetry: every waypoint reached, in order, and flown past
+    gcs = mavutil.mavlink_connection(airborne.url, source_system=255, source_component=190)
+    try:
+        assert gcs.wait_heartbeat(timeout=30) is not None
+        gcs.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 4, 4, 0, 0, 0, 0)
+        reached, closest = [], {seq: math.inf for seq, _, _ in waypoints}
+        t_end = time.monotonic() + 180.0
+        while time.monotonic() < t_end and (not reached or reached[-1] < waypoints[-1][0]):
+            m = gcs.recv_match(type=["MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "HEARTBEAT"], blocking=True, timeout=1.0)
+            if m is None or m.get_srcSystem() != 1:
+                continue
+            if m.get_type() == "MISSION_ITEM_REACHED" and (not reached or m.seq != reached[-1]):
+                reached.append(m.seq)
+            elif m.get_type() == "GLOBAL_POSITION_INT":
+                for seq, lat, lon in waypoints:
+                    dn = math.radians(m.lat / 1e7 - lat) * 6378137.0
+                    de = math.radians(m.lon / 1e7 - lon) * 6378137.0 * math.cos(math.radians(lat))
+                    closest[seq] = min(closest[seq], math.hypot(dn, de))
+            elif m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                gcs.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    finally:
+        gcs.close()
+    assert [s for s in reached if s in closest] == [seq for seq, _, _ in waypoints], f"reached {reached}"
+    assert max(closest.values()) < 100.0, closest   # each flown past within its acceptance

@@ -374,3 +374,14 @@ def test_a_held_item_that_differs_is_named_with_the_field_both_values_and_whethe
     _, _, client = _upload(run, _vehicle(run), types=(MISSION,))
     verdict = verify(client)
     assert not verdict.ok and verdict.text == words
+
+
+@pytest.mark.parametrize("requirement, commands, unmet", [
+    (0, {16}, None), (None, {16}, None), (2, {16, 17}, "a landing item required"), (2, {16, 21}, None),
+    (2, {16, 189}, None), (1, {16}, "a take-off item required"), (3, {22, 16}, "a take-off and a landing required"),
+    (4, {22, 16}, "a take-off and a landing, or neither"), (4, {16}, None), (4, {22, 21}, None),
+])
+def test_px4s_take_off_and_landing_requirement_is_read_as_px4_reads_it(requirement, commands, unmet):
+    from sim_bridge.cli.upload import _takeoff_landing_unmet
+
+    assert _takeoff_landing_unmet(requirement, commands) == unmet

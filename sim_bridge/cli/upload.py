@@ -80,10 +80,15 @@ def main_upload(args) -> int:
     except MissionFileError as exc:
         raise UserError(str(exc)) from None
     types = {"plan": (MISSION, FENCE, RALLY), "fence": (FENCE,), "rally": (RALLY,)}.get(mission.source, (MISSION,))
+    from disomp_mav.mavlink.mission_client import PX4
+
     client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
+    requirement = None
     try:
         client.start(upload_jobs(raw_items(mission, client.autopilot), types), time.monotonic())
         run_client(client, link, args.timeout_s)
+        if client.autopilot == PX4 and MISSION in types:
+            requirement = _px4_int_param(link, client.target, "MIS_TKO_LAND_REQ", args.gcs_sysid)
     finally:
         link.close()
     for line in client.log:
@@ -95,7 +100,55 @@ def main_upload(args) -> int:
     if not verdict.ok:
         raise UserError(f"{args.file}: {verdict.text}; the upload is not done")
     print(f"upload: {args.file} -> sysid {client.target}: {verdict.text}")
+    unmet = _takeoff_landing_unmet(requirement, {it.command for it in mission.items})
+    if unmet:
+        print(f"upload: warning: PX4's MIS_TKO_LAND_REQ is {requirement} ({unmet}): it will not start this mission in "
+              f"AUTO.MISSION (\"Switching to Mission is currently not available\"); add the item, or set "
+              f"MIS_TKO_LAND_REQ 0")
     return 0
+
+
+_TAKEOFFS, _LANDINGS = {22, 84}, {21, 85, 189}   # NAV_(VTOL_)TAKEOFF; NAV_(VTOL_)LAND, DO_LAND_START
+_REQUIRES = {1: "a take-off item required", 2: "a landing item required", 3: "a take-off and a landing required",
+             4: "a take-off and a landing, or neither"}
+
+
+def _takeoff_landing_unmet(requirement: int | None, commands: set[int]) -> str | None:
+    """What PX4's MIS_TKO_LAND_REQ asks of a mission that it lacks (None: nothing)."""
+    takeoff, landing = bool(commands & _TAKEOFFS), bool(commands & _LANDINGS)
+    unmet = {1: not takeoff, 2: not landing, 3: not (takeoff and landing), 4: takeoff != landing}.get(requirement, False)
+    return _REQUIRES[requirement] if unmet else None
+
+
+def _px4_int_param(link, target: int, name: str, sysid: int, timeout_s: float = 3.0) -> int | None:
+    """An INT32 parameter of PX4 (its PARAM_VALUE carries the integer's bytes in the float), or
+    None when it does not answer in ``timeout_s``."""
+    import struct
+
+    from disomp_mav import dialect
+    from disomp_mav.mavlink.framing import Framer, pack
+
+    D = dialect.load()
+    mav, rx, framer = D.MAVLink(None, srcSystem=sysid, srcComponent=190), D.MAVLink(None), Framer()
+    t_end, next_ask = time.monotonic() + timeout_s, 0.0
+    while time.monotonic() < t_end:
+        if time.monotonic() >= next_ask:
+            next_ask = time.monotonic() + 0.5
+            link.send([pack(mav.param_request_read_encode(target, 1, name.encode(), -1), mav)])
+        for data in link.recv_all():
+            for fr in framer.feed(data, datagram=link.datagram):
+                if fr.msgid != 22 or fr.sysid != target:
+                    continue
+                try:
+                    msg = rx.decode(bytearray(fr.raw))
+                except D.MAVError:
+                    continue
+                if msg.param_id.rstrip("\0") == name:
+                    if msg.param_type in (D.MAV_PARAM_TYPE_INT32, D.MAV_PARAM_TYPE_UINT32):
+                        return struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
+                    return int(msg.param_value)
+        time.sleep(0.01)
+    return None
 
 
 def _after_refusal(args, client, job) -> str:
