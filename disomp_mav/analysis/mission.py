@@ -1,6 +1,6 @@
 """The mission in the logs: coverage, separation, threat clearance and the targets.
 
-Two ways to know the mission:
+Three ways to know the mission:
 
 - The project's dialect. The world says once a second which mission this is (DISOMP_MISSION:
   the mission clock, the steps, the area, R_S and the scenario's name). Every frame is put on
@@ -16,6 +16,11 @@ Two ways to know the mission:
   against the message's area and R_S; without one, the message's area and R_S and the threats
   the cameras reported make the scenario, and each UAV lives from its first step intent to one
   step past its last.
+- The world's step marks in autopilot logs (DataFlash NVAL ``DISOMPSTEP``/``DISOMPLAST`` and
+  MSG ``SRC=251/1:UAV i detected|destroyed target j``, which ArduPilot logs as it receives
+  them): each log's positions go on mission time by its own marks (:func:`mission_map`), the
+  clock is the marks' (:func:`_marks_clock`), and the scenario is the one given or the run's
+  ``scenario.toml`` up to three folders above a log; then the same measures as above.
 - A scenario alone (a log without the dialect: an autopilot flying an exported mission, a
   real flight). The whole log is the mission; times are the log's from its first fix, at the
   vehicles' clock rate (a SITL log at speed-up 10 reads in flight seconds); a "step" is each
