@@ -128,9 +128,10 @@ def test_its_dataflash_logs_alone_give_the_runs_summary(flown, capsys):
     m = json.loads((out / "analysis" / "report.json").read_text())["mission"]
     assert m["source"] == "step marks" and m["scenario_from"] == str(out / "scenario.toml")
     assert (m["clock"]["step0_s"], m["clock"]["step_s"], m["clock"]["steps"]) == (s["sitl"]["t0_s"], s["sitl"]["step_s"], 40)
+    moved = _flown_in_one_sample_m(out, s, wind=1.0)  # our flight model flies in still air
     assert m["coverage"] == pytest.approx(s["coverage"], abs=1e-3)
-    assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=1.0)
-    assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=1.0)
+    assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=2 * moved)
+    assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=moved)
     assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=0.5)
     assert (m["targets_destroyed"], m["targets_detected"]) == (s["targets_destroyed"], s["targets_detected"])
 
@@ -406,6 +407,14 @@ def _median_interval_s(tlog, msg_type: str) -> float:
     return gaps[len(gaps) // 2] / 1000.0
 
 
+def _flown_in_one_sample_m(out, summary, wind: float) -> float:
+    """How far a UAV flies between two of the summary's positions (GLOBAL_POSITION_INT, the
+    slower of the two vehicles), at ``wind`` times its airspeed: the most a minimum over those
+    samples can differ from one over the logs' 25 Hz POS."""
+    interval = max(_median_interval_s(out / "tlogs" / f"vehicle{i}.tlog", "GLOBAL_POSITION_INT") for i in (1, 2))
+    return summary["sitl"]["airspeed_mps"] * wind * interval
+
+
 def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
     """The two DataFlash logs alone (no tlog), with the run's scenario: the summary's
     coverage, separation, turns, border clearance and targets. The summary has the positions
@@ -423,8 +432,7 @@ def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
     assert m["clock"]["steps"] == FLY_STEPS
     assert m["clock"]["step_s"] == pytest.approx(s["sitl"]["step_s"], rel=1e-3)
     assert m["clock"]["step0_s"] == pytest.approx(s["sitl"]["t0_s"], abs=0.15)  # a mark is late by at most a tick
-    interval = max(_median_interval_s(out / "tlogs" / f"vehicle{i}.tlog", "GLOBAL_POSITION_INT") for i in (1, 2))
-    moved = s["sitl"]["airspeed_mps"] * 1.3 * interval  # ground speed with the wind the built-in model has
+    moved = _flown_in_one_sample_m(out, s, wind=1.3)  # ground speed with the wind the built-in model has
     assert m["coverage"] == pytest.approx(s["coverage"], abs=0.002)
     assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=2 * moved)
     assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=moved)
