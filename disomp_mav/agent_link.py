@@ -79,6 +79,20 @@ _ID_HEARTBEAT, _ID_SYSTEM_TIME, _ID_GPI, _ID_COMMAND_ACK, _ID_MISSION_ACK = 0, 2
 # its DO_REPOSITION selects.
 _ARDUPILOT, _PX4 = 3, 12
 _GUIDED_MODE = {_ARDUPILOT: 15, _PX4: (4 << 16) | (3 << 24)}
+_GUIDED_NAME = {_ARDUPILOT: "GUIDED", _PX4: "Hold"}
+
+
+def mode_name(autopilot: int | None, custom_mode: int) -> str:
+    """A HEARTBEAT's custom mode as its autopilot names it (pymavlink's tables: ArduPlane's,
+    PX4's main / sub mode); the number where neither knows it."""
+    from pymavlink import mavutil
+
+    if autopilot == _PX4:
+        name = mavutil.interpret_px4_mode(_MODE_FLAG_CUSTOM, custom_mode)
+        return name if name.upper() != "UNKNOWN" else f"{custom_mode >> 16 & 0xFF}/{custom_mode >> 24 & 0xFF}"
+    return mavutil.mode_mapping_bynumber(1).get(custom_mode, str(custom_mode))
+
+
 _MAX_SPEED_MPS = 1000.0  # a target faster than the scenario allows is no sighting
 _MAX_VALUE = 1e6
 _finite = math.isfinite
@@ -607,7 +621,9 @@ class AgentLink:
             if self._mode is not None and not self._guided:
                 self._event(ControlEvent.LEFT, now_s)
                 self._pending.clear()
-                self._note(now_s, f"the vehicle left GUIDED (mode {self._mode}): not commanding until it is back")
+                guided = _GUIDED_NAME.get(self._autopilot, "GUIDED")
+                self._note(now_s, f"the vehicle left {guided} (for {mode_name(self._autopilot, self._mode)}): "
+                                  f"not commanding until it is back in {guided}")
         elif st is ControlState.PAUSED and self._guided:
             self._event(ControlEvent.GUIDED, now_s)
         self._step_decisions(now_s)

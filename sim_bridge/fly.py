@@ -29,15 +29,21 @@ __all__ = ["run_fly", "VehicleCheck", "SILENT_WALL_S"]
 SILENT_WALL_S = 10.0   # wall seconds without a heartbeat from an autopilot before it is said, and again
 ROLL_PARAM = "ROLL_LIMIT_DEG"
 PX4_ROLL_PARAM = "FW_R_LIM"       # PX4's roll limit; its range is 35..65 deg
+# the path follower's period, which sets how sharply it turns onto a new line: ArduPlane's L1
+# controller, PX4's NPFG
+PERIOD_PARAM, PX4_PERIOD_PARAM = "NAVL1_PERIOD", "NPFG_PERIOD"
+PARAM_TRIES = 5                   # asks (a second apart) before a parameter is taken as absent
 _PX4 = 12                         # MAV_AUTOPILOT_PX4
 
 
 class VehicleCheck:
     """A ground core of ``disomp fly`` (sysid ``MONITOR_SYSID``): which autopilots heartbeat,
     and each one's roll limit (ArduPilot's ``ROLL_LIMIT_DEG``, PX4's ``FW_R_LIM``, by the
-    autopilot its HEARTBEAT names), asked with PARAM_REQUEST_READ once it is heard (again each
-    second until it answers). :attr:`warnings` gets one line for a vehicle allowed to bank more
-    than ``roll_limit_deg``, the bank the scenario's turn limit needs."""
+    autopilot its HEARTBEAT names) and its path follower's period (``NAVL1_PERIOD``,
+    ``NPFG_PERIOD``), asked with PARAM_REQUEST_READ once it is heard (again each second, at most
+    ``PARAM_TRIES`` times; one not answered is None). :attr:`warnings` gets one line for a
+    vehicle allowed to bank more than ``roll_limit_deg``, the bank the scenario's turn limit
+    needs; :attr:`said` one line per vehicle with what was read."""
 
     def __init__(self, uavs, roll_limit_deg: float, airspeed_mps: float):
         from disomp_mav import dialect
@@ -50,10 +56,23 @@ class VehicleCheck:
         self.roll_limit_deg = roll_limit_deg
         self.airspeed_mps = airspeed_mps
         self.heard_s: dict[int, float] = {}           # sysid -> when its last HEARTBEAT came (driver's clock)
-        self.roll_limits: dict[int, float] = {}       # sysid -> its roll limit
+        self.params: dict[int, dict[str, float | None]] = {}  # sysid -> parameter -> value (None: not answered)
         self.autopilots: dict[int, int] = {}          # sysid -> MAV_AUTOPILOT of its HEARTBEAT
         self.warnings: list[str] = []
-        self._asked: dict[int, float] = {}
+        self.said: list[str] = []
+        self._asked: dict[tuple[int, str], tuple[float, int]] = {}   # (sysid, name) -> (when, how many times)
+
+    @property
+    def roll_limits(self) -> dict[int, float]:
+        """sysid -> its roll limit, for those that gave it."""
+        return {i: v[self.roll_param(i)] for i, v in self.params.items() if v.get(self.roll_param(i)) is not None}
+
+    def wanted(self, sysid: int) -> tuple[str, str]:
+        """The parameters read from ``sysid``: its roll limit, its path follower's period."""
+        return (PX4_ROLL_PARAM, PX4_PERIOD_PARAM) if self.autopilots.get(sysid) == _PX4 else (ROLL_PARAM, PERIOD_PARAM)
+
+    def roll_param(self, sysid: int) -> str:
+        return self.wanted(sysid)[0]
 
     def receive(self, link: str, data: bytes, now_s: float, datagram: bool = True) -> None:
         for fr in self._framer.feed(data, datagram=datagram):
@@ -63,40 +82,54 @@ class VehicleCheck:
                 self.heard_s[fr.sysid] = now_s
                 if len(fr.payload) >= 6:
                     self.autopilots[fr.sysid] = fr.payload[5]
-            elif fr.msgid == 22 and fr.sysid not in self.roll_limits:  # PARAM_VALUE
+            elif fr.msgid == 22:  # PARAM_VALUE
                 try:
                     msg = self._rx.decode(bytearray(fr.raw))
                 except self.D.MAVError:
                     continue
                 name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else ""
-                if name == self.roll_param(fr.sysid) and math.isfinite(msg.param_value):
-                    self._got(fr.sysid, float(msg.param_value))
+                got = self.params.setdefault(fr.sysid, {})
+                if name in self.wanted(fr.sysid) and name not in got and math.isfinite(msg.param_value):
+                    got[name] = float(msg.param_value)
+                    self._settled(fr.sysid)
 
-    def roll_param(self, sysid: int) -> str:
-        return PX4_ROLL_PARAM if self.autopilots.get(sysid) == _PX4 else ROLL_PARAM
-
-    def _got(self, sysid: int, value: float) -> None:
-        self.roll_limits[sysid] = value
-        if value <= self.roll_limit_deg + 0.05:
+    def _settled(self, sysid: int) -> None:
+        """Once every wanted parameter of ``sysid`` is in (or given up), what they mean, said."""
+        got = self.params.get(sysid, {})
+        roll_name, period_name = self.wanted(sysid)
+        if any(n not in got for n in (roll_name, period_name)):
             return
-        name = self.roll_param(sysid)
-        said = (f"UAV {sysid}: {name} is {value:g}: it lets the aircraft bank more than the "
+        roll, period = got[roll_name], got[period_name]
+        self.said.append(f"UAV {sysid}: {roll_name} " + ("not answered" if roll is None else f"{roll:g} deg") +
+                         f", {period_name} " + ("not answered" if period is None else f"{period:g} s"))
+        if roll is None or roll <= self.roll_limit_deg + 0.05:
+            return
+        said = (f"UAV {sysid}: {roll_name} is {roll:g}: it lets the aircraft bank more than the "
                 f"{self.roll_limit_deg:.1f} deg that the scenario's turn limit allows at {self.airspeed_mps:g} m/s")
-        if name == PX4_ROLL_PARAM:  # PX4 takes no roll limit under 35 deg
+        if roll_name == PX4_ROLL_PARAM:  # PX4 takes no roll limit under 35 deg
             said += ("; PX4 takes no FW_R_LIM under 35, so the turn per step holds only as it follows the planner's "
                      "steps (the run's max_turn_deg, from its telemetry, says whether it did)")
         else:
-            said += f" (set {name} {self.roll_limit_deg:.1f})"
+            said += f" (set {roll_name} {self.roll_limit_deg:.1f})"
         self.warnings.append(said)
 
     def poll(self, now_s: float) -> list[Outgoing]:
         out = []
         for sysid in sorted(self.heard_s):
-            if sysid in self.roll_limits or now_s < self._asked.get(sysid, -math.inf) + 1.0:
-                continue
-            self._asked[sysid] = now_s
-            msg = self.mav.param_request_read_encode(sysid, AUTOPILOT_COMPID, self.roll_param(sysid).encode(), -1)
-            out.append(Outgoing("mavlink", pack(msg, self.mav)))
+            got = self.params.setdefault(sysid, {})
+            for name in self.wanted(sysid):
+                if name in got:
+                    continue
+                when, tries = self._asked.get((sysid, name), (-math.inf, 0))
+                if now_s < when + 1.0:
+                    continue
+                if tries >= PARAM_TRIES:
+                    got[name] = None
+                    self._settled(sysid)
+                    continue
+                self._asked[(sysid, name)] = (now_s, tries + 1)
+                msg = self.mav.param_request_read_encode(sysid, AUTOPILOT_COMPID, name.encode(), -1)
+                out.append(Outgoing("mavlink", pack(msg, self.mav)))
         return out
 
 
@@ -116,7 +149,7 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     agents = {}
     check = VehicleCheck(connects, plan.roll_limit_deg, plan.airspeed_mps)
     links = {}
-    said = 0
+    said = told = 0
     try:
         for i, url in sorted(connects.items()):
             link = links[i] = open_link(url)
@@ -148,6 +181,9 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
                     del running[i]
                     say(f"t {now:8.1f} s  UAV {i}: lost at step {plan.life(i).last_step}: its planner stops")
             hub.step(now)
+            for text in check.said[told:]:
+                say(f"fly: {text}")
+            told = len(check.said)
             for text in check.warnings[said:]:
                 say(f"fly: warning: {text}")
             said = len(check.warnings)
@@ -174,7 +210,9 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     extra = {"mode": "fly", "speedup": speedup,
              "roll_limit_deg": {str(i): (None if check.roll_limits.get(i) is None else round(check.roll_limits[i], 3))
                                 for i in sorted(connects)},
-             "roll_limit_param": {str(i): check.roll_param(i) for i in sorted(connects)}}
+             "roll_limit_param": {str(i): check.roll_param(i) for i in sorted(connects)},
+             "guidance_period_s": {str(i): check.params.get(i, {}).get(check.wanted(i)[1]) for i in sorted(connects)},
+             "guidance_period_param": {str(i): check.wanted(i)[1] for i in sorted(connects)}}
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
     return SitlResult(run, plan, recorder, decisions, notes, agents=agents, warnings=list(check.warnings))
 

@@ -95,6 +95,28 @@ def test_an_upload_is_verified_by_reading_it_back_as_ardupilot_stores_it(run):
         [(i.command, round(i.lat_deg, 7), round(i.lon_deg, 7)) for i in mission.items]
 
 
+def test_an_empty_mission_can_go_first_and_the_upload_is_verified_without_it(run):
+    """What ``disomp upload`` does for PX4, which checks a mission only when it differs from what
+    it holds: an empty mission, then the mission; the verdict is the mission's."""
+    v = _vehicle(run)
+    mission, _, _ = uav_mission(run, 1, ExportOptions(speed_mps=25.0))
+    lists = raw_items(mission, ARDUPILOT)
+    jobs = upload_jobs(lists, (MISSION, FENCE), empty_first=True)
+    assert [(j.kind, j.mission_type, len(j.items), j.clearing) for j in jobs] == [
+        ("upload", MISSION, 0, True), ("upload", MISSION, len(lists[MISSION]), False), ("download", MISSION, 0, False),
+        ("upload", FENCE, len(lists[FENCE]), False), ("download", FENCE, 0, False)]
+    face = VehicleMavlink(v)
+    client = MissionClient()
+    client.start([])
+    _transfer(face, client, max_s=30.0)
+    client.start(jobs, _CLOCK[id(face)])
+    _transfer(face, client)
+    assert jobs[0].acknowledged   # the empty one was taken
+    verdict = verify(client)
+    assert verdict.ok and verdict.text.startswith(f"verified: {len(mission.items)} mission items, "), verdict.text
+    assert len(v.missions[MISSION]) == len(mission.items) + 1
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_a_link_that_drops_30_percent_of_frames_still_ends_in_a_verified_upload(run, seed):
     v = _vehicle(run)
@@ -385,3 +407,26 @@ def test_px4s_take_off_and_landing_requirement_is_read_as_px4_reads_it(requireme
     from sim_bridge.cli.upload import _takeoff_landing_unmet
 
     assert _takeoff_landing_unmet(requirement, commands) == unmet
+
+
+def test_px4s_distance_to_the_first_waypoint_is_said_when_it_is_over_mis_dist_1wp():
+    """PX4 will not start a mission whose first position item is over MIS_DIST_1WP from the
+    aircraft (0: no limit): 1 km north is over 900 m, not over 1500 m; a speed change before
+    the first waypoint is no position."""
+    from disomp_mav.export.mission import Item
+    from disomp_mav.geodesy import LocalFrame
+    from sim_bridge.cli.upload import _px4_mission_unstartable
+
+    here = (-35.25, 149.25)
+    lat, lon = LocalFrame(*here).to_global(0.0, 1000.0)
+    items = [Item(178, 2, 0.0, 15.0), Item(16, 3, lat_deg=lat, lon_deg=lon, alt_m=100.0), Item(16, 3, lat_deg=here[0],
+                                                                                              lon_deg=here[1])]
+    (said,) = _px4_mission_unstartable({"MIS_DIST_1WP": 900.0, "position": here, "MIS_TKO_LAND_REQ": 0}, items)
+    assert said.startswith("PX4's MIS_DIST_1WP is 900 m and the aircraft is 1000 m from the mission's first waypoint: "
+                           "it will not start this mission in AUTO.MISSION")
+    assert said.endswith("set MIS_DIST_1WP 0 (no limit) and upload it again")
+    for px4 in ({"MIS_DIST_1WP": 1500.0, "position": here}, {"MIS_DIST_1WP": 0.0, "position": here},
+                {"MIS_DIST_1WP": 900.0}, {}):
+        assert _px4_mission_unstartable(px4, items) == [], px4
+    both = _px4_mission_unstartable({"MIS_DIST_1WP": 900.0, "position": here, "MIS_TKO_LAND_REQ": 2}, items)
+    assert len(both) == 2 and both[0].startswith("PX4's MIS_TKO_LAND_REQ is 2 (a landing item required)")

@@ -55,10 +55,16 @@ def mission_from_raw(lists: dict[int, list[MissionItem]], autopilot: int) -> Mis
                    [_item(r, RALLY) for r in lists.get(RALLY, [])], "ardupilot" if autopilot == ARDUPILOT else "px4")
 
 
-def upload_jobs(lists: dict[int, list[MissionItem]], types: tuple[int, ...]) -> list[Job]:
-    """Upload then download each of ``types``: the download is the verification."""
+def upload_jobs(lists: dict[int, list[MissionItem]], types: tuple[int, ...], empty_first: bool = False) -> list[Job]:
+    """Upload then download each of ``types``: the download is the verification. With
+    ``empty_first`` an empty mission goes before the mission: PX4 checks a mission (its
+    MIS_TKO_LAND_REQ, the fence) only when its items differ from those it holds (their CRC, its
+    mission_id), so the same mission uploaded again after a parameter change would not be checked
+    again; after an empty one it is."""
     jobs = []
     for t in types:
+        if empty_first and t == MISSION:
+            jobs.append(Job("upload", t, [], clearing=True))
         jobs += [Job("upload", t, lists[t]), Job("download", t)]
     return jobs
 
@@ -86,7 +92,7 @@ def verify(client: MissionClient) -> Verdict:
     if not client.done:
         return Verdict(False, "the transfer did not finish")
     said = []
-    jobs = client.jobs
+    jobs = [j for j in client.jobs if not j.clearing]
     for up, down in zip(jobs[::2], jobs[1::2]):
         name = _NAMES[up.mission_type]
         skip = 1 if up.mission_type == MISSION and client.autopilot == ARDUPILOT else 0  # its own home

@@ -61,6 +61,7 @@ class Job:
     refused_seq: int | None = None                          # the item an upload's refusing ACK answered
     refusal: str | None = None                              # its MAV_MISSION_RESULT name
     retries: int = 0
+    clearing: bool = False                                  # an empty upload, so that the next is new to it
 
 
 def _f32(v: float) -> float:

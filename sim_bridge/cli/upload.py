@@ -3,6 +3,7 @@ any MAVLink autopilot over the mission protocol, an upload verified by reading i
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -83,12 +84,13 @@ def main_upload(args) -> int:
     from disomp_mav.mavlink.mission_client import PX4
 
     client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
-    requirement = None
+    px4 = None
     try:
-        client.start(upload_jobs(raw_items(mission, client.autopilot), types), time.monotonic())
+        client.start(upload_jobs(raw_items(mission, client.autopilot), types, empty_first=client.autopilot == PX4),
+                     time.monotonic())
         run_client(client, link, args.timeout_s)
         if client.autopilot == PX4 and MISSION in types:
-            requirement = _px4_int_param(link, client.target, "MIS_TKO_LAND_REQ", args.gcs_sysid)
+            px4 = _px4_readings(link, client.target, args.gcs_sysid)
     finally:
         link.close()
     for line in client.log:
@@ -100,12 +102,36 @@ def main_upload(args) -> int:
     if not verdict.ok:
         raise UserError(f"{args.file}: {verdict.text}; the upload is not done")
     print(f"upload: {args.file} -> sysid {client.target}: {verdict.text}")
-    unmet = _takeoff_landing_unmet(requirement, {it.command for it in mission.items})
-    if unmet:
-        print(f"upload: warning: PX4's MIS_TKO_LAND_REQ is {requirement} ({unmet}): it will not start this mission in "
-              f"AUTO.MISSION (\"Switching to Mission is currently not available\"); add the item, or set "
-              f"MIS_TKO_LAND_REQ 0")
+    for line in _px4_mission_unstartable(px4, mission.items) if px4 is not None else []:
+        print(f"upload: warning: {line}")
     return 0
+
+
+_NOT_STARTED = "it will not start this mission in AUTO.MISSION (\"Switching to Mission is currently not available\")"
+_POSITION_ITEMS = {16, 17, 18, 19, 21, 22, 31}   # NAV_ commands with a position PX4 flies to
+
+
+def _px4_mission_unstartable(px4: dict, items) -> list[str]:
+    """Why PX4 will refuse AUTO.MISSION for the mission it was just given, from the parameters
+    its feasibility check reads (MIS_TKO_LAND_REQ; MIS_DIST_1WP against where the aircraft is):
+    one line each, with what to do."""
+    from disomp_mav.geodesy import LocalFrame
+
+    said = []
+    requirement = px4.get("MIS_TKO_LAND_REQ")
+    unmet = _takeoff_landing_unmet(None if requirement is None else int(requirement), {it.command for it in items})
+    if unmet:
+        said.append(f"PX4's MIS_TKO_LAND_REQ is {int(requirement)} ({unmet}): {_NOT_STARTED}; add the item, or set "
+                    f"MIS_TKO_LAND_REQ 0 and upload it again")
+    limit, here = px4.get("MIS_DIST_1WP"), px4.get("position")
+    first = next((it for it in items if it.command in _POSITION_ITEMS), None)
+    if limit is not None and limit > 0 and here is not None and first is not None:
+        away = math.hypot(*LocalFrame(*here).to_local(first.lat_deg, first.lon_deg))
+        if away > limit:
+            said.append(f"PX4's MIS_DIST_1WP is {limit:g} m and the aircraft is {away:.0f} m from the mission's first "
+                        f"waypoint: {_NOT_STARTED}; upload it again from nearer, or set MIS_DIST_1WP 0 (no limit) and "
+                        f"upload it again")
+    return said
 
 
 _TAKEOFFS, _LANDINGS = {22, 84}, {21, 85, 189}   # NAV_(VTOL_)TAKEOFF; NAV_(VTOL_)LAND, DO_LAND_START
@@ -120,9 +146,13 @@ def _takeoff_landing_unmet(requirement: int | None, commands: set[int]) -> str |
     return _REQUIRES[requirement] if unmet else None
 
 
-def _px4_int_param(link, target: int, name: str, sysid: int, timeout_s: float = 3.0) -> int | None:
-    """An INT32 parameter of PX4 (its PARAM_VALUE carries the integer's bytes in the float), or
-    None when it does not answer in ``timeout_s``."""
+_PX4_CHECKED = {"MIS_TKO_LAND_REQ": "int", "MIS_DIST_1WP": "float"}
+
+
+def _px4_readings(link, target: int, sysid: int, timeout_s: float = 3.0) -> dict:
+    """What PX4's mission check reads: the parameters of ``_PX4_CHECKED`` (an INT32's PARAM_VALUE
+    carries the integer's bytes in the float) and the aircraft's position (its
+    GLOBAL_POSITION_INT, as lat, lon degrees). Each is absent when not heard in ``timeout_s``."""
     import struct
 
     from disomp_mav import dialect
@@ -130,25 +160,34 @@ def _px4_int_param(link, target: int, name: str, sysid: int, timeout_s: float = 
 
     D = dialect.load()
     mav, rx, framer = D.MAVLink(None, srcSystem=sysid, srcComponent=190), D.MAVLink(None), Framer()
+    got: dict = {}
     t_end, next_ask = time.monotonic() + timeout_s, 0.0
-    while time.monotonic() < t_end:
+    while time.monotonic() < t_end and len(got) < len(_PX4_CHECKED) + 1:
         if time.monotonic() >= next_ask:
             next_ask = time.monotonic() + 0.5
-            link.send([pack(mav.param_request_read_encode(target, 1, name.encode(), -1), mav)])
+            link.send([pack(mav.param_request_read_encode(target, 1, name.encode(), -1), mav)
+                       for name in _PX4_CHECKED if name not in got])
         for data in link.recv_all():
             for fr in framer.feed(data, datagram=link.datagram):
-                if fr.msgid != 22 or fr.sysid != target:
+                if fr.sysid != target or fr.msgid not in (22, 33):
                     continue
                 try:
                     msg = rx.decode(bytearray(fr.raw))
                 except D.MAVError:
                     continue
-                if msg.param_id.rstrip("\0") == name:
-                    if msg.param_type in (D.MAV_PARAM_TYPE_INT32, D.MAV_PARAM_TYPE_UINT32):
-                        return struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
-                    return int(msg.param_value)
+                if fr.msgid == 33:
+                    if abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000 and (msg.lat or msg.lon):
+                        got["position"] = (msg.lat / 1e7, msg.lon / 1e7)
+                    continue
+                name = msg.param_id.rstrip("\0")
+                if name not in _PX4_CHECKED or not math.isfinite(msg.param_value):
+                    continue
+                if _PX4_CHECKED[name] == "int" and msg.param_type in (D.MAV_PARAM_TYPE_INT32, D.MAV_PARAM_TYPE_UINT32):
+                    got[name] = struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
+                else:
+                    got[name] = float(msg.param_value)
         time.sleep(0.01)
-    return None
+    return got
 
 
 def _after_refusal(args, client, job) -> str:
