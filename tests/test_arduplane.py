@@ -253,8 +253,9 @@ def test_disomp_fly_flies_two_arduplanes_in_guided_and_reads_their_roll_limit(ar
     plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=30, seed=0)
     homes = {u.uav: (u.lat_deg, u.lon_deg, plan.flown.area.origin_alt_m, u.heading_deg) for u in plan.uavs}
     wide = round(plan.roll_limit_deg + 8.0, 1)
-    params = {1: {"ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 2), "AIRSPEED_CRUISE": plan.airspeed_mps},
-              2: {"ROLL_LIMIT_DEG": wide, "AIRSPEED_CRUISE": plan.airspeed_mps}}
+    params = {1: {"ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 2), "AIRSPEED_CRUISE": plan.airspeed_mps,
+                  "NAVL1_PERIOD": 18.0},
+              2: {"ROLL_LIMIT_DEG": wide, "AIRSPEED_CRUISE": plan.airspeed_mps, "NAVL1_PERIOD": 14.0}}
     fleet = arduplane_fleet(homes, params=params, takeoff_alt_m=plan.flown.uav_model.cruise_alt_m)
     out = tmp_path / "fly"
     argv = [sys.executable, "-m", "sim_bridge.cli", "fly", "--planner", "disomp+", "--steps", "30", "--speedup", "10",
@@ -269,6 +270,10 @@ def test_disomp_fly_flies_two_arduplanes_in_guided_and_reads_their_roll_limit(ar
     s = json.loads((out / "summary.json").read_text())
     assert s["steps"] == 30 and s["mode"] == "fly"
     assert s["roll_limit_deg"]["1"] == pytest.approx(plan.roll_limit_deg, abs=0.01)
+    # the L1 controller's period, read as set
+    assert s["guidance_period_param"] == {"1": "NAVL1_PERIOD", "2": "NAVL1_PERIOD"}
+    assert s["guidance_period_s"] == {"1": 18.0, "2": 14.0}
+    assert f"fly: UAV 1: ROLL_LIMIT_DEG {round(plan.roll_limit_deg, 2):g} deg, NAVL1_PERIOD 18 s" in said
     for uav, v in s["sitl"]["vehicles"].items():
         assert v["modes"][-1] == 15, f"UAV {uav} is not in GUIDED at the end"
     _check_flight(plan, s)

@@ -274,16 +274,33 @@ def missions(airborne, piloted, tmp_path_factory):
         finally:
             gcs.close()
         rec["reached"], rec["closest_m"] = reached, closest
+    # and rally points, which no built-in scenario has: paper-case4 with one, uploaded and read back
+    (work / "rally.toml").write_text('base = "paper-case4"\n[[rally]]\nid = 1\nx_m = 9000.0\ny_m = 9000.0\n')
+    run, plan_file, back = work / "rally", work / "rally.plan", work / "rally-back.plan"
+    assert _cli("run", "--scenario", str(work / "rally.toml"), "--planner", "disomp+", "--steps", str(MISSION_STEPS),
+                "--out", str(run), "--no-plot", "--quiet")[0] == 0
+    assert _cli("export", str(run), "--uav", "1", "--format", "plan", "--firmware", "px4", "--speed-mps", "15",
+                "--out", str(plan_file))[0] == 0
+    rally = flown["rally"] = {}
+    rally["upload_rc"], rally["upload_said"] = _cli("upload", str(plan_file), "--connect", airborne.url)
+    rally["download_rc"], _ = _cli("download", "--connect", airborne.url, "--out", str(back))
+    rally["sent"], rally["back"] = json.loads(plan_file.read_text()), json.loads(back.read_text())
     return flown
 
 
 def test_every_scenarios_mission_uploads_downloads_and_px4_flies_it_through_every_waypoint(missions):
-    warned = [p for rec in missions.values() for p in rec["set"]]
+    rally = missions["rally"]
+    assert rally["upload_rc"] == 0 and "3 fence items, 1 rally items read back as sent" in rally["upload_said"]
+    assert rally["download_rc"] == 0
+    (sent,), (back,) = rally["sent"]["rallyPoints"]["points"], rally["back"]["rallyPoints"]["points"]
+    assert back == pytest.approx(sent, abs=1.5e-7)
+    flights = {name: missions[name] for name in BUILTIN_NAMES}
+    warned = [p for rec in flights.values() for p in rec["set"]]
     # the SIH airplane's MIS_TKO_LAND_REQ is 2 (a landing required), said on the first upload; its
     # MIS_DIST_1WP (900 m) whenever the aircraft is farther from the first waypoint: once each,
     # as after the warning each is set to 0
-    assert sorted(warned) == ["MIS_DIST_1WP", "MIS_TKO_LAND_REQ"] and missions[BUILTIN_NAMES[0]]["set"][0] == "MIS_TKO_LAND_REQ"
-    for name, rec in missions.items():
+    assert sorted(warned) == ["MIS_DIST_1WP", "MIS_TKO_LAND_REQ"] and flights[BUILTIN_NAMES[0]]["set"][0] == "MIS_TKO_LAND_REQ"
+    for name, rec in flights.items():
         assert rec["upload_rc"] == 0 and "verified" in rec["upload_said"], (name, rec["upload_said"])
         said = [ln for ln in rec["upload_said"].splitlines() if "warning" in ln]
         assert len(said) == len(rec["set"]) and all("it will not start this mission in AUTO.MISSION" in ln for ln in said)
@@ -342,7 +359,7 @@ def test_the_px4s_own_ulog_is_read_as_pyulog_reads_it(airborne, piloted, mission
     mr = data["mission_result"]
     seqs = [int(s) for k, s in enumerate(mr["seq_reached"]) if s >= 0 and (k == 0 or s != mr["seq_reached"][k - 1])]
     assert [w["seq"] for w in u["waypoints_reached"]] == seqs
-    assert sum(len(rec["waypoints"]) for rec in missions.values()) <= len(seqs)
+    assert sum(len(missions[name]["waypoints"]) for name in BUILTIN_NAMES) <= len(seqs)
     # bank: from vehicle_attitude's quaternion
     q = data["vehicle_attitude"]
     w, x, y, z = (q[f"q[{i}]"] for i in range(4))
