@@ -63,7 +63,8 @@ def test_fly_reads_px4s_roll_limit_and_says_what_it_means_for_the_turn_limit(flo
     assert len(warned) == 2 and all("takes no FW_R_LIM under 35" in ln for ln in warned)
 
 
-MISSION_STEPS = 8
+MISSION_STEPS = 5   # each built-in scenario's UAV 1 export, flown
+PILOT_STEPS = 8
 SPEEDUP = 10.0   # the one PX4 of the missions, its flights and its ULog
 
 
@@ -122,7 +123,7 @@ PILOT_RTL_STEP, PILOT_HOLD_STEP = 3, 5
 
 @pytest.fixture(scope="module")
 def piloted(airborne, tmp_path_factory):
-    """``disomp fly`` on that PX4 for MISSION_STEPS steps with a ground station beside it: at
+    """``disomp fly`` on that PX4 for PILOT_STEPS steps with a ground station beside it: at
     step PILOT_RTL_STEP's start a pilot switches it to RTL, at PILOT_HOLD_STEP's back to Hold.
     (output folder, what fly printed, the modes the ground station saw)."""
     import time
@@ -133,7 +134,7 @@ def piloted(airborne, tmp_path_factory):
     port = free_udp_port()
     gcs = Gcs(f"udpin:127.0.0.1:{port}", heard=False)   # fly is not started yet
     p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "fly", "--connect", f"1={airborne.url}",
-                          "--planner", "disomp+", "--steps", str(MISSION_STEPS), "--speedup", str(SPEEDUP),
+                          "--planner", "disomp+", "--steps", str(PILOT_STEPS), "--speedup", str(SPEEDUP),
                           "--gcs", f"udpout:127.0.0.1:{port}", "--out", str(out), "--no-plot"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen, asked = [], set()
@@ -191,7 +192,7 @@ def test_a_pilot_takes_a_px4_from_the_agent_and_gives_it_back(piloted):
     log.close()
     assert rtl_beats > 5 and sent_in_rtl == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["steps"] == MISSION_STEPS
+    assert s["steps"] == PILOT_STEPS
     assert s["guidance_period_param"] == {"1": "NPFG_PERIOD"} and s["guidance_period_s"] == {"1": 10.0}
     assert "fly: UAV 1: FW_R_LIM 50 deg, NPFG_PERIOD 10 s" in said
 
@@ -213,17 +214,44 @@ def _items(plan_file):
     return [(it["command"], *it["params"][4:7]) for it in json.loads(plan_file.read_text())["mission"]["items"]]
 
 
+def _param(gcs, name: str, value: float | None = None) -> float:
+    """PX4's parameter ``name`` as its PARAM_VALUE says, set to ``value`` first if given (an
+    INT32 one by MAVLink's integer-in-float convention, as PX4 takes it)."""
+    import struct
+
+    kind = gcs.M.MAV_PARAM_TYPE_INT32 if name == "MIS_TKO_LAND_REQ" else gcs.M.MAV_PARAM_TYPE_REAL32
+    if value is None:
+        gcs.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+    else:
+        raw = struct.unpack("<f", struct.pack("<i", int(value)))[0] if kind == gcs.M.MAV_PARAM_TYPE_INT32 else value
+        gcs.conn.mav.param_set_send(1, 1, name.encode(), raw, kind)
+    while (m := gcs.recv("PARAM_VALUE", timeout_s=10)) is not None and m.param_id != name:
+        pass
+    assert m is not None, f"no PARAM_VALUE of {name}"
+    return struct.unpack("<i", struct.pack("<f", m.param_value))[0] if m.param_type == kind == \
+        gcs.M.MAV_PARAM_TYPE_INT32 else m.param_value
+
+
+NEAR_M = 100.0   # MIS_DIST_1WP for the first upload: the aircraft, circling elsewhere, is farther
+
+
 @pytest.fixture(scope="module")
 def missions(airborne, piloted, tmp_path_factory):
     """Every built-in scenario's export for PX4 (UAV 1, MISSION_STEPS steps), one after another
-    on that PX4: uploaded (once more after MIS_TKO_LAND_REQ is set to 0, for the first, as
-    upload's warning says), downloaded, flown in AUTO.MISSION from its own telemetry, then Hold
-    again. {scenario: record}."""
+    on that PX4: uploaded, downloaded, flown in AUTO.MISSION from its own telemetry, then Hold
+    again. Before the first, its MIS_TKO_LAND_REQ and MIS_DIST_1WP are read and the latter set
+    to NEAR_M; upload's warnings are then tried (AUTO.MISSION asked for) and followed (each
+    parameter set to 0, the mission uploaded again). {scenario: record}, and "defaults"."""
     import math
     import time
 
     work = tmp_path_factory.mktemp("px4-missions")
-    flown = {}
+    gcs = Gcs(airborne.url)
+    try:
+        flown = {"defaults": {n: _param(gcs, n) for n in ("MIS_TKO_LAND_REQ", "MIS_DIST_1WP")}}
+        assert _param(gcs, "MIS_DIST_1WP", NEAR_M) == NEAR_M
+    finally:
+        gcs.close()
     for name in BUILTIN_NAMES:
         rec = flown[name] = {}
         run, plan_file, back = work / name, work / f"{name}.plan", work / f"{name}-back.plan"
@@ -232,16 +260,16 @@ def missions(airborne, piloted, tmp_path_factory):
         assert _cli("export", str(run), "--uav", "1", "--format", "plan", "--firmware", "px4", "--speed-mps", "15",
                     "--out", str(plan_file))[0] == 0
         rec["upload_rc"], rec["upload_said"] = _cli("upload", str(plan_file), "--connect", airborne.url)
-        rec["set"] = [name for name in ("MIS_TKO_LAND_REQ", "MIS_DIST_1WP") if f"PX4's {name} is" in rec["upload_said"]]
+        rec["set"] = [p for p in ("MIS_TKO_LAND_REQ", "MIS_DIST_1WP") if f"PX4's {p} is" in rec["upload_said"]]
         if rec["set"]:
             gcs = Gcs(airborne.url)
-            try:  # as the warning says: set it to 0, and upload again
+            try:  # what the warning says: PX4 refuses the mission; then set it to 0, and upload again
+                gcs.set_mode(4, 4)
+                while (m := gcs.recv("COMMAND_ACK", timeout_s=10)) is not None and m.command != gcs.M.MAV_CMD_DO_SET_MODE:
+                    pass
+                rec["refused_ack"] = None if m is None else m.result
                 for param in rec["set"]:
-                    gcs.conn.mav.param_set_send(1, 1, param.encode(), 0.0, gcs.M.MAV_PARAM_TYPE_INT32
-                                                if param == "MIS_TKO_LAND_REQ" else gcs.M.MAV_PARAM_TYPE_REAL32)
-                    while (m := gcs.recv("PARAM_VALUE", timeout_s=10)) is not None and m.param_id != param:
-                        pass
-                    assert m is not None and m.param_value == 0.0, param
+                    assert _param(gcs, param, 0) == 0, param
             finally:
                 gcs.close()
             rec["again_rc"], rec["again_said"] = _cli("upload", str(plan_file), "--connect", airborne.url)
@@ -289,17 +317,25 @@ def missions(airborne, piloted, tmp_path_factory):
 
 
 def test_every_scenarios_mission_uploads_downloads_and_px4_flies_it_through_every_waypoint(missions):
+    import re
+
     rally = missions["rally"]
     assert rally["upload_rc"] == 0 and "3 fence items, 1 rally items read back as sent" in rally["upload_said"]
     assert rally["download_rc"] == 0
     (sent,), (back,) = rally["sent"]["rallyPoints"]["points"], rally["back"]["rallyPoints"]["points"]
     assert back == pytest.approx(sent, abs=1.5e-7)
     flights = {name: missions[name] for name in BUILTIN_NAMES}
-    warned = [p for rec in flights.values() for p in rec["set"]]
-    # the SIH airplane's MIS_TKO_LAND_REQ is 2 (a landing required), said on the first upload; its
-    # MIS_DIST_1WP (900 m) whenever the aircraft is farther from the first waypoint: once each,
-    # as after the warning each is set to 0
-    assert sorted(warned) == ["MIS_DIST_1WP", "MIS_TKO_LAND_REQ"] and flights[BUILTIN_NAMES[0]]["set"][0] == "MIS_TKO_LAND_REQ"
+    # the SIH airplane's: a landing required, and a first waypoint within 900 m of the aircraft
+    assert missions["defaults"] == {"MIS_TKO_LAND_REQ": 2, "MIS_DIST_1WP": 900.0}
+    # both said on the first upload (MIS_DIST_1WP then NEAR_M), with the distance; PX4 then
+    # refuses AUTO.MISSION as they say; set to 0 as they say, neither is said again
+    first = flights[BUILTIN_NAMES[0]]
+    assert first["set"] == ["MIS_TKO_LAND_REQ", "MIS_DIST_1WP"], first["upload_said"]
+    away = re.search(r"MIS_DIST_1WP is 100 m and the aircraft is (\d+) m from the mission's first waypoint",
+                     first["upload_said"])
+    assert away and int(away.group(1)) > NEAR_M, first["upload_said"]
+    assert first["refused_ack"] not in (None, 0), first["refused_ack"]   # not MAV_RESULT_ACCEPTED
+    assert all(not rec["set"] for name, rec in flights.items() if name != BUILTIN_NAMES[0])
     for name, rec in flights.items():
         assert rec["upload_rc"] == 0 and "verified" in rec["upload_said"], (name, rec["upload_said"])
         said = [ln for ln in rec["upload_said"].splitlines() if "warning" in ln]

@@ -58,9 +58,9 @@ def mission_from_raw(lists: dict[int, list[MissionItem]], autopilot: int) -> Mis
 def upload_jobs(lists: dict[int, list[MissionItem]], types: tuple[int, ...], empty_first: bool = False) -> list[Job]:
     """Upload then download each of ``types``: the download is the verification. With
     ``empty_first`` an empty mission goes before the mission: PX4 checks a mission (its
-    MIS_TKO_LAND_REQ, the fence) only when its items differ from those it holds (their CRC, its
-    mission_id), so the same mission uploaded again after a parameter change would not be checked
-    again; after an empty one it is."""
+    MIS_TKO_LAND_REQ, MIS_DIST_1WP, the fence) only when its items differ from those it holds
+    (their CRC, its mission_id), so the mission it holds, uploaded again after a parameter change,
+    would not be checked again; after an empty one it is."""
     jobs = []
     for t in types:
         if empty_first and t == MISSION:

@@ -86,8 +86,9 @@ def main_upload(args) -> int:
     client, link = _connected(args)  # its heartbeat says which autopilot it is, and so the items
     px4 = None
     try:
-        client.start(upload_jobs(raw_items(mission, client.autopilot), types, empty_first=client.autopilot == PX4),
-                     time.monotonic())
+        lists = raw_items(mission, client.autopilot)
+        client.start(upload_jobs(lists, types, empty_first=client.autopilot == PX4 and MISSION in types
+                                 and _px4_holds(client, link, lists[MISSION], args.timeout_s)), time.monotonic())
         run_client(client, link, args.timeout_s)
         if client.autopilot == PX4 and MISSION in types:
             px4 = _px4_readings(link, client.target, args.gcs_sysid)
@@ -105,6 +106,21 @@ def main_upload(args) -> int:
     for line in _px4_mission_unstartable(px4, mission.items) if px4 is not None else []:
         print(f"upload: warning: {line}")
     return 0
+
+
+def _px4_holds(client, link, items, timeout_s: float) -> bool:
+    """Whether PX4 holds ``items`` already, as it stores them (its mission read first). PX4
+    checks a mission only when its items differ from those it holds, so such a mission goes
+    after an empty one to be checked again (a parameter its check reads may have changed); any
+    other is sent as it is, and a refusal midway leaves PX4 its earlier mission."""
+    from disomp_mav.mavlink.mission_client import MISSION, Job, same_item
+
+    client.start([Job("download", MISSION)], time.monotonic())
+    run_client(client, link, timeout_s)
+    (job,) = client.jobs
+    held = job.received if job.done and job.error is None else None
+    return held is not None and len(held) == len(items) and all(
+        same_item(sent, got, client.autopilot) is None for sent, got in zip(items, held))
 
 
 _NOT_STARTED = "it will not start this mission in AUTO.MISSION (\"Switching to Mission is currently not available\")"
