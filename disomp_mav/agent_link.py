@@ -659,5 +659,18 @@ class AgentLink:
             self._note(now_s, "mission over: circling the last step's end in " + ("Hold" if self._autopilot == _PX4 else "GUIDED"))
 
     @property
+    def waiting_for(self) -> str | None:
+        """What it waits for before it takes its vehicle (None once it has, or is not waiting)."""
+        if self.state is not ControlState.WAITING:
+            return None
+        if self._autopilot is None:
+            return f"a heartbeat from its autopilot (sysid {self.sysid})"
+        if not self._armed:
+            return "its autopilot to be armed and flying (it arms nothing itself)"
+        if self._own is None:
+            return "its autopilot's position (GLOBAL_POSITION_INT)"
+        return None
+
+    @property
     def done(self) -> bool:
         return self.state is ControlState.DONE

@@ -132,11 +132,18 @@ def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | N
 
 
 def _progress(it, total: int, progress: bool) -> list:
-    if progress:
-        from tqdm import tqdm
+    if not progress:
+        return list(it)
+    from .progress import Progress
 
-        it = tqdm(it, total=total, unit="run", desc="benchmark", leave=False)
-    return list(it)
+    bar, out = Progress(total, "benchmark", unit="run"), []
+    try:
+        for r in it:
+            out.append(r)
+            bar.update_to(len(out))
+    finally:
+        bar.close()
+    return out
 
 
 def _family_label(result: dict) -> str:

@@ -51,6 +51,7 @@ class RunResult:
     target_destroyed_at: dict[int, tuple[float, float]] = field(default_factory=dict)
     target_paths: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
     tracks: dict | None = None  # uav -> metrics.Track of the flown path, when denser than the steps (SITL)
+    step_s: float | None = None  # a step in simulated seconds (None: the scenario's, as the kinematic run flies it)
 
 
 @dataclass
@@ -106,9 +107,9 @@ def simulate(
 
     bar = None
     if progress:
-        from tqdm import tqdm
+        from .progress import Progress
 
-        bar = tqdm(total=steps, unit="step", desc=f"{sc.name}/{planner}", leave=False)
+        bar = Progress(steps, f"{sc.name}/{planner}", step_s=m.step_s)
 
     for k in range(steps):
         for u in sc.uav:
@@ -181,7 +182,7 @@ def simulate(
                 msgs.append(StateReport(uid, k + 1, v.x, v.y, v.heading))
             channel.send(k, uid, msgs, positions)
         if bar is not None:
-            bar.update(1)
+            bar.update_to(k + 1)
     if bar is not None:
         bar.close()
 

@@ -60,13 +60,14 @@ def write_run(result: RunResult, out_dir: str | Path, plot: bool = True) -> Path
 
 def write_record(result: RunResult, out: Path) -> None:
     """What every run writes, kinematic or SITL: summary.json, trajectory.csv, targets.csv
-    (each target's position at each step it was alive) and scenario.toml (the scenario flown,
+    (each target's position at each step it was alive), every ``t_s`` in simulated seconds from
+    the start of step 0, and scenario.toml (the scenario flown,
     whole, so that the run can be read back and exported without its source file)."""
     from .scenario import scenario_to_toml
 
     write_json(out / "summary.json", result.summary)
     write_trajectory(out / "trajectory.csv", result.trajectory)
-    step_s = result.scenario.uav_model.step_s
+    step_s = result.step_s or result.scenario.uav_model.step_s
     tmp = out / "targets.csv.tmp"
     with tmp.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -92,7 +93,8 @@ def write_trajectory(path: Path, rows) -> None:
 
 
 def plot_run(result: RunResult, path: str | Path) -> None:
-    """The area, threats, UAV paths, target start (dotted) and end (solid), destroyed (star)."""
+    """The area, threats, UAV paths, target start (open) and end (solid), their tracks (dotted),
+    destroyed targets (star); a legend for each kind of mark."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,7 +142,19 @@ def plot_run(result: RunResult, path: str | Path) -> None:
         f"{s['targets_destroyed']} destroyed, coverage {100 * s['coverage']:.1f}%",
         fontsize=10,
     )
-    ax.legend(loc="upper right", fontsize=8)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    symbols = [Line2D([], [], marker="o", color="0.3", ls="none", ms=6, label="UAV start"),
+               Line2D([], [], marker="^", mfc="none", mec="k", ls="none", ms=8, label="target start"),
+               Line2D([], [], marker="^", color="k", ls="none", ms=7, label="target end"),
+               Line2D([], [], ls=":", color="0.4", lw=0.8, label="target track")]
+    if result.target_destroyed_at:
+        symbols.append(Line2D([], [], marker="*", color="gold", mec="k", ls="none", ms=12, label="destroyed"))
+    if sc.threat:
+        symbols.append(Patch(facecolor=(0.84, 0.15, 0.16, 0.18), edgecolor="tab:red", label="threat"))
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + symbols, loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)

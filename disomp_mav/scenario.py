@@ -562,7 +562,8 @@ def is_builtin(name: str) -> bool:
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A built-in scenario by name, or a TOML file by path."""
+    """A built-in scenario by name, or a TOML file by path (named by its ``name``, else for the
+    file: ``mine.toml`` is ``mine``, whatever its ``base``)."""
     text = str(name_or_path)
     if is_builtin(text):
         return scenario_from_dict(_builtin_dict(text), f"built-in {text}")
@@ -571,6 +572,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{text}: unknown scenario (built-in: {', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N; "
                             "or a path to a .toml file)")
     data = _read_toml(path)
+    if "name" not in data:
+        data["name"] = path.stem   # a file's scenario is its own, not its base's: named for the file
     base = data.pop("base", None)
     if base is not None:
         if not isinstance(base, str) or not is_builtin(base):

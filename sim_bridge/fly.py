@@ -24,9 +24,10 @@ from disomp_mav.scenario import ScenarioError
 
 from .sitl import MissionHub, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, prediction_errors
 
-__all__ = ["run_fly", "VehicleCheck", "SILENT_WALL_S"]
+__all__ = ["run_fly", "VehicleCheck", "SILENT_FIRST_S", "SILENT_WALL_S"]
 
-SILENT_WALL_S = 10.0   # wall seconds without a heartbeat from an autopilot before it is said, and again
+SILENT_FIRST_S = 1.0   # wall seconds before an autopilot not yet heard is said to be waited for
+SILENT_WALL_S = 5.0    # and then again each; for one heard before, the silence that is said
 ROLL_PARAM = "ROLL_LIMIT_DEG"
 PX4_ROLL_PARAM = "FW_R_LIM"       # PX4's roll limit; its range is 35..65 deg
 # the path follower's period, which sets how sharply it turns onto a new line: ArduPlane's L1
@@ -218,16 +219,16 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
 
 
 class _SilenceWatch:
-    """Says, every ``SILENT_WALL_S`` wall seconds, which autopilot has sent no heartbeat for
-    that long (never since the start, or not since it was last heard), with its link's last
-    error."""
+    """Says which autopilot it is waiting for: one never heard after ``SILENT_FIRST_S`` wall
+    seconds and then every ``SILENT_WALL_S``; one heard before once it has been silent for
+    ``SILENT_WALL_S`` and then as often; each time with its link's last error."""
 
     def __init__(self, connects: dict[int, str], t0: float):
         self.connects = connects
         self.last = {i: t0 for i in connects}
         self.ever: set[int] = set()
         self.seen: dict[int, float] = {}   # sysid -> the heartbeat time last taken
-        self.next_say = {i: t0 + SILENT_WALL_S for i in connects}
+        self.next_say = {i: t0 + SILENT_FIRST_S for i in connects}
 
     def heard(self, sysid: int, t: float) -> None:
         self.last[sysid] = t
@@ -242,6 +243,9 @@ class _SilenceWatch:
             self.next_say[i] = t + SILENT_WALL_S
             quiet = t - self.last[i]
             err = getattr(links.get(i), "last_error", None)
-            what = "no heartbeat" if i not in self.ever else "no heartbeat since the last one"
-            out.append(f"UAV {i}: {what} on {url} after {quiet:.0f} s" + (f": {err}" if err else ""))
+            why = f" ({err})" if err else ""
+            if i not in self.ever:
+                out.append(f"UAV {i}: waiting for a heartbeat on {url}{why}, {quiet:.0f} s")
+            else:
+                out.append(f"UAV {i}: no heartbeat on {url} for {quiet:.0f} s{why}")
         return out

@@ -243,10 +243,9 @@ def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: Udp
     framer = Framer()
     bar = None
     if progress:
-        from tqdm import tqdm
+        from disomp_mav.progress import Progress
 
-        bar = tqdm(total=plan.steps, unit="step", desc=f"{plan.scenario.name}/{plan.planner} SITL realtime", leave=False,
-                   file=sys.stderr)
+        bar = Progress(plan.steps, f"{plan.scenario.name}/{plan.planner} SITL realtime", step_s=plan.clock.step_s)
     shown, next_hb = 0, -math.inf
     end_t = plan.end_t_s + 1.0
     try:
@@ -289,11 +288,9 @@ def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: Udp
             if bar is not None:
                 step = int(max(0.0, min(plan.steps, plan.clock.step_at(now))))
                 if step > shown:
-                    bar.update(step - shown)
                     shown = step
                     cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), max(step, 1))
-                    bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, coverage {100 * cov:.1f}%, "
-                                        f"destroyed {len(recorder.destructions)}")
+                    bar.update_to(step, f"coverage {100 * cov:.1f}%, destroyed {len(recorder.destructions)}")
             time.sleep(0.05)
     finally:
         if bar is not None:

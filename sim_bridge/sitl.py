@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -273,7 +272,7 @@ def build_result(plan: SitlPlan, recorder: TelemetryRecorder, decisions: list[di
     )
     destroyed = {e["target"]: e["step"] for e in events if e["kind"] == "destroyed"}
     start, end, paths, at = target_history(plan, destroyed)
-    return RunResult(plan.scenario, summary, rows, start, end, at, paths, tracks)
+    return RunResult(plan.scenario, summary, rows, start, end, at, paths, tracks, step_s=clock.step_s)
 
 
 def cross_track_m(decisions: list[dict], recorder: TelemetryRecorder, clock) -> dict:
@@ -445,10 +444,9 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
 
     bar = None
     if progress:
-        from tqdm import tqdm
+        from disomp_mav.progress import Progress
 
-        bar = tqdm(total=plan.steps, unit="step", desc=f"{plan.scenario.name}/{plan.planner} SITL", leave=False,
-                   file=sys.stderr)
+        bar = Progress(plan.steps, f"{plan.scenario.name}/{plan.planner} SITL", step_s=plan.clock.step_s)
     shown_step = 0
     end_t = plan.end_t_s + TICK_S
     first_tick = min([0] + [f.boot_tick for f in fw_waiting])
@@ -541,12 +539,12 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
             if bar is not None:
                 step = int(max(0.0, min(plan.steps, plan.clock.step_at(now))))
                 if step > shown_step:
-                    bar.update(step - shown_step)
                     shown_step = step
+                    said = None
                     if step % 10 == 0 or step == plan.steps:
                         cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), step)
-                        bar.set_postfix_str(f"t {now - plan.clock.t0_s:.0f} s, coverage {100 * cov:.1f}%, "
-                                            f"destroyed {len(recorder.destructions)}")
+                        said = f"coverage {100 * cov:.1f}%, destroyed {len(recorder.destructions)}"
+                    bar.update_to(step, said)
     finally:
         for fw in list(firmware.values()) + fw_waiting:
             fw.stop()
@@ -607,8 +605,9 @@ def write_sitl(result: SitlResult, out_dir: str | Path, plot: bool = True) -> Pa
     with tmp.open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, cols, extrasaction="ignore")
         w.writeheader()
+        t0 = result.plan.clock.t0_s   # to the one clock of every output: seconds from step 0's start
         for d in result.decisions:
-            w.writerow(d)
+            w.writerow({**d, **{k: round(d[k] - t0, 3) for k in ("t_s", "pose_t_s") if d.get(k) is not None}})
     tmp.replace(out / "decisions.csv")
     with (out / "sitl.log").open("w", encoding="utf-8") as fh:
         fh.write(json.dumps(result.plan.describe()) + "\n")

@@ -290,17 +290,19 @@ def test_disomp_fly_says_which_autopilot_is_silent_and_keeps_saying_it(tmp_path)
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines, t0 = [], time.monotonic()
     try:
-        while len([ln for ln in lines if "no heartbeat" in ln]) < 2 and time.monotonic() - t0 < 40:
+        while len([ln for ln in lines if "waiting for a heartbeat" in ln]) < 2 and time.monotonic() - t0 < 40:
             line = p.stdout.readline()
             if not line:
                 break
-            lines.append(line.strip())
+            lines.append((time.monotonic() - t0, line.strip()))
     finally:
         p.send_signal(signal.SIGTERM)
         p.wait(timeout=10)
-    silent = [ln for ln in lines if "no heartbeat" in ln]
-    assert silent[:2] == [f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 10 s: connection refused",
-                          f"fly: UAV 1: no heartbeat on tcp:127.0.0.1:{port} after 20 s: connection refused"]
+    silent = [(t, ln) for t, ln in lines if "waiting for a heartbeat" in ln]
+    assert [ln for _, ln in silent[:2]] == [
+        f"fly: UAV 1: waiting for a heartbeat on tcp:127.0.0.1:{port} (connection refused), 1 s",
+        f"fly: UAV 1: waiting for a heartbeat on tcp:127.0.0.1:{port} (connection refused), 6 s"]
+    assert silent[0][0] < 10.0   # said at once (the interpreter's start and imports included), not after a wait
 
 
 # ---------------------------------------------------------------------------- realtime

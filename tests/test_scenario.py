@@ -55,6 +55,8 @@ def test_base_and_override(tmp_path):
     sc = load_scenario(path)
     assert sc.name == "mine" and sc.uav_model.max_turn_deg == 30.0 and len(sc.threat) == 3
     assert sc.uav_model.speed_mps == 200.0  # untouched fields keep the base's value
+    path.write_text('base = "paper-case4"\n[uav_model]\nmax_turn_deg = 30.0\n')
+    assert load_scenario(path).name == "mine"    # no name: the file's, not its base's
 
 
 def test_turn_radius_is_the_chord_circle():

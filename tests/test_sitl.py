@@ -75,6 +75,59 @@ def test_the_outputs_of_a_run(paper):
         assert e["step"] == math.ceil(e["t_s"] / 8.0 - 1e-9)
 
 
+def test_every_csv_and_the_worlds_telemetry_share_one_clock(paper):
+    """``t_s`` is simulated seconds from step 0's start everywhere (the summary says so): step k at
+    k x step_s in trajectory.csv and targets.csv, each decision a little before its step starts,
+    and each target, at the t_s of a camera report the world sent, where targets.csv has it
+    (the way from one step's row to the next)."""
+    import csv
+
+    from disomp_mav import dialect
+    from disomp_mav.geodesy import LocalFrame
+    from disomp_mav.mavlink.tlog import iter_tlog
+
+    plan, result, out = paper
+    s = json.loads((out / "summary.json").read_text())
+    step_s = s["time"]["step_s"]
+    assert step_s == plan.clock.step_s == 8.0 and "from the start of step 0" in s["time"]["t_s"]
+
+    def rows(name):
+        with open(out / name) as f:
+            return list(csv.DictReader(f))
+
+    for name in ("trajectory.csv", "targets.csv"):
+        assert all(float(r["t_s"]) == pytest.approx(int(r["step"]) * step_s) for r in rows(name)), name
+    decided = rows("decisions.csv")
+    assert len(decided) == 1000
+    for r in decided:
+        k, t, pose_t = int(r["step"]), float(r["t_s"]), float(r["pose_t_s"])
+        assert (k - 1) * step_s < t <= k * step_s and pose_t <= t, r
+    at = {(int(r["target"]), int(r["step"])): (float(r["x_m"]), float(r["y_m"])) for r in rows("targets.csv")}
+    sc = plan.flown
+    frame = LocalFrame(sc.area.origin_lat_deg, sc.area.origin_lon_deg)
+    reach = sc.target_model.speed_mps * sc.uav_model.step_s   # how far a target goes in a step
+    D = dialect.load()
+    rx = D.MAVLink(None)
+    checked = 0
+    for uav in (1, 2):
+        for _, fr in iter_tlog(out / "tlogs" / f"camera{uav}.tlog"):
+            if fr.msgid != D.MAVLINK_MSG_ID_DISOMP_TARGET_REPORT:
+                continue
+            m = rx.decode(bytearray(fr.raw))
+            t = m.time_boot_ms / 1000.0 - s["sitl"]["t0_s"]
+            k = math.floor(t / step_s + 1e-9)
+            f = t / step_s - k
+            a = at[(m.target_id, k)]
+            b = at.get((m.target_id, k + 1), a)
+            if min(a[0], a[1], sc.area.width_m - a[0], sc.area.height_m - a[1]) < reach:
+                continue   # it may turn back off the border within the step: not a straight line
+            want = (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+            got = frame.to_local(m.lat / 1e7, m.lon / 1e7)
+            assert math.dist(got, want) < 0.5, (uav, m.target_id, t, got, want)
+            checked += 1
+    assert checked > 50
+
+
 def test_a_tlog_reads_back_with_pymavlink(paper):
     from pymavlink import mavutil
 

@@ -287,6 +287,8 @@ def summarize(sc: Scenario, *, planner: str, seed: int, steps: int, rows: list[S
         "planner": planner,
         "seed": seed,
         "steps": steps,
+        "time": {"t_s": "simulated seconds from the start of step 0, in every output of the run; step k starts at "
+                        "k * step_s", "step_s": round(sim_time_s / steps, 6) if steps else None},
         "targets_destroyed": m["targets_destroyed"],
         "attack_value": m["attack_value"],
         "coverage": m["coverage"],

@@ -13,11 +13,11 @@ from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_i
 def add_parser(sub) -> None:
     p = sub.add_parser("agent", help="one UAV's planner agent, talking MAVLink to its autopilot")
     p.add_argument("--sysid", type=sysid, required=True, help="the UAV (its [[uav]] id and its autopilot's sysid)")
-    p.add_argument("--scenario", default="paper")
+    p.add_argument("--scenario", default="paper", help="a built-in scenario's name or a scenario file (.toml)")
     p.add_argument("--connect", type=url, required=True, help=f"the link to the router or the autopilot: {URL_HELP}")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=steps_int, default=None)
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
     p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the airspeed to fly, instead of the airframe's")
     p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition",
@@ -37,6 +37,7 @@ def main(args) -> int:
     from disomp_mav.mavlink.links import open_link
     from disomp_mav.scenario import load_scenario
 
+    from ..fly import SILENT_FIRST_S, SILENT_WALL_S
     from ..sitl import make_agent_link, plan_sitl
 
     sc = load_scenario(args.scenario)
@@ -51,8 +52,15 @@ def main(args) -> int:
     link = open_link(args.connect)
     record = open(args.record, "a", encoding="utf-8") if args.record else None
     shown = [0, 0]
+    t0 = time.monotonic()
+    said_at = [t0 + SILENT_FIRST_S - SILENT_WALL_S]
 
     def tick(now):
+        if now is not None and agent.waiting_for and time.monotonic() >= said_at[0] + SILENT_WALL_S:
+            said_at[0] = time.monotonic()
+            err = getattr(link, "last_error", None)
+            print(f"agent {args.sysid}: waiting for {agent.waiting_for} on {args.connect}"
+                  f"{f' ({err})' if err else ''}, {said_at[0] - t0:.0f} s", flush=True)
         for t, text in agent.log[shown[0]:]:
             print(f"t {t:8.1f} s  {text}", flush=True)
         shown[0] = len(agent.log)

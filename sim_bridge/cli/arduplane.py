@@ -11,9 +11,9 @@ from .common import URL_HELP, UserError, add_clock_args, seed_int, shared_pacer,
 def add_parser(sub) -> None:
     p = sub.add_parser("arduplane", help="one UAV flown by ArduPlane SITL on our JSBSim airframe, paced to the wall clock")
     p.add_argument("--sysid", type=sysid, required=True, help="the UAV (its [[uav]] id and the firmware's sysid)")
-    p.add_argument("--scenario", default="paper")
-    p.add_argument("--steps", type=steps_int, default=None)
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--scenario", default="paper", help="a built-in scenario's name or a scenario file (.toml)")
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
     p.add_argument("--connect", type=url, required=True, help=f"the router (the UAV's onboard link): {URL_HELP}")
     p.add_argument("--arduplane", metavar="PATH", default=None, help="the ArduPlane SITL executable (default: $DISOMP_ARDUPLANE)")

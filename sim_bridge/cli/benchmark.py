@@ -47,16 +47,16 @@ def add_parser(sub) -> None:
 
     p = sub.add_parser("benchmark", help="every planner on the paper's cases and on generated random-N missions, with a test per pair")
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help="comma-separated names or files")
-    p.add_argument("--planners", type=planner_list, default=",".join(PLANNERS))
+    p.add_argument("--planners", type=planner_list, default=",".join(PLANNERS), help="the planners compared, comma-separated")
     p.add_argument("--seeds", type=number_list, default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
     p.add_argument("--family", type=family_list, default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
                    help="generated missions random-N, each flown once per planner on seed N: A-B or A,B,C, or 'none' "
                    "(default: missions no tuning used)")
-    p.add_argument("--steps", type=steps_int, default=500)
+    p.add_argument("--steps", type=steps_int, default=500, help="steps of every run")
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all cores)")
     p.add_argument("--against", default=None, help="the planner the table compares with each other one "
                    "(default: disomp+ when it runs, else the first of --planners)")
-    p.add_argument("--out", default="runs/benchmark")
+    p.add_argument("--out", default="runs/benchmark", help="the output folder")
     p.set_defaults(func=main)
 
 
@@ -77,7 +77,7 @@ def main(args) -> int:
     seeds, family = args.seeds, args.family
     if not scenarios and not family:
         raise UserError("nothing to run: no --scenarios and --family none")
-    result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=sys.stderr.isatty(),
+    result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=True,
                            family=family)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -53,11 +53,11 @@ def add_parser(sub) -> None:
                    help="sweep a scenario field (e.g. comm.loss_prob=0,0.2) or uavs=2,4,8; repeat to sweep several")
     p.add_argument("--steps", type=steps_int, default=None, help="default: the scenario's")
     p.add_argument("--kind", choices=("kinematic", "sitl"), default=None, help="the simulator (sitl: lockstep JSBSim SITL)")
-    p.add_argument("--engine", choices=("local", "dask"), default="local")
+    p.add_argument("--engine", choices=("local", "dask"), default="local", help="where the runs go: local processes, or a dask cluster (--scheduler)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, help="--engine dask: the scheduler's address")
     p.add_argument("--workers", type=positive_int, default=None, help="--engine local: processes (default: one per core; at most 8 per core)")
-    p.add_argument("--out", default="runs/campaign")
-    p.add_argument("--no-plot", action="store_true")
+    p.add_argument("--out", default="runs/campaign", help="the output folder")
+    p.add_argument("--no-plot", action="store_true", help="write no figures")
     p.set_defaults(func=main)
 
 

@@ -39,7 +39,7 @@ def add_mission_args(p: argparse.ArgumentParser) -> None:
 def add_parser(sub) -> None:
     p = sub.add_parser("export", help="a run's paths as missions (QGC WPL 110, QGroundControl .plan) or maps (GeoJSON, KML)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (disomp run, sitl or plan)")
-    p.add_argument("--uav", type=uav_choice, default="all")
+    p.add_argument("--uav", type=uav_choice, default="all", help="one UAV by sysid, or all (a mission file per UAV, named with _uavN; a map holds them all)")
     p.add_argument("--format", choices=FORMATS, default=None, help="default: from the --out suffix")
     p.add_argument("--out", required=True, metavar="FILE",
                    help="the file; a mission of each UAV (wpl, plan, --uav all) goes to FILE with _uavN before the suffix")

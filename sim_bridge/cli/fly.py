@@ -12,7 +12,7 @@ from .common import URL_HELP, UserError, positive_float, seed_int, speedup, step
 
 def add_parser(sub) -> None:
     p = sub.add_parser("fly", help="run the agents and the world against autopilots that are already flying")
-    p.add_argument("--scenario", default="paper")
+    p.add_argument("--scenario", default="paper", help="a built-in scenario's name or a scenario file (.toml)")
     p.add_argument("--connect", action="append", type=sysid_url, default=[], metavar="SYSID=URL",
                    help=f"UAV SYSID's autopilot: {URL_HELP} (ArduPilot SITL: tcp:127.0.0.1:5760 + 10 x instance)")
     p.add_argument("--launch-arduplane", action="store_true",
@@ -25,18 +25,18 @@ def add_parser(sub) -> None:
                         "fly it (at 15 m/s, its trim airspeed, unless --airspeed-mps); stopped at the end")
     p.add_argument("--px4", metavar="DIR", default=None,
                    help="with --launch-px4: the PX4 SITL folder, bin/px4 and etc/ (default: $DISOMP_PX4)")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
-    p.add_argument("--steps", type=steps_int, default=None)
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="whose cruise airspeed sets the step, unless --airspeed-mps")
     p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the airspeed the aircraft fly (DO_CHANGE_SPEED)")
     p.add_argument("--speedup", type=speedup, default=1.0, help="the autopilots' simulation speed-up (1 for real aircraft)")
     p.add_argument("--gcs", type=url, default=None, help="also route everything to a ground station here")
-    p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition")
+    p.add_argument("--guided", choices=("reposition", "mission_item"), default="reposition", help="how a step's point goes: DO_REPOSITION, or MISSION_ITEM_INT with current = 2 (ArduPilot's guided waypoint)")
     p.add_argument("--at-end", choices=("loiter", "rtl", "none"), default="loiter",
                    help="after the last step: circle its end in GUIDED, RTL, or leave the vehicle as it is")
-    p.add_argument("--out", default="runs/fly")
-    p.add_argument("--no-plot", action="store_true")
+    p.add_argument("--out", default="runs/fly", help="the output folder")
+    p.add_argument("--no-plot", action="store_true", help="write no figures")
     p.set_defaults(func=main)
 
 

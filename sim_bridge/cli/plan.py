@@ -15,9 +15,9 @@ from .export import add_mission_args, export_run, mission_options
 def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="plan a mission offline and write each UAV's mission (WPL, .plan) and a GeoJSON map")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to plan (default: the scenario's)")
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--out", default="runs/plan", help="output folder: the run, mission_uavN.waypoints and .plan, mission.geojson")
     p.add_argument("--no-plot", action="store_true", help="skip mission.png")
     add_mission_args(p)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 
 from disomp_mav.agent import PLANNERS
@@ -14,12 +13,12 @@ from .common import steps_int, seed_int
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="fly one mission in the kinematic simulator")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--out", default="runs/latest", help="output folder")
     p.add_argument("--no-plot", action="store_true", help="skip mission.png")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress (a bar on a terminal, a line every 5 s elsewhere) and no summary line")
     p.set_defaults(func=main)
 
 
@@ -30,7 +29,7 @@ def main(args) -> int:
     sc = load_scenario(args.scenario)
     prepare_out(args.out, RECORD_FILES + (() if args.no_plot else ("mission.png",)))
     t0 = time.perf_counter()
-    result = simulate(sc, args.planner, args.steps, args.seed, progress=sys.stderr.isatty() and not args.quiet)
+    result = simulate(sc, args.planner, args.steps, args.seed, progress=not args.quiet)
     out = write_run(result, args.out, plot=not args.no_plot)
     s = result.summary
     if not args.quiet:

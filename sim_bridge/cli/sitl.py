@@ -14,9 +14,9 @@ from .common import URL_HELP, UserError, add_clock_args, steps_int, seed_int, ur
 def add_parser(sub) -> None:
     p = sub.add_parser("sitl", help="fly the scenario with planner agents over MAVLink on JSBSim vehicles")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
     p.add_argument("--autopilot", choices=("ours", "arduplane"), default="ours",
                    help="who flies each JSBSim aircraft: our autopilot, or the real ArduPlane SITL firmware "
@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
                    help=f"realtime: the ground-station endpoint of the router ({URL_HELP}); QGroundControl and MAVProxy listen on 14550")
     add_clock_args(p)
     p.add_argument("--no-plot", action="store_true", help="skip mission.png")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress (a bar on a terminal, a line every 5 s elsewhere) and no summary line")
     p.set_defaults(func=main)
 
 
@@ -53,7 +53,7 @@ def main(args) -> int:
                 + (() if args.no_plot else ("mission.png",)))
     plan = plan_sitl(sc, planner=args.planner, steps=args.steps, seed=args.seed, airframe=args.airframe,
                      autopilot=args.autopilot)
-    progress = sys.stderr.isatty() and not args.quiet
+    progress = not args.quiet
     t0 = time.perf_counter()
     if args.realtime:
         from ..realtime import run_realtime

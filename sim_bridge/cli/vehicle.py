@@ -13,8 +13,8 @@ __all__ = ["add_parser", "main"]
 
 def add_parser(sub) -> None:
     p = sub.add_parser("vehicle", help="fly one simulated ArduPlane-like vehicle (JSBSim) over MAVLink")
-    p.add_argument("--sysid", type=sysid, default=1)
-    p.add_argument("--airframe", default="disomp_uav")
+    p.add_argument("--sysid", type=sysid, default=1, help="its MAVLink system id (the UAV it flies)")
+    p.add_argument("--airframe", default="disomp_uav", help="the JSBSim airframe flown (vehicles/airframes/NAME)")
     p.add_argument("--home", type=home, default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
     p.add_argument("--heading-deg", type=finite_float, default=0.0, help="start heading, compass degrees")
     p.add_argument("--alt-agl-m", type=positive_float, default=100.0, help="start altitude above home")

@@ -8,16 +8,16 @@ from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_i
 
 def add_parser(sub) -> None:
     p = sub.add_parser("world", help="the ground truth: targets, threats, sensing, strikes, ADSB_VEHICLE")
-    p.add_argument("--scenario", default="paper")
+    p.add_argument("--scenario", default="paper", help="a built-in scenario's name or a scenario file (.toml)")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14560", help=f"the world's link to the router: {URL_HELP}")
     p.add_argument("--uav-link", action="append", type=sysid_url, default=[], metavar="SYSID=URL",
                    help="send UAV SYSID's camera reports on a link of its own")
-    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")
     p.add_argument("--airspeed-mps", type=positive_float, default=None, help="the UAVs' airspeed, instead of the airframe's")
-    p.add_argument("--steps", type=steps_int, default=None)
+    p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     add_clock_args(p)
-    p.add_argument("--duration-s", type=positive_float, default=None)
+    p.add_argument("--duration-s", type=positive_float, default=None, help="stop after this many wall seconds (default: when stopped)")
     p.set_defaults(func=main)
 
 

@@ -1,0 +1,56 @@
+"""No command waits silently: against an address where nothing answers, each says what it waits
+for within a couple of seconds (the interpreter's start aside), or gives up in one line."""
+
+import subprocess
+import sys
+import time
+
+from conftest import processes_mentioning
+
+
+def _first_lines(argv, want: int, timeout_s: float = 20.0) -> list[tuple[float, str]]:
+    """The first ``want`` lines ``disomp ARGV`` prints (stdout and stderr), with when each came
+    (seconds after the first); the process is stopped after."""
+    p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", *argv], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    lines, t_end = [], time.monotonic() + timeout_s
+    try:
+        while len(lines) < want and time.monotonic() < t_end:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append((time.monotonic(), line.rstrip("\n")))
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+    return [(t - lines[0][0], text) for t, text in lines] if lines else []
+
+
+def test_an_agent_says_it_waits_for_its_autopilots_heartbeat_at_once_and_again(tmp_path):
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()   # no TCP listener there either: connections refused
+    lines = _first_lines(["agent", "--sysid", "1", "--connect", f"tcp:127.0.0.1:{port}", "--steps", "2"], 3)
+    assert lines[0][1].startswith("agent 1 (disomp, scenario paper)")
+    said = f"agent 1: waiting for a heartbeat from its autopilot (sysid 1) on tcp:127.0.0.1:{port} (connection refused)"
+    assert lines[1][1] == f"{said}, 1 s" and lines[1][0] < 2.0
+    assert lines[2][1] == f"{said}, 6 s" and 4.0 < lines[2][0] - lines[1][0] < 6.0
+    assert not processes_mentioning(f"127.0.0.1:{port}")
+
+
+def test_upload_and_download_to_nothing_are_refused_at_once(tmp_path):
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()
+    (tmp_path / "m.plan").write_text('{"fileType": "Plan", "version": 1, "groundStation": "QGroundControl", '
+                                     '"mission": {"version": 2, "items": [], "plannedHomePosition": [0, 0, 0], '
+                                     '"firmwareType": 12, "vehicleType": 1, "cruiseSpeed": 15, "hoverSpeed": 5}, '
+                                     '"geoFence": {"version": 2, "polygons": [], "circles": []}, '
+                                     '"rallyPoints": {"version": 2, "points": []}}')
+    for argv in (["upload", str(tmp_path / "m.plan")], ["download", "--out", str(tmp_path / "back.plan")]):
+        t0 = time.monotonic()
+        done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", *argv, "--connect", f"tcp:127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=30)
+        assert done.returncode == 2 and done.stderr.strip() == (
+            f"disomp: error: tcp:127.0.0.1:{port}: connection refused (no autopilot listens there)"), done.stderr
+        assert time.monotonic() - t0 < 8.0
