@@ -290,7 +290,7 @@ def test_disomp_fly_says_which_autopilot_is_silent_and_keeps_saying_it(tmp_path)
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines, t0 = [], time.monotonic()
     try:
-        while len([ln for ln in lines if "waiting for a heartbeat" in ln]) < 2 and time.monotonic() - t0 < 40:
+        while len([ln for _, ln in lines if "waiting for a heartbeat" in ln]) < 2 and time.monotonic() - t0 < 40:
             line = p.stdout.readline()
             if not line:
                 break

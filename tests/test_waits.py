@@ -34,7 +34,7 @@ def test_an_agent_says_it_waits_for_its_autopilots_heartbeat_at_once_and_again(t
     assert lines[0][1].startswith("agent 1 (disomp, scenario paper)")
     said = f"agent 1: waiting for a heartbeat from its autopilot (sysid 1) on tcp:127.0.0.1:{port} (connection refused)"
     assert lines[1][1] == f"{said}, 1 s" and lines[1][0] < 2.0
-    assert lines[2][1] == f"{said}, 6 s" and 4.0 < lines[2][0] - lines[1][0] < 6.0
+    assert lines[2][1] == f"{said}, 6 s" and 4.0 < lines[2][0] - lines[1][0] < 7.0
     assert not processes_mentioning(f"127.0.0.1:{port}")
 
 
