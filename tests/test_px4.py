@@ -219,15 +219,22 @@ def _param(gcs, name: str, value: float | None = None) -> float:
     INT32 one by MAVLink's integer-in-float convention, as PX4 takes it)."""
     import struct
 
+    import time
+
     kind = gcs.M.MAV_PARAM_TYPE_INT32 if name == "MIS_TKO_LAND_REQ" else gcs.M.MAV_PARAM_TYPE_REAL32
-    if value is None:
-        gcs.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
-    else:
-        raw = struct.unpack("<f", struct.pack("<i", int(value)))[0] if kind == gcs.M.MAV_PARAM_TYPE_INT32 else value
-        gcs.conn.mav.param_set_send(1, 1, name.encode(), raw, kind)
-    while (m := gcs.recv("PARAM_VALUE", timeout_s=10)) is not None and m.param_id != name:
-        pass
-    assert m is not None, f"no PARAM_VALUE of {name}"
+    m, t_end = None, time.monotonic() + 20.0
+    while m is None and time.monotonic() < t_end:   # asked again each second: a datagram may be lost
+        if value is None:
+            gcs.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+        else:
+            raw = struct.unpack("<f", struct.pack("<i", int(value)))[0] if kind == gcs.M.MAV_PARAM_TYPE_INT32 else value
+            gcs.conn.mav.param_set_send(1, 1, name.encode(), raw, kind)
+        t_ask = time.monotonic() + 1.0
+        while m is None and time.monotonic() < t_ask:
+            got = gcs.recv("PARAM_VALUE", timeout_s=0.2)
+            if got is not None and got.param_id == name:
+                m = got
+    assert m is not None, f"no PARAM_VALUE of {name} in 20 s"
     return struct.unpack("<i", struct.pack("<f", m.param_value))[0] if m.param_type == kind == \
         gcs.M.MAV_PARAM_TYPE_INT32 else m.param_value
 
