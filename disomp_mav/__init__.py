@@ -3,12 +3,9 @@
 The planner core (scenario model, the four DISOMP modules, baselines), the agent's MAVLink
 core (``agent_link``), the world's truth and the run metrics (``world``), the fast kinematic
 simulator, and the MAVLink plumbing every package shares (``mavlink``, ``dialect``). The
-planner core imports no sockets, no flight model and no clock.
+planner core imports no sockets, no flight model and no clock. The names below are imported
+when first used, so that importing one module of the package costs only that module.
 """
-
-from .agent import PLANNERS, Decision, Observation, make_agent
-from .kinematic import RunResult, simulate
-from .scenario import BUILTIN_NAMES, Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "PLANNERS",
@@ -23,3 +20,15 @@ __all__ = [
     "simulate",
 ]
 __version__ = "0.1.0"
+
+_FROM = {"PLANNERS": "agent", "Decision": "agent", "Observation": "agent", "make_agent": "agent",
+         "RunResult": "kinematic", "simulate": "kinematic",
+         "BUILTIN_NAMES": "scenario", "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario"}
+
+
+def __getattr__(name: str):
+    if name in _FROM:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_FROM[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -16,7 +16,8 @@ lanes happen to cross them wins there whatever its search is worth, and ten such
 flown forty times each measure ten draws. Hundreds of missions measure the planners on the
 kind of mission. Its pairs are paired by mission (the t-test of the per-mission
 differences): missions differ far more (2-8 UAVs, 6-12 targets) than two planners do on one.
-``benchmark_table`` renders the result as Markdown.
+``benchmark_table`` renders the result as Markdown. Ctrl-C (or SIGTERM, in the command) stops
+the workers at once and raises :class:`BenchmarkInterrupted` with the runs that had ended.
 """
 
 from __future__ import annotations
@@ -24,16 +25,17 @@ from __future__ import annotations
 import itertools
 import os
 import warnings
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
 from .campaign import statistics
 from .kinematic import simulate
+from .pool import quiet_worker, stop_pool
 from .scenario import GENERATED_PREFIX, load_scenario
 from .world.metrics import broken_invariants, probe_detection, swept_area_bound
 
-__all__ = ["run_benchmark", "welch", "paired", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS",
+__all__ = ["run_benchmark", "BenchmarkInterrupted", "welch", "paired", "benchmark_table", "DEFAULT_SCENARIOS", "DEFAULT_SEEDS",
            "DEFAULT_FAMILY", "FAMILY"]
 
 FAMILY = "random-*"
@@ -115,12 +117,7 @@ def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | N
     n_fixed = len(jobs)
     jobs += [(f"{GENERATED_PREFIX}{n}", p, n, steps) for n in family for p in planners]
     workers = workers or os.cpu_count() or 1
-    if workers == 1:
-        it = map(_one, jobs)
-        runs = _progress(it, len(jobs), progress)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            runs = _progress(ex.map(_one, jobs, chunksize=4), len(jobs), progress)
+    runs = _run_all(jobs, workers, progress)
     fixed, missions = runs[:n_fixed], runs[n_fixed:]
     out = {"steps": steps, "seeds": seeds, "family": family, "planners": list(planners), "scenarios": {}}
     for s in scenarios:
@@ -131,19 +128,51 @@ def run_benchmark(scenarios, planners, seeds, steps: int = 500, workers: int | N
     return out
 
 
-def _progress(it, total: int, progress: bool) -> list:
-    if not progress:
-        return list(it)
-    from .progress import Progress
+class BenchmarkInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a benchmark: ``runs`` are the runs that had ended (in the
+    order of the jobs), of ``total``."""
 
-    bar, out = Progress(total, "benchmark", unit="run"), []
+    def __init__(self, runs: list[dict], total: int):
+        super().__init__(f"{len(runs)} of {total} runs done")
+        self.runs, self.total = runs, total
+
+
+def _run_all(jobs: list, workers: int, progress: bool) -> list[dict]:
+    """Each job's run, in the jobs' order; on an interrupt, the workers stopped and
+    :class:`BenchmarkInterrupted` with the runs done."""
+    runs: list[dict | None] = [None] * len(jobs)
+    bar = None
+    if progress:
+        from .progress import Progress
+
+        bar = Progress(len(jobs), "benchmark", unit="run")
+    done = 0
     try:
-        for r in it:
-            out.append(r)
-            bar.update_to(len(out))
+        if workers == 1:
+            for k, job in enumerate(jobs):
+                runs[k] = _one(job)
+                done += 1
+                if bar is not None:
+                    bar.update_to(done)
+        else:
+            ex = ProcessPoolExecutor(max_workers=workers, initializer=quiet_worker)
+            try:
+                futures = {ex.submit(_one, job): k for k, job in enumerate(jobs)}
+                for fut in as_completed(futures):
+                    runs[futures[fut]] = fut.result()
+                    done += 1
+                    if bar is not None:
+                        bar.update_to(done)
+            except BaseException:
+                stop_pool(ex)
+                raise
+            ex.shutdown(wait=True)
+    except KeyboardInterrupt:
+        raise BenchmarkInterrupted([r for r in runs if r is not None], len(jobs)) from None
     finally:
-        bar.close()
-    return out
+        if bar is not None:
+            bar.close()
+    return runs
 
 
 def _family_label(result: dict) -> str:

@@ -35,7 +35,6 @@ import json
 import math
 import os
 import re
-import sys
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -46,6 +45,7 @@ import numpy as np
 
 from .kinematic import simulate
 from .outputs import write_json
+from .pool import quiet_worker, stop_pool
 from .scenario import MAX_STEPS, Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
 
 __all__ = ["CampaignSpec", "Sweep", "Job", "CampaignError", "RunStore", "place_uavs", "cell_scenarios", "jobs_of",
@@ -473,7 +473,7 @@ def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> in
                 _call(run, job, on_result)
                 del pending[job.key]
             return restarts
-        ex = ProcessPoolExecutor(max_workers=n, initializer=_quiet_worker)
+        ex = ProcessPoolExecutor(max_workers=n, initializer=quiet_worker)
         broken = False
         try:
             futures = {}
@@ -495,9 +495,9 @@ def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> in
             ex.shutdown(wait=True, cancel_futures=True)
         except BrokenProcessPool:
             broken = True
-            _stop(ex)
+            stop_pool(ex)
         except BaseException:
-            _stop(ex)
+            stop_pool(ex)
             raise
         if broken:
             restarts += 1
@@ -506,33 +506,6 @@ def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> in
                 raise CampaignError(f"local workers died {in_a_row} times in a row with no run ending; {len(pending)} "
                                     "runs left (run again to resume)")
     return restarts
-
-
-def _quiet_worker() -> None:
-    """Workers leave Ctrl-C to the campaign, which stops them itself, and (on Linux) end with
-    it: a campaign killed outright leaves no worker behind."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the campaign's own handler, inherited by fork
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-
-
-def _stop(ex: ProcessPoolExecutor) -> None:
-    """Stop a pool now: nothing more starts, and runs under way are ended."""
-    procs = list(getattr(ex, "_processes", {}).values())
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(5)
 
 
 def _call(run, job, on_result) -> None:

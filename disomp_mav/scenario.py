@@ -129,7 +129,9 @@ class UavModel:
     @property
     def turn_radius_m(self) -> float:
         """Radius of the circle whose chords of length d turn by exactly phi_max."""
-        return self.step_m / (2.0 * math.sin(math.radians(self.max_turn_deg) / 2.0))
+        from .turn import chord_turn_radius_m
+
+        return chord_turn_radius_m(self.step_m, self.max_turn_deg)
 
 
 @dataclass(frozen=True)
@@ -139,7 +141,7 @@ class UavStart:
     id: int = _f(1, "MAVLink system id of the UAV", lo=1, hi=250)
     x_m: float = _f(0.0, "start position, east of the origin, within the area")
     y_m: float = _f(0.0, "start position, north of the origin, within the area")
-    heading_deg: float | None = _f(None, "start heading; absent: drawn from the run's seed", lo=-360.0, hi=360.0)
+    heading_deg: float | None = _f(None, "start heading, degrees counter-clockwise from east (0 east, 90 north; not compass); absent: drawn from the run's seed", lo=-360.0, hi=360.0)
     join_step: int = _f(0, "step at which the UAV enters the mission", lo=0, hi=MAX_STEPS)
 
 
@@ -191,7 +193,7 @@ class Target:
     x_m: float = _f(0.0, "start position, east of the origin, within the area")
     y_m: float = _f(0.0, "start position, north of the origin, within the area")
     value: float = _f(10.0, "attack value (Eq. 5)", lo=0.0, hi=1e6)
-    heading_deg: float = _f(0.0, "initial direction of motion", lo=-360.0, hi=360.0)
+    heading_deg: float = _f(0.0, "initial direction of motion, degrees counter-clockwise from east (not compass)", lo=-360.0, hi=360.0)
     motion: str = _f("straight", "'straight' or 'random'", choices=("straight", "random"))
 
 

@@ -22,7 +22,8 @@ from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, MONITOR_SYSID
 from disomp_mav.mavlink.links import open_link
 from disomp_mav.scenario import ScenarioError
 
-from .sitl import MissionHub, SitlPlan, SitlResult, build_result, comm_stats, make_agent_link, prediction_errors
+from .sitl import (MissionHub, SitlPlan, SitlResult, build_result, comm_stats, cut_interrupted, make_agent_link,
+                   prediction_errors)
 
 __all__ = ["run_fly", "VehicleCheck", "SILENT_FIRST_S", "SILENT_WALL_S"]
 
@@ -201,21 +202,28 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
             if now >= end_t + 2.0 and all(a.done for a in running.values()):
                 break
             time.sleep(tick_s)
+    except KeyboardInterrupt:
+        stopped_t = pacer.now()
+    else:
+        stopped_t = None
     finally:
         hub.router.flush_tlogs(math.inf)
         comm = comm_stats(hub.router)
         hub.close()
     decisions = [{"uav": i, **d} for i, a in sorted(agents.items()) for d in a.decisions]
     notes = sorted(n for a in agents.values() for n in a.log)
+    extra = {"mode": "fly", "speedup": speedup}
+    plan, decisions, stop = cut_interrupted(plan, decisions, stopped_t, extra)
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
-    extra = {"mode": "fly", "speedup": speedup,
+    extra.update({
              "roll_limit_deg": {str(i): (None if check.roll_limits.get(i) is None else round(check.roll_limits[i], 3))
                                 for i in sorted(connects)},
              "roll_limit_param": {str(i): check.roll_param(i) for i in sorted(connects)},
              "guidance_period_s": {str(i): check.params.get(i, {}).get(check.wanted(i)[1]) for i in sorted(connects)},
-             "guidance_period_param": {str(i): check.wanted(i)[1] for i in sorted(connects)}}
+             "guidance_period_param": {str(i): check.wanted(i)[1] for i in sorted(connects)}})
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
-    return SitlResult(run, plan, recorder, decisions, notes, agents=agents, warnings=list(check.warnings))
+    return SitlResult(run, plan, recorder, decisions, notes, agents=agents, warnings=list(check.warnings),
+                      interrupted=stop)
 
 
 class _SilenceWatch:

@@ -45,7 +45,8 @@ from disomp_mav.world.telemetry import TelemetryRecorder
 from .children import die_with_parent
 from .firmware import FIRMWARE_LOST_EXIT, PREROLL_S
 from .router import SEND_ONLY
-from .sitl import FIRMWARE_IN, PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, link_settings, prediction_errors
+from .sitl import (FIRMWARE_IN, PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, cut_interrupted,
+                   link_settings, prediction_errors)
 
 __all__ = ["run_realtime", "SitlProcessError"]
 
@@ -170,7 +171,7 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     monitor = None
     lost: list[str] = []   # a firmware that stopped answering: one line each
     recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
-    interrupted = False
+    pacer = None
     try:
         router.start()
         ports = _wait_for(out / "ports.json", router, 30.0)
@@ -222,14 +223,16 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
         monitor = UdpLink(f"udpout:127.0.0.1:{ports['monitor']}")
         _supervise(plan, pacer, procs, pending, kills, monitor, recorder, progress, lost)
     except KeyboardInterrupt:
-        interrupted = True
+        if pacer is None:
+            raise
+        stopped_t = pacer.now()
+    else:
+        stopped_t = None
     finally:
         if monitor is not None:
             monitor.close()
         _stop_all(procs)
-    if interrupted:
-        raise KeyboardInterrupt
-    return _result(plan, out, logs, time.perf_counter() - wall0, speedup, lost)
+    return _result(plan, out, logs, time.perf_counter() - wall0, speedup, lost, stopped_t)
 
 
 def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: UdpLink, recorder, progress: bool,
@@ -315,7 +318,8 @@ def _stop_all(procs: list[_Proc]) -> None:
                 p.popen.wait()
 
 
-def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float, lost: list[str]) -> SitlResult:
+def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float, lost: list[str],
+            stopped_t: float | None = None) -> SitlResult:
     recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
     merged = out / "tlogs" / "merged.tlog"
     if merged.exists():
@@ -338,10 +342,12 @@ def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float
                 "out_of_range": sum(st["dropped_range"] for st in into),
                 "dropped_bandwidth": sum(st["dropped_bandwidth"] for st in into),
                 "unroutable": sum(st["unroutable"] for st in stats.values())}
+    extra = {"mode": "realtime", "speedup": speedup}
+    plan, decisions, stop = cut_interrupted(plan, decisions, stopped_t, extra)
     prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
-    run = build_result(plan, recorder, decisions, comm, wall_s, extra={"mode": "realtime", "speedup": speedup})
+    run = build_result(plan, recorder, decisions, comm, wall_s, extra=extra)
     notes = []
     for f in sorted(logs.glob("*.log")):
         notes.append((0.0, f"log {f.name}: {f.stat().st_size} bytes"))
     notes += [(0.0, text) for text in lost]
-    return SitlResult(run, plan, recorder, decisions, notes, warnings=list(lost))
+    return SitlResult(run, plan, recorder, decisions, notes, warnings=list(lost), interrupted=stop)

@@ -4,7 +4,7 @@
 mapping of :mod:`disomp_mav.physical`):
 
 - the airframe's cruise airspeed V sets the step: ``step_s = d / V``; targets still move one
-  cell per step; the vehicles' ROLL_LIMIT_DEG is ``bank_limit_for_turn(d, phi_max, V)``, and
+  cell per step; the vehicles' ROLL_LIMIT_DEG is ``disomp_mav.turn.bank_limit_for_turn(d, phi_max, V)``, and
   the planner plans with the turn per step that bank flies and ``TRACK_MARGIN_M`` of room for
   the aircraft's tracking error; the vehicles' NAVL1_PERIOD makes their L1 distance
   ``L1_STEP_RATIO`` of a step;
@@ -33,7 +33,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,10 +46,11 @@ from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.tlog import TlogWriter
 from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg, uav_spans
 from disomp_mav.scenario import Scenario, ScenarioError
+from disomp_mav.turn import bank_limit_for_turn
 from disomp_mav.world.metrics import coverage_of, summarize
 from disomp_mav.world.telemetry import TelemetryRecorder
 from disomp_mav.world.truth import TargetTruth
-from vehicles.autopilot import CONTROL_HZ, bank_limit_for_turn
+from vehicles.autopilot import CONTROL_HZ
 from vehicles.fdm import AIRFRAMES
 from vehicles.json_physics import PhysicsError
 from vehicles.mavlink_face import VehicleMavlink
@@ -125,6 +126,10 @@ class SitlPlan:
 
     def spans(self) -> dict[int, tuple[int, int]]:
         return {u.uav: (u.first_step, u.last_step) for u in self.uavs}
+
+    def cut(self, steps: int) -> "SitlPlan":
+        """The plan of its first ``steps`` steps: what an interrupted run flew."""
+        return replace(self, steps=steps, uavs=tuple(replace(u, last_step=min(u.last_step, steps)) for u in self.uavs))
 
     def agent_config(self, uav: int) -> AgentConfig:
         return AgentConfig(lead_steps=self.lead_steps, slot_s=self.slot_s, slot=self.life(uav).slot,
@@ -218,6 +223,7 @@ class SitlResult:
     truth_max_bank_deg: dict[int, float] = field(default_factory=dict)
     agents: dict[int, AgentLink] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # the router's, e.g. a tlog that could not be written
+    interrupted: dict | None = None   # Ctrl-C or SIGTERM: {"steps_done", "steps"}; the record is of the steps done
 
 
 def target_history(plan: SitlPlan, destroyed: dict[int, int]):
@@ -450,6 +456,7 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
     shown_step = 0
     end_t = plan.end_t_s + TICK_S
     first_tick = min([0] + [f.boot_tick for f in fw_waiting])
+    now = first_tick * TICK_S
     try:
         ours = plan.autopilot != "arduplane"
         for tick in range(first_tick, int(math.ceil(end_t / TICK_S)) + 1):
@@ -545,12 +552,16 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
                         cov, _ = coverage_of(plan.scenario, recorder.rows(plan.clock, plan.spans()), step)
                         said = f"coverage {100 * cov:.1f}%, destroyed {len(recorder.destructions)}"
                     bar.update_to(step, said)
+    except KeyboardInterrupt:
+        stopped_t = now
+    else:
+        stopped_t = None
     finally:
         for fw in list(firmware.values()) + fw_waiting:
             fw.stop()
     if bar is not None:
         bar.close()
-    hub.router.flush_tlogs(end_t)
+    hub.router.flush_tlogs(end_t if stopped_t is None else stopped_t)
     comm = comm_stats(hub.router)
     hub.close()
     warnings = list(hub.router.warnings)
@@ -562,13 +573,27 @@ def run_lockstep(plan: SitlPlan, out_dir: str | Path | None = None, progress: bo
         decisions += [{"uav": i, **d} for d in node.agent.decisions]
         notes += node.agent.log
     notes.sort(key=lambda n: n[0])
-    prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
     extra = {"mode": "lockstep"}
+    plan, decisions, stop = cut_interrupted(plan, decisions, stopped_t, extra)
+    prediction_errors(decisions, recorder.rows(plan.clock, plan.spans()))
     if firmware:
         extra["firmware"] = {str(i): _firmware_record(fw) for i, fw in sorted(firmware.items())}
     run = build_result(plan, recorder, decisions, comm, time.perf_counter() - wall0, extra=extra)
     return SitlResult(run, plan, recorder, decisions, notes, {i: n.max_bank_deg for i, n in nodes.items()},
-                      {i: n.agent for i, n in nodes.items()}, warnings)
+                      {i: n.agent for i, n in nodes.items()}, warnings, interrupted=stop)
+
+
+def cut_interrupted(plan: SitlPlan, decisions: list[dict], stopped_t: float | None, extra: dict):
+    """An interrupted run (``stopped_t`` the mission time it stopped at, else None) as the run
+    of the steps it had flown: the plan cut there, the decisions of those steps, and
+    ``extra["interrupted"]`` saying so. None flown: the interrupt goes on."""
+    if stopped_t is None:
+        return plan, decisions, None
+    done = int(max(0.0, min(plan.steps, math.floor(plan.clock.step_at(stopped_t)))))
+    if done < 1:
+        raise KeyboardInterrupt
+    stop = extra["interrupted"] = {"steps_done": done, "steps": plan.steps, "t_s": round(stopped_t - plan.clock.t0_s, 3)}
+    return plan.cut(done), [d for d in decisions if d["step"] < done], stop
 
 
 def _stop_firmware(hub: Hub, fw) -> None:

@@ -247,7 +247,7 @@ def test_the_c172x_flies_the_mission_within_its_bank_limit():
     ("c172x", 4.0, 5.0, 39.862, 38.24),
 ])
 def test_the_physical_mapping_of_paper(airframe, step_s, target_mps, roll_deg, turn_deg):
-    """The README's table: a step is d / V, targets keep 20 m per step, the roll limit is
+    """docs/sitl.md's table: a step is d / V, targets keep 20 m per step, the roll limit is
     bank_limit_for_turn(d, phi_max, V), and the planner plans with the turn that bank flies."""
     plan = plan_sitl(load_scenario("paper"), airframe=airframe)
     m = plan.flown.uav_model

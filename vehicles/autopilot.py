@@ -12,7 +12,8 @@ R = V^2 / (g tan b), so the bank limit is
 
     b_max = atan(V^2 / (g R)) = atan(2 V^2 sin(phi_max / 2) / (g d))
 
-(:func:`bank_limit_for_turn`). The closed loop needs a margin below it: the roll response
+(:func:`disomp_mav.turn.bank_limit_for_turn`, the one place every command takes it from). The
+closed loop needs a margin below it: the roll response
 lags, and L1 guidance overshoots a corner slightly, so ``margin_ratio`` (default 0.1) of it
 is taken off, and the tests check the heading change per step stays within phi_max plus a
 stated tolerance.
@@ -31,11 +32,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from disomp_mav.turn import G_MPS2, bank_limit_for_turn
+
 from .fdm import Airframe, AircraftState, Controls
 
 __all__ = ["Autopilot", "NavCommand", "bank_limit_for_turn", "turn_radius_m", "waypoint_reached", "G_MPS2", "CONTROL_HZ", "NAV_HZ", "NAV_EVERY"]
 
-G_MPS2 = 9.80665
 CONTROL_HZ = 50.0  # the autopilot's loop, ArduPlane's main loop rate; the flight model steps faster and holds its commands
 NAV_HZ = 10.0      # navigation (L1, altitude, airspeed) within it, as ArduPlane's navigate and update_alt
 NAV_EVERY = max(1, round(CONTROL_HZ / NAV_HZ))  # control steps per navigation step
@@ -44,13 +46,6 @@ NAV_EVERY = max(1, round(CONTROL_HZ / NAV_HZ))  # control steps per navigation s
 def turn_radius_m(airspeed_mps: float, bank_deg: float) -> float:
     """Radius of a coordinated level turn at ``bank_deg``: V^2 / (g tan b)."""
     return airspeed_mps**2 / (G_MPS2 * math.tan(math.radians(bank_deg)))
-
-
-def bank_limit_for_turn(step_m: float, max_turn_deg: float, airspeed_mps: float, margin_ratio: float = 0.1) -> float:
-    """Bank limit (deg) that keeps a coordinated turn within ``max_turn_deg`` per ``step_m``,
-    less ``margin_ratio`` of it for the closed loop's overshoot."""
-    radius = step_m / (2.0 * math.sin(math.radians(max_turn_deg) / 2.0))
-    return (1.0 - margin_ratio) * math.degrees(math.atan(airspeed_mps**2 / (G_MPS2 * radius)))
 
 
 class NavCommand(NamedTuple):

@@ -179,7 +179,7 @@ def _check_polyline(name: str) -> CheckResult:
 def planner_roll_limit_deg(name: str) -> float:
     """The bank limit (deg) the SITL runs set as ROLL_LIMIT_DEG for airframe ``name``: a
     planner step of 200 m turning by at most 45 deg, flown at cruise
-    (:func:`vehicles.autopilot.bank_limit_for_turn`)."""
+    (:func:`disomp_mav.turn.bank_limit_for_turn`)."""
     return bank_limit_for_turn(PLANNER_STEP_M, PLANNER_MAX_TURN_DEG, AIRFRAMES[name].cruise_airspeed_mps)
 
 

@@ -6,7 +6,7 @@ import json
 
 from disomp_mav.agent import PLANNERS
 
-from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int, stop_on_sigterm,
+from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int,
                      sysid, url)
 
 
@@ -72,7 +72,6 @@ def main(args) -> int:
 
     print(f"agent {args.sysid} ({args.planner}, scenario {sc.name}): steps {life.first_step}..{life.last_step - 1}, "
           f"one every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s; MAVLink on {args.connect}", flush=True)
-    stop_on_sigterm()
     try:
         pacer = shared_pacer(args, f"agent {args.sysid}")
         # run until the mission is over, and a moment more for the last command to go out

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import URL_HELP, UserError, add_clock_args, seed_int, shared_pacer, steps_int, stop_on_sigterm, sysid, url
+from .common import URL_HELP, UserError, add_clock_args, seed_int, shared_pacer, steps_int, sysid, url
 
 
 def add_parser(sub) -> None:
@@ -49,7 +49,6 @@ def main(args) -> int:
     print(f"arduplane {args.sysid}: ArduPlane {binary} flying {args.airframe}, booting at mission time "
           f"{fw.boot_t_s:.1f} s in {fw.dir}; MAVLink to {args.connect} from its start ({life.start_t_s:.1f} s), "
           f"x{args.speedup:g}", flush=True)
-    stop_on_sigterm()
     try:
         fly_paced(fw, link, lambda: shared_pacer(args, f"arduplane {args.sysid}"), say=lambda t: print(t, flush=True),
                   now_pacer=now_pacer)

@@ -63,7 +63,7 @@ def add_parser(sub) -> None:
 def main(args) -> int:
     from pathlib import Path
 
-    from disomp_mav.benchmark import benchmark_table, run_benchmark
+    from disomp_mav.benchmark import BenchmarkInterrupted, benchmark_table, run_benchmark
     from disomp_mav.outputs import write_json
     from disomp_mav.scenario import load_scenario
 
@@ -77,9 +77,21 @@ def main(args) -> int:
     seeds, family = args.seeds, args.family
     if not scenarios and not family:
         raise UserError("nothing to run: no --scenarios and --family none")
-    result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=True,
-                           family=family)
     out = Path(args.out)
+    try:
+        result = run_benchmark(scenarios, planners, seeds, args.steps, args.workers, progress=True,
+                               family=family)
+    except BenchmarkInterrupted as stop:
+        # what ended is kept: the runs, and no table (its tests need every run)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "benchmark.json", {"steps": args.steps, "seeds": list(seeds), "family": list(family),
+                                            "planners": list(planners), "scenario_names": scenarios,
+                                            "interrupted": {"runs_done": len(stop.runs), "runs": stop.total},
+                                            "runs": stop.runs})
+        (out / "benchmark.md").unlink(missing_ok=True)
+        print(f"benchmark: interrupted with {len(stop.runs)} of {stop.total} runs done (each in "
+              f"{out / 'benchmark.json'}; no table)", file=sys.stderr)
+        return 130
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "benchmark.json", result)
     table = benchmark_table(result, against)

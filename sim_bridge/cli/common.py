@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from disomp_mav.mavlink.url import URL_HELP, UrlError, parse_url
 from disomp_mav.scenario import MAX_STEPS, ScenarioError
@@ -17,16 +18,27 @@ class UserError(ScenarioError):
     """Bad input from the command line: printed as one line, exit status 2."""
 
 
+def _with_admits(kwargs: dict) -> dict:
+    """An option's keywords, its help ending with what its type admits."""
+    admits = getattr(kwargs.get("type"), "admits", None)
+    if admits and kwargs.get("help") is not argparse.SUPPRESS:
+        kwargs["help"] = f"{kwargs['help']} [{admits}]" if kwargs.get("help") else f"[{admits}]"
+    return kwargs
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose refusals are one line on stderr, exit status 2, as the
     command's other errors are (argparse's own prints the whole usage first); each option's
     help ends with what its type admits (the type's ``admits`` text)."""
 
     def add_argument(self, *args, **kwargs):
-        admits = getattr(kwargs.get("type"), "admits", None)
-        if admits and kwargs.get("help") is not argparse.SUPPRESS:
-            kwargs["help"] = f"{kwargs['help']} [{admits}]" if kwargs.get("help") else f"[{admits}]"
-        return super().add_argument(*args, **kwargs)
+        return super().add_argument(*args, **_with_admits(kwargs))
+
+    def add_mutually_exclusive_group(self, **kwargs):
+        group = super().add_mutually_exclusive_group(**kwargs)
+        plain = group.add_argument
+        group.add_argument = lambda *args, **kw: plain(*args, **_with_admits(kw))
+        return group
 
     def error(self, message: str):
         text = " ".join(message.split())  # a value quoted in the message never breaks the line
@@ -227,14 +239,17 @@ __all__ += ["shared_pacer"]
 __all__ += ["URL_HELP"]
 
 
-def stop_on_sigterm() -> None:
-    """Let SIGTERM end a long-running command as Ctrl-C does: cleanly, through its finally blocks."""
-    import signal
+def interrupted_record(result, out, command: str) -> int:
+    """An interrupted SITL run or flight (``result.interrupted`` set): the record of the steps
+    it flew written (no mission.png: drawing it takes longer than a stop should), one line
+    saying so; the status of an interrupt."""
+    from ..sitl import write_sitl
 
-    def _term(signum, frame):
-        raise KeyboardInterrupt
+    write_sitl(result, out, plot=False)
+    stop = result.interrupted
+    print(f"{command}: interrupted at step {stop['steps_done']} of {stop['steps']} (t_s {stop['t_s']:g}): "
+          f"the record of the steps flown is in {out}", file=sys.stderr)
+    return 130
 
-    signal.signal(signal.SIGTERM, _term)
 
-
-__all__ += ["stop_on_sigterm"]
+__all__ += ["interrupted_record"]

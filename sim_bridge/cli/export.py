@@ -72,10 +72,9 @@ def per_uav_path(out: Path, uav: int, many: bool) -> Path:
 def export_run(run, uavs: list[int], fmt: str, out: Path, opts, say=print, per_uav: bool = True) -> list[Path]:
     """Write ``fmt`` for ``uavs`` of ``run`` to ``out``: for missions one file per UAV, named
     with ``_uavN`` unless ``per_uav`` is False (one UAV asked for by name)."""
-    import math
-
     from disomp_mav.export.geo import run_geojson, run_kml
     from disomp_mav.export.mission import uav_mission, write_plan, write_wpl
+    from disomp_mav.turn import roll_limit_line
 
     written = []
     waypoints = {}
@@ -87,13 +86,12 @@ def export_run(run, uavs: list[int], fmt: str, out: Path, opts, say=print, per_u
             path = per_uav_path(out, uav, per_uav)
             (write_wpl if fmt == "wpl" else write_plan)(mission, path)
             written.append(path)
-            bank = math.degrees(math.atan(opts.speed_mps ** 2 / (9.80665 * m.turn_radius_m))) if opts.speed_mps else None
             say(f"UAV {uav}: {len(run.paths[uav])} path points -> {len(thinned.keep)} waypoints (within "
                 f"{thinned.max_cross_track_m:.1f} m of the path"
                 + ("" if thinned.corners_fit else "; some corners of the path itself are sharper than the turn limit")
                 + f"), {len(mission.fence)} fence circles, {len(mission.rally)} rally points"
-                + (f"; turn radius {m.turn_radius_m:.0f} m at {opts.speed_mps:g} m/s needs ROLL_LIMIT_DEG >= {bank:.1f}"
-                   if bank is not None else "") + f" -> {path}")
+                + (f"; {roll_limit_line(m.step_m, m.max_turn_deg, opts.speed_mps)}" if opts.speed_mps else "")
+                + f" -> {path}")
     if fmt in ("geojson", "kml"):
         sub = type(run)(run.scenario, run.summary, {u: run.paths[u] for u in uavs}, run.targets, run.events)
         out.write_text((run_geojson if fmt == "geojson" else run_kml)(sub, waypoints), encoding="utf-8")

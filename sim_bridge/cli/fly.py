@@ -6,8 +6,9 @@ import sys
 
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
+from disomp_mav.turn import roll_limit_line
 
-from .common import URL_HELP, UserError, positive_float, seed_int, speedup, steps_int, stop_on_sigterm, sysid_url, url
+from .common import URL_HELP, UserError, interrupted_record, positive_float, seed_int, speedup, steps_int, sysid_url, url
 
 
 def add_parser(sub) -> None:
@@ -66,10 +67,9 @@ def main(args) -> int:
     elif args.launch_px4:
         fleet = _launch_px4(plan, args)
         connects = {a.uav: a.url for a in fleet}
-    print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s at {plan.airspeed_mps:g} m/s "
-          f"(turn limit {plan.scenario.uav_model.max_turn_deg:g} deg per step: ROLL_LIMIT_DEG {plan.roll_limit_deg:.1f} needed), "
-          f"x{args.speedup:g}", flush=True)
-    stop_on_sigterm()
+    m = plan.scenario.uav_model
+    print(f"fly: {sc.name}, {len(connects)} UAVs, a step every {plan.clock.step_s:g} s, x{args.speedup:g}; "
+          f"{roll_limit_line(m.step_m, m.max_turn_deg, plan.airspeed_mps)}", flush=True)
     try:
         result = run_fly(plan, connects, args.out, speedup=args.speedup, gcs=args.gcs,
                          log=lambda text: print(text, flush=True),
@@ -86,6 +86,8 @@ def main(args) -> int:
             from ..arduplane import stop_fleet
 
             stop_fleet(fleet)
+    if result.interrupted:
+        return interrupted_record(result, args.out, "fly")
     write_sitl(result, args.out, plot=not args.no_plot)
     s = result.run.summary
     print(f"fly: {s['steps']} steps, {s['targets_destroyed']} targets destroyed, coverage {100 * s['coverage']:.1f}% -> {args.out}")

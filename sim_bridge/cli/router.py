@@ -7,7 +7,7 @@ import os
 import signal
 from pathlib import Path
 
-from .common import add_clock_args, name_address, name_sysid, positive_float, seed_int, shared_pacer, stop_on_sigterm
+from .common import add_clock_args, name_address, name_sysid, positive_float, seed_int, shared_pacer
 
 
 def add_parser(sub) -> None:
@@ -52,7 +52,6 @@ def main(args) -> int:
                               tlog_dir=args.tlog_dir or cfg.tlog_dir)
     # on a launcher's clock (or sped up), tlogs are stamped in virtual time, from the virtual epoch
     virtual = args.wall_origin is not None or args.wall_origin_file is not None or args.speedup != 1.0
-    stop_on_sigterm()
     server = RouterServer(cfg, virtual_time=virtual)
     if args.ports_file:
         ports = {e.name: server.port_of(e.name) for e in cfg.endpoints if _bound(server, e.name)}

@@ -8,7 +8,7 @@ import time
 from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import URL_HELP, UserError, add_clock_args, steps_int, seed_int, url
+from .common import URL_HELP, UserError, add_clock_args, interrupted_record, steps_int, seed_int, url
 
 
 def add_parser(sub) -> None:
@@ -62,6 +62,8 @@ def main(args) -> int:
                               log=None if args.quiet else print, arduplane=binary)
     else:
         result = run_lockstep(plan, args.out, progress=progress, arduplane=binary)
+    if result.interrupted:
+        return interrupted_record(result, args.out, "sitl")
     out = write_sitl(result, args.out, plot=not args.no_plot)
     for w in result.warnings:
         print(f"disomp sitl: warning: {w}", file=sys.stderr)

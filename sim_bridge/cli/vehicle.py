@@ -6,9 +6,16 @@ import argparse
 import time
 
 from .common import (URL_HELP, UserError, add_clock_args, finite_float, gcs_sysid, home, name_value, nonnegative_float,
-                     positive_float, shared_pacer, stop_on_sigterm, sysid, url)
+                     positive_float, shared_pacer, sysid, url)
 
 __all__ = ["add_parser", "main"]
+
+
+def compass_heading(compass_deg: float | None, from_east_deg: float | None) -> float:
+    """The start heading in compass degrees [0, 360), from whichever convention was given."""
+    if from_east_deg is not None:
+        return (90.0 - from_east_deg) % 360.0
+    return (compass_deg or 0.0) % 360.0
 
 
 def add_parser(sub) -> None:
@@ -16,7 +23,13 @@ def add_parser(sub) -> None:
     p.add_argument("--sysid", type=sysid, default=1, help="its MAVLink system id (the UAV it flies)")
     p.add_argument("--airframe", default="disomp_uav", help="the JSBSim airframe flown (vehicles/airframes/NAME)")
     p.add_argument("--home", type=home, default="-35.363261,149.165230,584", help="LAT,LON,ALT_M (AMSL) of home, where it air-starts")
-    p.add_argument("--heading-deg", type=finite_float, default=0.0, help="start heading, compass degrees")
+    head = p.add_mutually_exclusive_group()
+    head.add_argument("--heading-deg", type=finite_float, default=None,
+                      help="start heading in compass degrees, as every command takes a heading (0 north, 90 east; "
+                           "default 0)")
+    head.add_argument("--heading-from-east-deg", type=finite_float, default=None, metavar="DEG",
+                      help="start heading in the scenario files' convention instead: degrees counter-clockwise from "
+                           "east (0 east, 90 north)")
     p.add_argument("--alt-agl-m", type=positive_float, default=100.0, help="start altitude above home")
     p.add_argument("--connect", type=url, default="udpout:127.0.0.1:14550", help=URL_HELP)
     p.add_argument("--gcs-sysid", type=gcs_sysid, default=None,
@@ -56,7 +69,8 @@ def main(args) -> int:
     for name in params:
         if name not in PARAM_DEFAULTS:
             raise UserError(f"--param: unknown parameter {name!r} (known: {', '.join(PARAM_DEFAULTS)})")
-    vehicle = Vehicle.air_start(args.sysid, args.airframe, lat, lon, alt, args.heading_deg, args.alt_agl_m)
+    heading = compass_heading(args.heading_deg, args.heading_from_east_deg)
+    vehicle = Vehicle.air_start(args.sysid, args.airframe, lat, lon, alt, heading, args.alt_agl_m)
     for name, value in params.items():
         vehicle.params.set(name, value)  # finite (checked by its type): held as ArduPlane holds it
         if not vehicle.params.flies_as_held(name):
@@ -74,7 +88,6 @@ def main(args) -> int:
     # its clock (SYSTEM_TIME, signing timestamps) starts at the wall clock, as ArduPilot's GPS time does
     face = VehicleMavlink(vehicle, boot_s=args.start_s, signing_key=key,
                           epoch_us=time.time() * 1e6 - args.start_s * 1e6, param_names=args.param_names)
-    stop_on_sigterm()
     link = open_link(args.connect, udp_peers="recent")  # a vehicle serves every ground station that talks to it
     where = args.connect
     u = parse_url(args.connect)
@@ -94,7 +107,7 @@ def main(args) -> int:
               f"heading {s.yaw_deg:5.1f}  airspeed {s.airspeed_mps:4.1f} m/s", flush=True)
 
     print(f"vehicle {args.sysid} ({args.airframe}) air-started at {lat:.7f},{lon:.7f}, {args.alt_agl_m:g} m above "
-          f"{alt:g} m, heading {args.heading_deg:g}; MAVLink on {where}, x{args.speedup:g} real time; "
+          f"{alt:g} m, heading {heading:g} (compass); MAVLink on {where}, x{args.speedup:g} real time; "
           + (f"commands from sysid {vehicle.params['MAV_GCS_SYSID']:g} and its own" if int(vehicle.params.held("MAV_OPTIONS")) & 1
              else "commands from any sysid") + ("; MAVLink 2 signing on" if key is not None else "")
           + (f"; {', '.join(f'{k}={v:g}' for k, v in params.items())}" if params else ""), flush=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int, stop_on_sigterm,
+from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int,
                      sysid_url, url)
 
 
@@ -42,7 +42,6 @@ def main(args) -> int:
 
     print(f"world: scenario {sc.name}, {len(sc.target)} targets, {len(sc.threat)} threats, a step every "
           f"{plan.clock.step_s:g} s; MAVLink on {args.connect}", flush=True)
-    stop_on_sigterm()
     try:
         pacer = shared_pacer(args, "world")
         run_world(world, args.connect, uav_links, seconds=args.duration_s, report=report, pacer=pacer)

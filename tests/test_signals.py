@@ -1,0 +1,254 @@
+"""Ctrl-C and SIGTERM end the long commands within 2 s, with every process they started, and
+keep what was done.
+
+Each command is started 20 times and signalled once at a random moment of its life (seeded,
+so a failure is replayed by its try number; the moments stratified over the life, set-up,
+work and end): odd tries get SIGINT sent to the whole process
+group, as a terminal's Ctrl-C does; even tries SIGTERM to the command alone, as ``kill`` does.
+Every process a try starts carries a marker in its environment, so a worker, a child or a
+grandchild left behind is found in /proc whatever its session or parent. "What was done is
+kept": the runs a benchmark or campaign says it finished are in its files; a SITL run or a
+flight interrupted at step k has the record of its first k steps.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+TRIES = 20
+EXIT_S = 2.0          # from the signal to the command's exit, its workers and children gone
+MARK = "DISOMP_SIGNAL_TRY"
+
+
+def _marked(token: str) -> list[int]:
+    """The live processes whose environment holds ``token``."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            env = (d / "environ").read_bytes()
+            state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if f"{MARK}={token}".encode() in env and state != "Z":
+            found.append(int(d.name))
+    return found
+
+
+def _try(argv: list[str], delay_s: float, sig: int, cwd: Path) -> tuple[int, str, float]:
+    """``disomp ARGV`` signalled ``delay_s`` after its start: its status, stderr, and how long
+    it and everything it started took to end after the signal."""
+    token = uuid.uuid4().hex
+    env = {**os.environ, MARK: token}
+    err = cwd / "stderr.txt"
+    with err.open("w") as fh:
+        p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", *argv], cwd=cwd, env=env, stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=fh, start_new_session=True)
+    try:
+        try:
+            p.wait(delay_s)
+        except subprocess.TimeoutExpired:
+            pass
+        t_sig = time.monotonic()
+        if p.poll() is None:
+            if sig == signal.SIGINT:
+                os.killpg(p.pid, signal.SIGINT)
+            else:
+                p.send_signal(signal.SIGTERM)
+        try:
+            rc = p.wait(EXIT_S + 10.0)
+        except subprocess.TimeoutExpired:
+            rc = None
+        while _marked(token) and time.monotonic() - t_sig < EXIT_S + 10.0:
+            time.sleep(0.02)
+        took = time.monotonic() - t_sig
+        left = _marked(token)
+    finally:
+        for pid in _marked(token):   # a failed try still leaves nothing behind
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert rc is not None, f"still running {EXIT_S + 10:g} s after the signal"
+    assert not left, f"processes left behind: {left}"
+    return rc, err.read_text(), took
+
+
+def _series(name: str, argv_of, life_s, check, tmp_path: Path) -> None:
+    """TRIES tries of one command, each signalled at a random moment from 0.2 s to ``life_s``
+    (seconds, or a function of the try) after its start; ``check(try, rc, stderr, out)``
+    reads what each left, and enough tries must have been stopped mid-work."""
+    rng = random.Random(f"signals/{name}")
+    life = [life_s(k) if callable(life_s) else life_s for k in range(TRIES)]
+    # stratified: the tries of one life share it out in equal slots, each try at a random
+    # moment of its own slot, so that the moments cover the whole life
+    slot = {}
+    for span in set(life):
+        ks = [k for k in range(TRIES) if life[k] == span]
+        slot.update(zip(ks, rng.sample(range(len(ks)), len(ks))))
+    slow, kept = [], 0
+    for k in range(TRIES):
+        sig = signal.SIGINT if k % 2 else signal.SIGTERM
+        out = tmp_path / f"{name}{k}"
+        out.mkdir()
+        n = life.count(life[k])
+        delay = 0.2 + (life[k] - 0.2) * (slot[k] + rng.random()) / n
+        rc, err, took = _try(argv_of(k, out), delay, sig, out)
+        said = f"try {k} ({signal.Signals(sig).name} at {delay:.2f} s)"
+        assert "Traceback" not in err, f"{said}: {err}"
+        if took > EXIT_S:
+            slow.append(f"{said}: {took:.2f} s")
+        if not _before_start(rc, err, out):
+            kept += bool(check(k, rc, err, out))
+        print(f"{name} {said}: status {rc}, ended {took:.2f} s after, {err.strip().splitlines()[-1:] if err.strip() else ''}")
+    assert not slow, f"ended later than {EXIT_S} s after the signal: " + "; ".join(slow)
+    assert kept >= TRIES // 4, f"only {kept} of {TRIES} tries were stopped with work done to keep"
+
+
+def _interrupted(rc: int, err: str) -> bool:
+    """Whether the command was interrupted rather than done (0): status 130, or the
+    interpreter's own end by SIGINT, which CPython chooses after an interrupt that passed
+    through some extension modules' start (a shell reports both as 130)."""
+    assert rc in (0, 130, -signal.SIGINT), f"status {rc}: {err}"
+    return rc != 0
+
+
+def _before_start(rc: int, err: str, out: Path) -> bool:
+    """SIGTERM while the interpreter itself starts, before the command's first line of code
+    runs: the process ends at once, having started and written nothing."""
+    if rc != -signal.SIGTERM:
+        return False
+    assert not err and [p.name for p in out.iterdir()] == ["stderr.txt"], f"killed by SIGTERM after it began: {err}"
+    return True
+
+
+def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path):
+    def argv(k, out):
+        return ["benchmark", "--scenarios", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--family", "none",
+                "--steps", "300", "--workers", "2", "--out", str(out / "b")]
+
+    def check(k, rc, err, out):
+        if not _interrupted(rc, err):
+            assert (out / "b" / "benchmark.md").exists()
+            return False
+        said = re.search(r"benchmark: interrupted with (\d+) of (\d+) runs done", err)
+        if said is None:   # before the runs, or while writing their table: nothing half written
+            assert err.strip().endswith("disomp: interrupted"), err
+            if (out / "b" / "benchmark.json").exists():
+                assert len(json.loads((out / "b" / "benchmark.json").read_text())["runs"]) == 16
+            return False
+        got = json.loads((out / "b" / "benchmark.json").read_text())
+        assert got["interrupted"] == {"runs_done": int(said[1]), "runs": int(said[2])}
+        assert len(got["runs"]) == int(said[1])
+        assert all(r["seed"] in range(8) and r["planner"] in ("disomp", "random") for r in got["runs"])
+        assert int(said[2]) == 16 and not (out / "b" / "benchmark.md").exists()
+        return int(said[1]) > 0
+
+    _series("benchmark", argv, 3.0, check, tmp_path)
+
+
+def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+
+    def argv(k, out):
+        return ["campaign", "--scenario", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--steps", "300",
+                "--workers", "2", "--no-plot", "--out", str(out / "c")]
+
+    def check(k, rc, err, out):
+        if not _interrupted(rc, err):
+            assert pq.read_table(out / "c" / "runs.parquet").num_rows == 16
+            return False
+        said = re.search(r"campaign: interrupted with (\d+) of (\d+) runs done", err)
+        if said is None:
+            assert err.strip().endswith("disomp: interrupted"), err
+            return False
+        assert pq.read_table(out / "c" / "runs.parquet").num_rows == int(said[1]) and int(said[2]) == 16
+        return int(said[1]) > 0
+
+    _series("campaign", argv, 2.5, check, tmp_path)
+
+
+def _record_is_of_the_steps_flown(rc: int, err: str, out: Path, command: str, steps: int) -> bool:
+    """Checks what an interrupted (or finished) SITL run or flight left; whether it was
+    stopped with steps flown."""
+    if not _interrupted(rc, err):
+        assert json.loads((out / "summary.json").read_text())["steps"] == steps
+        return False
+    said = re.search(rf"{command}: interrupted at step (\d+) of (\d+)", err)
+    if said is None:   # before the first step ended: nothing flown to keep
+        assert err.strip().endswith(("disomp: interrupted", f"{command}: interrupted")), err
+        return False
+    done = int(said[1])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] == done and s["interrupted"]["steps_done"] == done and int(said[2]) == steps
+    with (out / "trajectory.csv").open() as fh:
+        assert max(int(r["step"]) for r in csv.DictReader(fh)) == done
+    with (out / "decisions.csv").open() as fh:
+        assert all(int(r["step"]) < done for r in csv.DictReader(fh))
+    return True
+
+
+def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_keep_the_steps_flown(tmp_path):
+    def realtime(k):   # half the tries in realtime: router, world, vehicles and agents as processes
+        return k % 4 in (1, 2)
+
+    def argv(k, out):
+        mode = ["--realtime", "--speedup", "40"] if realtime(k) else []
+        return ["sitl", "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
+
+    def steps(k):   # about 3 s of stepping either way: lockstep after 2 s of set-up, realtime after 4
+        return 12 if realtime(k) else 60
+
+    kept_realtime = []
+
+    def check(k, rc, err, out):
+        kept = _record_is_of_the_steps_flown(rc, err, out, "sitl", steps(k))
+        if kept and realtime(k):
+            kept_realtime.append(k)
+        return kept
+
+    _series("sitl", argv, lambda k: 6.0 if realtime(k) else 4.0, check, tmp_path)
+    assert len(kept_realtime) >= 2, f"realtime stopped mid-run only in tries {kept_realtime}"
+
+
+@pytest.fixture(scope="module")
+def vehicle_url():
+    """Our vehicle on loopback for every try of ``disomp fly``."""
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()
+    p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "vehicle", "--sysid", "1",
+                          "--home=-35.363261,149.165230,584", "--connect", f"udpin:127.0.0.1:{port}",
+                          "--speedup", "8"],
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield f"udpout:127.0.0.1:{port}"
+    finally:
+        p.terminate()
+        p.wait(10)
+
+
+def test_fly_ends_at_a_signal_and_keeps_the_steps_flown(tmp_path, vehicle_url):
+    def argv(k, out):
+        return ["fly", "--connect", f"1={vehicle_url}", "--steps", "30", "--speedup", "8", "--no-plot", "--out", str(out)]
+
+    def check(k, rc, err, out):
+        return _record_is_of_the_steps_flown(rc, err, out, "fly", 30)
+
+    _series("fly", argv, 3.5, check, tmp_path)
