@@ -2,8 +2,11 @@
 convergence of coverage, joining and lost UAVs, and one attacker per target."""
 
 import dataclasses
+import functools
 import json
 import math
+import os
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -26,11 +29,30 @@ def _check_invariants(sc, s):
         assert s["min_separation_m"] >= m.min_separation_m, "two UAVs closer than d_min"
 
 
+SQUEEZED = [("random-8", "disomp", 1000, 1), ("random-8", "disomp+", 1000, 3)]
+CONFLICTS = [("paper-case4", "disomp", 500, 1019), ("random-2028", "scan", 500, 2028), ("random-2038", "disomp+", 500, 2038)]
+
+
+def _simulate(job):
+    name, planner, steps, seed = job
+    return simulate(load_scenario(name), planner, steps, seed)
+
+
+@functools.lru_cache(maxsize=1)
+def _runs() -> dict:
+    """Every run this module checks, flown once on every core (each run is the same
+    whichever process flies it)."""
+    from disomp_mav.pool import quiet_worker
+
+    jobs = [(n, p, 800, seed) for n in SCENARIOS for p in PLANNERS for seed in (0, 1, 2)] + SQUEEZED + CONFLICTS
+    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1, initializer=quiet_worker) as ex:
+        return dict(zip(jobs, ex.map(_simulate, jobs)))
+
+
 @pytest.fixture(scope="module", params=[(n, p) for n in SCENARIOS for p in PLANNERS], ids=lambda x: f"{x[0]}-{x[1]}")
 def run(request):
     name, planner = request.param
-    sc = load_scenario(name)
-    return sc, [simulate(sc, planner, 800, seed) for seed in (0, 1, 2)]
+    return load_scenario(name), [_runs()[(name, planner, 800, seed)] for seed in (0, 1, 2)]
 
 
 def test_invariants_hold_over_every_run(run):
@@ -39,26 +61,23 @@ def test_invariants_hold_over_every_run(run):
         _check_invariants(sc, r.summary)
 
 
-@pytest.mark.parametrize("planner, seed", [("disomp", 1), ("disomp+", 3)])
-def test_uavs_squeezed_under_two_overlapping_threats_keep_d_min(planner, seed):
+@pytest.mark.parametrize("job", SQUEEZED, ids=lambda j: f"{j[1]}-{j[3]}")
+def test_uavs_squeezed_under_two_overlapping_threats_keep_d_min(job):
     # random-8: eight UAVs, and under the two overlapping keep-outs near (9.5 km, 6.6 km) a
     # notch that a UAV can fly into only one way. These two runs met there head-on (6 m
     # and 12 m apart) while each planner's tiers judged the other's path straight.
-    sc = load_scenario("random-8")
-    _check_invariants(sc, simulate(sc, planner, 1000, seed).summary)
+    _check_invariants(load_scenario(job[0]), _runs()[job].summary)
 
 
-@pytest.mark.parametrize("name, planner, seed", [("paper-case4", "disomp", 1019), ("random-2028", "scan", 2028),
-                                                 ("random-2038", "disomp+", 2038)])
-def test_uavs_in_a_conflict_turn_away_instead_of_zig_zagging(name, planner, seed):
+@pytest.mark.parametrize("job", CONFLICTS, ids=lambda j: f"{j[0]}-{j[1]}-{j[3]}")
+def test_uavs_in_a_conflict_turn_away_instead_of_zig_zagging(job):
     # Three of the benchmark's runs that came within 5.6 m, 7.7 m and 30.3 m while the
     # tiers past the first two still followed the search's preference: two UAVs head-on
     # along the west edge, each free to turn only away from it; one following a keep-out's
     # edge while another crossed it; two side by side turned into each other by a
     # keep-out. In each, both alternated between two headings, each reacting to the
     # other's last one.
-    sc = load_scenario(name)
-    _check_invariants(sc, simulate(sc, planner, 500, seed).summary)
+    _check_invariants(load_scenario(job[0]), _runs()[job].summary)
 
 
 def test_trajectory_is_consistent_with_the_summary(run):
