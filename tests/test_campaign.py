@@ -298,9 +298,9 @@ def test_one_folder_holds_one_campaign_at_a_time_and_an_edited_scenario_is_anoth
     assert "holds another campaign" in capsys.readouterr().err
 
 
-def test_the_readmes_campaign_file_is_its_command(pytestconfig, tmp_path):
-    text = (pytestconfig.rootpath / "README.md").read_text()
-    section = text.split("## Campaigns", 1)[1]
+def test_the_campaigns_pages_file_is_its_command(pytestconfig, tmp_path):
+    text = (pytestconfig.rootpath / "docs" / "campaigns.md").read_text()
+    section = text.split("# Campaigns", 1)[1]
     block = next(b.split("```", 1)[0] for b in section.split("```toml\n")[1:] if "[vary]" in b)
     command = section.split("    disomp campaign ", 1)[1].split("\n\n", 1)[0].replace("\\\n", " ").split()
     f = tmp_path / "sweep.toml"

@@ -5,7 +5,7 @@ DISOMP+ must beat those figures and the random walk, with a significant differen
 (Welch's t-test), and a third UAV must help it; its search must find more of the probe
 targets than the lawnmower's and the random walk's, and no planner more than the area its
 footprints can sweep. The held-out comparison with every baseline is ``disomp benchmark``
-(README).
+(docs/results.md).
 """
 
 import numpy as np

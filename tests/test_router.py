@@ -275,10 +275,10 @@ def test_fuzz_never_raises_and_every_valid_frame_is_delivered(parts, stream):
     assert all(any(g == e for g in it) for e in expected)
 
 
-def test_the_readme_router_config_loads(pytestconfig, tmp_path):
+def test_the_router_pages_config_loads(pytestconfig, tmp_path):
     from sim_bridge.drivers import load_config
 
-    text = (pytestconfig.rootpath / "README.md").read_text()
+    text = (pytestconfig.rootpath / "docs" / "router-and-world.md").read_text()
     block = next(b.split("```", 1)[0] for b in text.split("```toml\n")[1:] if "[[endpoint]]" in b)
     path = tmp_path / "router.toml"
     path.write_text(block)
