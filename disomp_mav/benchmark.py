@@ -31,7 +31,7 @@ import numpy as np
 
 from .campaign import statistics
 from .kinematic import simulate
-from .pool import quiet_worker, stop_pool
+from .pool import quiet_worker, stop_pool, stops_held
 from .scenario import GENERATED_PREFIX, load_scenario
 from .world.metrics import broken_invariants, probe_detection, swept_area_bound
 
@@ -157,7 +157,8 @@ def _run_all(jobs: list, workers: int, progress: bool) -> list[dict]:
         else:
             ex = ProcessPoolExecutor(max_workers=workers, initializer=quiet_worker)
             try:
-                futures = {ex.submit(_one, job): k for k, job in enumerate(jobs)}
+                with stops_held():   # the workers are forked here: a stop waits until the pool knows them
+                    futures = {ex.submit(_one, job): k for k, job in enumerate(jobs)}
                 for fut in as_completed(futures):
                     runs[futures[fut]] = fut.result()
                     done += 1

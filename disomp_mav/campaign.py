@@ -45,7 +45,7 @@ import numpy as np
 
 from .kinematic import simulate
 from .outputs import write_json
-from .pool import quiet_worker, stop_pool
+from .pool import quiet_worker, stop_pool, stops_held
 from .scenario import MAX_STEPS, Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
 
 __all__ = ["CampaignSpec", "Sweep", "Job", "CampaignError", "RunStore", "place_uavs", "cell_scenarios", "jobs_of",
@@ -477,8 +477,9 @@ def run_local(jobs: list[Job], run, on_result, workers: int | None = None) -> in
         broken = False
         try:
             futures = {}
-            for job in pending.values():
-                futures[ex.submit(run, job)] = job
+            with stops_held():   # the workers are forked here: a stop waits until the pool knows them
+                for job in pending.values():
+                    futures[ex.submit(run, job)] = job
             for fut in as_completed(futures):
                 job = futures[fut]
                 try:
@@ -522,6 +523,27 @@ def _one_line(e: BaseException) -> str:
     return f"{type(e).__name__}: {text}"[:500]
 
 
+def _refused_at_once(address: str) -> None:
+    """A ``tcp://HOST:PORT`` where nothing listens is said at once (dask's client would try
+    again until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        u = urlsplit(address)
+        host, port = u.hostname, u.port
+    except ValueError:
+        return
+    if u.scheme != "tcp" or not host or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except ConnectionRefusedError:
+        raise CampaignError(f"--scheduler {address}: no dask scheduler there (connection refused)") from None
+    except OSError:
+        return   # unreachable, or slow: the client says so in its own words
+
+
 def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
     """Every job as one task on a dask.distributed cluster (``scheduler``: its address, or a
     ``Client``), ``on_result`` as each ends. The cluster runs a task again when its worker dies
@@ -537,6 +559,8 @@ def run_dask(jobs: list[Job], run, on_result, scheduler) -> None:
         FutureCancelledError = CancelledError
 
     own = not isinstance(scheduler, Client)
+    if own:
+        _refused_at_once(scheduler)
     try:
         client = Client(scheduler, timeout=CONNECT_TIMEOUT_S) if own else scheduler
     except (OSError, TimeoutError, ValueError) as e:

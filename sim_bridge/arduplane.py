@@ -40,7 +40,7 @@ from disomp_mav.mavlink.framing import Framer, pack
 from disomp_mav.mavlink.ids import AUTOPILOT_COMPID, MONITOR_SYSID
 from disomp_mav.scenario import ScenarioError
 
-from .children import die_with_parent
+from .children import die_with_parent, stops_held
 
 __all__ = ["ArduPlaneError", "ArduPlaneProcess", "Airborne", "Bringup", "BringupState", "ENV", "find_arduplane",
            "launch_fleet", "stop_fleet", "free_udp_port", "plane_defaults",
@@ -146,9 +146,10 @@ class ArduPlaneProcess:
         self.workdir.mkdir(parents=True, exist_ok=True)
         with self.log.open("w", encoding="utf-8") as fh:
             try:
-                self.popen = subprocess.Popen(self.argv(), cwd=self.workdir, stdout=fh, stderr=subprocess.STDOUT,
-                                              stdin=subprocess.DEVNULL, start_new_session=True,
-                                              preexec_fn=die_with_parent)
+                with stops_held():
+                    self.popen = subprocess.Popen(self.argv(), cwd=self.workdir, stdout=fh, stderr=subprocess.STDOUT,
+                                                  stdin=subprocess.DEVNULL, start_new_session=True,
+                                                  preexec_fn=die_with_parent)
             except OSError as exc:
                 raise ArduPlaneError(f"{self.name}: ArduPlane {self.binary} did not start: {exc.strerror or exc}") from None
 

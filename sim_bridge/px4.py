@@ -38,7 +38,7 @@ from pathlib import Path
 
 from disomp_mav.scenario import ScenarioError
 
-from .children import die_with_parent
+from .children import die_with_parent, stops_held
 
 __all__ = ["Px4Error", "Px4Process", "Px4Bringup", "Px4Airborne", "ENV", "find_px4", "free_instance", "unshare_argv",
            "GCS_PORT", "launch_px4_fleet", "stop_px4_fleet", "px4_mode"]
@@ -132,8 +132,10 @@ class Px4Process:
                 str(self.instance), str(inner), str(outer)]
         log = open(self.workdir / "px4.log", "wb")
         try:
-            self._proc = subprocess.Popen(argv, cwd=self.workdir, env=env, stdin=subprocess.DEVNULL, stdout=log,
-                                          stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent)
+            with stops_held():
+                self._proc = subprocess.Popen(argv, cwd=self.workdir, env=env, stdin=subprocess.DEVNULL, stdout=log,
+                                              stderr=subprocess.STDOUT, start_new_session=True,
+                                              preexec_fn=die_with_parent)
         except OSError as exc:
             self._relay.close()
             raise Px4Error(f"PX4 sysid {self.sysid}: could not start unshare: {exc.strerror}") from None

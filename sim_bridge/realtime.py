@@ -42,7 +42,7 @@ from disomp_mav.scenario import ScenarioError, scenario_to_toml
 from disomp_mav.world.metrics import coverage_of
 from disomp_mav.world.telemetry import TelemetryRecorder
 
-from .children import die_with_parent
+from .children import die_with_parent, stops_held
 from .firmware import FIRMWARE_LOST_EXIT, PREROLL_S
 from .router import SEND_ONLY
 from .sitl import (FIRMWARE_IN, PLANNER_IN, VEHICLE_IN, WORLD_IN, SitlPlan, SitlResult, build_result, cut_interrupted,
@@ -52,6 +52,7 @@ __all__ = ["run_realtime", "SitlProcessError"]
 
 READY_TIMEOUT_S = 60.0  # wall seconds every process gets to start and say it is ready
 JOIN_LEAD_WALL_S = 5.0  # a UAV that joins later is started this long (wall) before it is due
+WAIT_SAY_S = 5.0       # wall seconds between two lines saying what the launcher waits for
 STOP_WAIT_S = 5.0      # wall seconds a process gets to end after SIGTERM, before SIGKILL
 
 
@@ -69,8 +70,9 @@ class _Proc:
 
     def start(self) -> None:
         fh = self.log.open("w", encoding="utf-8")
-        self.popen = subprocess.Popen(self.argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      start_new_session=True, preexec_fn=die_with_parent)
+        with stops_held():   # a stop arriving now is taken once self.popen is set, so _stop_all knows it
+            self.popen = subprocess.Popen(self.argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                          start_new_session=True, preexec_fn=die_with_parent)
         fh.close()
 
     @property
@@ -121,12 +123,18 @@ def _wait_for(path: Path, proc: _Proc, timeout_s: float) -> dict:
     raise SitlProcessError(f"the router did not report its ports within {timeout_s:g} s: see {proc.log}")
 
 
-def _wait_ready(procs: list[_Proc], logs: Path) -> None:
+def _wait_ready(procs: list[_Proc], logs: Path, say=lambda *_: None) -> None:
     """Until every process in ``procs`` has created its ready file; one that ends first, or
-    a wait past READY_TIMEOUT_S, is an error naming it."""
-    t_end = time.monotonic() + READY_TIMEOUT_S
+    a wait past READY_TIMEOUT_S, is an error naming it. Says which it waits for after a
+    second, and again every WAIT_SAY_S."""
+    t0 = time.monotonic()
+    t_end = t0 + READY_TIMEOUT_S
+    t_say = t0 + 1.0
     waiting = list(procs)
     while waiting:
+        if time.monotonic() >= t_say:
+            t_say += WAIT_SAY_S
+            say(f"sitl: waiting for {', '.join(p.name for p in waiting)} to be ready, {time.monotonic() - t0:.0f} s")
         for p in list(waiting):
             if (logs / f"{p.name}.ready").exists():
                 waiting.remove(p)
@@ -172,6 +180,8 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     lost: list[str] = []   # a firmware that stopped answering: one line each
     recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
     pacer = None
+    say(f"sitl: starting the router, the world and {len(plan.uavs)} vehicles and agents as processes on 127.0.0.1 "
+        f"(logs in {logs})")
     try:
         router.start()
         ports = _wait_for(out / "ports.json", router, 30.0)
@@ -211,7 +221,7 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
             if u.agent_stop_t_s is not None:
                 kills.append((u.agent_stop_t_s, agt))
                 kills.append((u.vehicle_stop_t_s, veh))
-        _wait_ready([p for p in procs if p.popen is not None], logs)
+        _wait_ready([p for p in procs if p.popen is not None], logs, say)
         origin = time.monotonic() + 0.5
         tmp = origin_file.with_suffix(".tmp")
         tmp.write_text(repr(origin))

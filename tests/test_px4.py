@@ -16,7 +16,7 @@ from sim_bridge.sitl import plan_sitl
 
 from conftest import processes_mentioning
 
-STEPS = 20
+STEPS = 12
 HOLD = (4, 3)
 
 

@@ -18,9 +18,11 @@ import json
 import os
 import random
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -77,6 +79,8 @@ def _try(argv: list[str], delay_s: float, sig: int, cwd: Path) -> tuple[int, str
         took = time.monotonic() - t_sig
         left = _marked(token)
     finally:
+        if p.poll() is None and shutil.which("py-spy"):   # a hung command: where it hangs, for the failure
+            subprocess.run(["py-spy", "dump", "--pid", str(p.pid)], timeout=30)
         for pid in _marked(token):   # a failed try still leaves nothing behind
             try:
                 os.kill(pid, signal.SIGKILL)
@@ -85,8 +89,8 @@ def _try(argv: list[str], delay_s: float, sig: int, cwd: Path) -> tuple[int, str
         if p.poll() is None:
             p.kill()
             p.wait()
-    assert rc is not None, f"still running {EXIT_S + 10:g} s after the signal"
-    assert not left, f"processes left behind: {left}"
+    assert rc is not None, f"{signal.Signals(sig).name} at {delay_s:.2f} s: still running {EXIT_S + 10:g} s after"
+    assert not left, f"{signal.Signals(sig).name} at {delay_s:.2f} s: processes left behind: {left}"
     return rc, err.read_text(), took
 
 
@@ -138,7 +142,7 @@ def _before_start(rc: int, err: str, out: Path) -> bool:
     return True
 
 
-def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path):
+def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path, fly_series):
     def argv(k, out):
         return ["benchmark", "--scenarios", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--family", "none",
                 "--steps", "300", "--workers", "2", "--out", str(out / "b")]
@@ -163,7 +167,7 @@ def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp
     _series("benchmark", argv, 3.0, check, tmp_path)
 
 
-def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path):
+def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path, fly_series):
     pq = pytest.importorskip("pyarrow.parquet")
 
     def argv(k, out):
@@ -181,7 +185,7 @@ def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_
         assert pq.read_table(out / "c" / "runs.parquet").num_rows == int(said[1]) and int(said[2]) == 16
         return int(said[1]) > 0
 
-    _series("campaign", argv, 2.5, check, tmp_path)
+    _series("campaign", argv, 2.2, check, tmp_path)
 
 
 def _record_is_of_the_steps_flown(rc: int, err: str, out: Path, command: str, steps: int) -> bool:
@@ -208,12 +212,15 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
     def realtime(k):   # half the tries in realtime: router, world, vehicles and agents as processes
         return k % 4 in (1, 2)
 
+    one = tmp_path / "one.toml"   # the paper's mission with one UAV: the same code, fewer processes to start
+    one.write_text('base = "paper"\n[[uav]]\nid = 1\nx_m = 8000.0\ny_m = 12000.0\n')
+
     def argv(k, out):
         mode = ["--realtime", "--speedup", "40"] if realtime(k) else []
-        return ["sitl", "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
+        return ["sitl", "--scenario", str(one), "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
 
-    def steps(k):   # about 3 s of stepping either way: lockstep after 2 s of set-up, realtime after 4
-        return 12 if realtime(k) else 60
+    def steps(k):   # about 2 s of stepping either way: lockstep after 1 s of set-up, realtime after 3.5-4.5
+        return 12 if realtime(k) else 80
 
     kept_realtime = []
 
@@ -223,32 +230,51 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
             kept_realtime.append(k)
         return kept
 
-    _series("sitl", argv, lambda k: 6.0 if realtime(k) else 4.0, check, tmp_path)
+    _series("sitl", argv, lambda k: 6.0 if realtime(k) else 3.0, check, tmp_path)
     assert len(kept_realtime) >= 2, f"realtime stopped mid-run only in tries {kept_realtime}"
 
 
 @pytest.fixture(scope="module")
-def vehicle_url():
-    """Our vehicle on loopback for every try of ``disomp fly``."""
+def fly_series(tmp_path_factory):
+    """The fly series, begun in a thread of its own when first asked for: a flight is light,
+    so it runs beside the benchmark's and the campaign's series (which ask for it first), and
+    its test waits for it. Our vehicle on loopback is flown by every try."""
     from sim_bridge.arduplane import free_udp_port
 
     port = free_udp_port()
-    p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "vehicle", "--sysid", "1",
-                          "--home=-35.363261,149.165230,584", "--connect", f"udpin:127.0.0.1:{port}",
-                          "--speedup", "8"],
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        yield f"udpout:127.0.0.1:{port}"
-    finally:
-        p.terminate()
-        p.wait(10)
+    vehicle = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "vehicle", "--sysid", "1",
+                                "--home=-35.363261,149.165230,584", "--connect", f"udpin:127.0.0.1:{port}",
+                                "--speedup", "16"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    url = f"udpout:127.0.0.1:{port}"
 
-
-def test_fly_ends_at_a_signal_and_keeps_the_steps_flown(tmp_path, vehicle_url):
     def argv(k, out):
-        return ["fly", "--connect", f"1={vehicle_url}", "--steps", "30", "--speedup", "8", "--no-plot", "--out", str(out)]
+        return ["fly", "--connect", f"1={url}", "--steps", "60", "--speedup", "16", "--no-plot", "--out", str(out)]
 
     def check(k, rc, err, out):
-        return _record_is_of_the_steps_flown(rc, err, out, "fly", 30)
+        return _record_is_of_the_steps_flown(rc, err, out, "fly", 60)
 
-    _series("fly", argv, 3.5, check, tmp_path)
+    failed = []
+
+    def series():
+        try:
+            _series("fly", argv, 4.0, check, tmp_path_factory.mktemp("fly"))
+        except BaseException as e:   # re-raised by the test
+            failed.append(e)
+
+    thread = threading.Thread(target=series, name="fly-series", daemon=True)
+    thread.start()
+    try:
+        yield thread, failed
+    finally:
+        thread.join(300)
+        vehicle.terminate()
+        vehicle.wait(10)
+
+
+def test_fly_ends_at_a_signal_and_keeps_the_steps_flown(fly_series):
+    thread, failed = fly_series
+    thread.join(300)
+    assert not thread.is_alive(), "the fly series did not end in 300 s"
+    if failed:
+        raise failed[0]

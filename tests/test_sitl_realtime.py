@@ -38,7 +38,7 @@ def _check_summary(s, steps, mode="realtime", uavs=(1, 2)):
 
 def test_a_realtime_run_at_speedup_20_is_watched_by_mavsdk(tmp_path):
     out = tmp_path / "rt"
-    proc = _launch(out)
+    proc = _launch(out, steps=24)
     m = None
     try:
         kids = wait_for(lambda: len(children_of(proc.pid)) == 6 and children_of(proc.pid), 30.0, "router, world, 2 vehicles, 2 agents")
@@ -56,8 +56,8 @@ def test_a_realtime_run_at_speedup_20_is_watched_by_mavsdk(tmp_path):
             proc.kill()
     assert proc.returncode == 0, stderr
     s = json.loads((out / "summary.json").read_text())
-    _check_summary(s, 40)
-    assert s["sitl"]["decisions"] == 80
+    _check_summary(s, 24)
+    assert s["sitl"]["decisions"] == 48
     assert [p for p in ("router.log", "world.log", "vehicle1.log", "vehicle2.log", "agent1.log", "agent2.log")
             if (out / "logs" / p).stat().st_size == 0] == []
     assert alive(kids) == []

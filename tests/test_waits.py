@@ -3,7 +3,10 @@ for within a couple of seconds (the interpreter's start aside), or gives up in o
 
 import subprocess
 import sys
+import threading
 import time
+
+import pytest
 
 from conftest import processes_mentioning
 
@@ -54,3 +57,44 @@ def test_upload_and_download_to_nothing_are_refused_at_once(tmp_path):
         assert done.returncode == 2 and done.stderr.strip() == (
             f"disomp: error: tcp:127.0.0.1:{port}: connection refused (no autopilot listens there)"), done.stderr
         assert time.monotonic() - t0 < 8.0
+
+
+def _start_s() -> float:
+    """How long the interpreter takes to start and import the commands, here and now: what
+    a first line's time is measured beyond."""
+    t0 = time.monotonic()
+    subprocess.run([sys.executable, "-c", "import sim_bridge.cli.commands"], check=True, timeout=60)
+    return time.monotonic() - t0
+
+
+@pytest.mark.parametrize("argv", [
+    ["world", "--connect", "udpout:127.0.0.1:{port}", "--steps", "5"],
+    ["router", "--udpout", "gcs=127.0.0.1:{port}"],
+    ["vehicle", "--connect", "udpout:127.0.0.1:{port}"],
+    ["fly", "--connect", "1=udpout:127.0.0.1:{port}", "--out", "{tmp}/fly"],
+    ["sitl", "--realtime", "--steps", "3", "--gcs", "udpout:127.0.0.1:{port}", "--out", "{tmp}/rt"],
+], ids=lambda a: a[0] + ("-realtime" if "--realtime" in a else ""))
+def test_every_command_that_waits_says_so_at_once(argv, tmp_path):
+    """Against an address where nothing listens, the command's first line comes within 2 s of
+    its imports, and says what it is doing."""
+    from sim_bridge.arduplane import free_udp_port
+
+    port = free_udp_port()
+    argv = [a.format(port=port, tmp=tmp_path) for a in argv]
+    start = _start_s()
+    p = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", *argv], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    t0 = time.monotonic()
+    got = []
+    reader = threading.Thread(target=lambda: got.append((p.stdout.readline(), time.monotonic() - t0)), daemon=True)
+    reader.start()
+    try:
+        reader.join(20.0)
+        assert got, f"disomp {' '.join(argv)} said nothing in 20 s"
+        first, first_s = got[0]
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+    assert first.startswith(f"{argv[0]}: ") or first.startswith(f"{argv[0]} 1 "), first
+    assert first_s - start < 2.0, (first_s, start, first)
+    assert not processes_mentioning(f"127.0.0.1:{port}")

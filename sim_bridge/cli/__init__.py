@@ -1,8 +1,10 @@
 """The ``disomp`` command.
 
 This module stays light: ``main`` takes Ctrl-C and SIGTERM as an interrupt before it imports
-anything heavy, so a signal at any moment after start ends the command with one line and
-status 130, never a traceback. The parser and the subcommands are in :mod:`.commands`.
+anything heavy, and holds them while the commands import (a library that catches every
+exception as it loads, as pymavlink's mavutil does, would otherwise swallow one), so a signal
+at any moment after start ends the command with one line and status 130, never a traceback.
+The parser and the subcommands are in :mod:`.commands`.
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     in_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _interrupt) if in_main else None
     try:
-        from .commands import run
+        from disomp_mav.pool import stops_held
+
+        with stops_held():   # held while the commands import: some libraries swallow an interrupt then
+            from .commands import run
 
         return run(sys.argv[1:] if argv is None else list(argv))
     except KeyboardInterrupt:

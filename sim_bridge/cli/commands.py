@@ -5,7 +5,10 @@ one line."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+
+from disomp_mav.pool import stops_held
 
 from disomp_mav.mavlink.links import LinkError
 from disomp_mav.mavlink.url import UrlError
@@ -100,12 +103,33 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return _parser().parse_args(_join_signed_values(list(argv)))
 
 
+# What each long-running command imports as it starts, imported first with Ctrl-C and SIGTERM
+# held: a library that catches every exception while it loads (pymavlink's mavutil, around its
+# curses import) would swallow an interrupt that came then, and the command would run on.
+_MAVLINK = ("pymavlink.mavutil",)
+PRELOAD = {
+    "sitl": ("sim_bridge.sitl", "sim_bridge.realtime", "disomp_mav.progress", *_MAVLINK),
+    "fly": ("sim_bridge.fly", *_MAVLINK),
+    "agent": ("sim_bridge.fly", *_MAVLINK),
+    "benchmark": ("disomp_mav.benchmark", "disomp_mav.progress"),
+    "campaign": ("disomp_mav.campaign",),
+    "world": ("sim_bridge.world", "sim_bridge.drivers", *_MAVLINK),
+    "vehicle": ("vehicles.vehicle", "vehicles.drivers", *_MAVLINK),
+    "router": ("sim_bridge.drivers", *_MAVLINK),
+    "arduplane": ("sim_bridge.firmware", *_MAVLINK),
+    "upload": _MAVLINK, "download": _MAVLINK, "analyze": _MAVLINK,
+}
+
+
 def run(argv: list[str]) -> int:
     """One command line, parsed and run: its exit status (2 after a one-line refusal)."""
     try:
         args = parse_args(argv)
     except SystemExit as exc:  # --help (0), or a refusal already said in one line (2)
         return exc.code if isinstance(exc.code, int) else 2
+    with stops_held():   # see PRELOAD
+        for name in PRELOAD.get(args.command, ()):
+            importlib.import_module(name)
     try:
         return args.func(args)
     except (ScenarioError, ConfigError, UrlError, LinkError) as exc:
