@@ -206,6 +206,20 @@ def test_a_damaged_log_gives_a_report_or_one_line_never_a_traceback(tmp_path, he
             assert math.isfinite(u[key])
 
 
+def test_a_tlog_whose_first_stamp_is_past_any_clock_reads_on_from_the_next_record(tmp_path):
+    """Its first byte set (a stamp over 2^63 us, which Hypothesis found): that record is the
+    damage, and every record after it is read."""
+    data = bytearray(_HEAD["tlog"])
+    whole = tmp_path / "whole.tlog"
+    whole.write_bytes(bytes(data))
+    data[0] = 128
+    p = tmp_path / "far.tlog"
+    p.write_bytes(bytes(data))
+    (log,), (before,) = analyze_logs([p])["logs"], analyze_logs([whole])["logs"]
+    assert log["damage"][0] == {"offset": 0, "length": log["damage"][0]["length"], "kind": "corrupt"}
+    assert log["records"] == before["records"] - 1
+
+
 def test_a_dataflash_log_with_a_huge_declared_length_and_nan_fields_reads(tmp_path):
     """A FMT record that declares a 255-byte message; records full of NaN."""
     data = bytearray(_HEAD["bin"])

@@ -25,6 +25,7 @@ from ..mavlink.framing import Framer
 __all__ = ["Damage", "SourceStats", "LogScan", "scan_tlog", "DECODED", "GAP_US"]
 
 _STAMP = struct.Struct(">Q")
+STAMP_MAX_US = 32_503_680_000_000_000   # a tlog stamp (microseconds since 1970) before the year 3000
 GAP_US = 1_000_000   # a source silent for longer than this (log time) has a gap
 # what an analysis reads field by field; the rest is counted by id
 DECODED = frozenset((
@@ -170,9 +171,11 @@ def scan_tlog(path: str | Path, on_message=None, progress=None, on_frame=None, f
             break
         frame, total = got
         stamp = _STAMP.unpack_from(data, i)[0] if frame is not None else None
-        # a record also needs a timestamp that follows the last one (within a day): a frame-like
-        # run of bytes inside a damaged stretch is not taken for a record
-        if frame is None or (last_stamp is not None and not last_stamp - 1_000_000 <= stamp <= last_stamp + 86_400_000_000):
+        # a record also needs a timestamp of this era (before the year 3000) that follows the
+        # last one (within a day): a frame-like run of bytes inside a damaged stretch is not
+        # taken for a record
+        if frame is None or stamp > STAMP_MAX_US or (
+                last_stamp is not None and not last_stamp - 1_000_000 <= stamp <= last_stamp + 86_400_000_000):
             if bad_from is None:
                 bad_from = i
             i += 1
