@@ -95,6 +95,7 @@ def test_every_command_that_waits_says_so_at_once(argv, tmp_path):
     finally:
         p.terminate()
         p.wait(timeout=10)
-    assert first.startswith(f"{argv[0]}: ") or first.startswith(f"{argv[0]} 1 "), first
+    # what it starts or waits for, in its own words: our vehicle names itself by its sysid
+    assert first.startswith("vehicle 1 (disomp_uav) air-started" if argv[0] == "vehicle" else f"{argv[0]}: "), first
     assert first_s - start < 2.0, (first_s, start, first)
     assert not processes_mentioning(f"127.0.0.1:{port}")
