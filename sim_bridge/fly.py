@@ -146,7 +146,7 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
     say = log or (lambda *_: None)
     wall0 = time.perf_counter()
     pacer = Pacer(speedup, name="fly")
-    mh = MissionHub(plan, out_dir)
+    mh = MissionHub(plan, out_dir, vehicle_clock=True)
     hub, recorder = mh.hub, mh.recorder
     agents = {}
     check = VehicleCheck(connects, plan.roll_limit_deg, plan.airspeed_mps)

@@ -178,7 +178,8 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     kills: list[tuple[float, _Proc]] = []
     monitor = None
     lost: list[str] = []   # a firmware that stopped answering: one line each
-    recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
+    recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg),
+                                 vehicle_clock=True)
     pacer = None
     say(f"sitl: starting the router, the world and {len(plan.uavs)} vehicles and agents as processes on 127.0.0.1 "
         f"(logs in {logs})")
@@ -241,7 +242,7 @@ def run_realtime(plan: SitlPlan, out_dir: str | Path, speedup: float = 1.0, gcs:
     finally:
         if monitor is not None:
             monitor.close()
-        _stop_all(procs)
+        _stop_all(procs, logs)
     return _result(plan, out, logs, time.perf_counter() - wall0, speedup, lost, stopped_t)
 
 
@@ -310,9 +311,15 @@ def _supervise(plan: SitlPlan, pacer: Pacer, procs, pending, kills, monitor: Udp
             bar.close()
 
 
-def _stop_all(procs: list[_Proc]) -> None:
-    """SIGTERM to every process still running (the router last, so it logs everything), then
-    SIGKILL to whatever has not ended within STOP_WAIT_S."""
+def _stop_all(procs: list[_Proc], logs: Path) -> None:
+    """SIGKILL to every process not yet ready (it has done nothing to keep, and may be
+    importing with its stop signals held); SIGTERM to the others still running (the router
+    last, so it logs everything), then SIGKILL to whatever has not ended within STOP_WAIT_S."""
+    for p in procs:
+        if p.running and not (logs / f"{p.name}.ready").exists():
+            p.expected_end = True
+            p.popen.kill()
+            p.popen.wait()
     order = [p for p in procs if p.name != "router"] + [p for p in procs if p.name == "router"]
     for group in (order[:-1], order[-1:]):
         live = [p for p in group if p.running]
@@ -330,7 +337,8 @@ def _stop_all(procs: list[_Proc]) -> None:
 
 def _result(plan: SitlPlan, out: Path, logs: Path, wall_s: float, speedup: float, lost: list[str],
             stopped_t: float | None = None) -> SitlResult:
-    recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
+    recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg),
+                                 vehicle_clock=True)
     merged = out / "tlogs" / "merged.tlog"
     if merged.exists():
         for stamp, fr in iter_tlog(merged):

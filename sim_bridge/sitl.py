@@ -378,12 +378,14 @@ def comm_stats(router: Router) -> dict:
 class MissionHub:
     """What a lockstep run and ``disomp fly`` share: the router core with the scenario's link
     model, the world on it, a telemetry recorder tapping everything it takes in, and a tlog
-    per link (in ``out_dir/tlogs``, when given)."""
+    per link (in ``out_dir/tlogs``, when given). ``vehicle_clock``: the recorder dates
+    positions by the vehicles' own clocks (a host that may fall behind them)."""
 
-    def __init__(self, plan: SitlPlan, out_dir: str | Path | None = None):
+    def __init__(self, plan: SitlPlan, out_dir: str | Path | None = None, vehicle_clock: bool = False):
         self.plan = plan
         self.tlog_dir = Path(out_dir) / "tlogs" if out_dir is not None else None
-        self.recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg))
+        self.recorder = TelemetryRecorder(LocalFrame(plan.flown.area.origin_lat_deg, plan.flown.area.origin_lon_deg),
+                                          vehicle_clock=vehicle_clock)
         self.hub = Hub(new_router(plan, self.tlog_dir, tap=self.recorder.feed))
         self.world = World(plan.flown, seed=plan.seed, clock=plan.clock, steps=plan.steps)
         self.hub.add_core(WORLD_LINK, self.world, "ground", core_link=WORLD_LINK, tlog=self.tlog(WORLD_LINK), out=WORLD_IN)

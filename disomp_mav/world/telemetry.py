@@ -11,6 +11,11 @@ lockstep, or read back from the router's merged tlog after a realtime run. It ke
 and turns them into the :mod:`disomp_mav.world.metrics` inputs: the position of each UAV at
 the start of each step it flies (interpolated in time), its track over its steps, and the
 events dated by step (the first step boundary at or after the event).
+
+Fed as frames arrive on a host that can fall behind (``vehicle_clock=True``: ``disomp fly``, a
+realtime run), a position is dated by the vehicle's own clock (its ``time_boot_ms``) put on
+mission time by the smallest delay seen over the last ``CLOCK_WINDOW_S``: a burst of samples
+read late in one go keeps each sample's own moment instead of all taking the moment of the read.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ __all__ = ["TelemetryRecorder", "UavTelemetry"]
 _GPI = struct.Struct("<IiiiihhhH")
 _ATTITUDE = struct.Struct("<Iffffff")
 _HEARTBEAT = struct.Struct("<IBBBBB")
+CLOCK_WINDOW_S = 10.0   # mission seconds over which the smallest arrival delay of a vehicle's samples is taken
 
 
 @dataclass
@@ -44,11 +50,14 @@ class UavTelemetry:
     alt_rel_m: list[float] = field(default_factory=list)
     max_bank_deg: float = 0.0
     modes: list[tuple[float, int]] = field(default_factory=list)
+    boot_ms: int | None = None                               # time_boot_ms of the last position taken
+    delays: list[tuple[float, float]] = field(default_factory=list)  # (arrival t_s, arrival - boot s), recent
 
 
 class TelemetryRecorder:
-    def __init__(self, frame: LocalFrame):
+    def __init__(self, frame: LocalFrame, vehicle_clock: bool = False):
         self.frame = frame
+        self.vehicle_clock = vehicle_clock
         self.D = dialect.load()
         self._rx = self.D.MAVLink(None)
         self.uavs: dict[int, UavTelemetry] = {}
@@ -61,12 +70,17 @@ class TelemetryRecorder:
         mid = fr.msgid
         if fr.compid == AUTOPILOT_COMPID and fr.sysid != WORLD_SYSID:
             if mid == 33:
-                _, lat, lon, _, rel, vx, vy, _, _ = _GPI.unpack(fr.payload.ljust(_GPI.size, b"\0"))
+                boot_ms, lat, lon, _, rel, vx, vy, _, _ = _GPI.unpack(fr.payload.ljust(_GPI.size, b"\0"))
                 if lat == 0 and lon == 0:
                     return  # no fix: not a place
                 u = self.uavs.setdefault(fr.sysid, UavTelemetry())
+                if self.vehicle_clock:
+                    if u.boot_ms is not None and boot_ms == u.boot_ms:
+                        return  # the same sample heard on another link
+                    t_s = self._on_vehicle_clock(u, t_s, boot_ms)
                 if u.t_s and t_s <= u.t_s[-1]:
-                    return  # the same sample heard on another link
+                    return  # the same sample heard on another link, or one older than the last
+                u.boot_ms = boot_ms
                 x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
                 u.t_s.append(t_s)
                 u.x_m.append(x)
@@ -93,6 +107,19 @@ class TelemetryRecorder:
             if msg is not None and msg.state == self.D.DISOMP_TARGET_STATE_DESTROYED and msg.target_id not in self._destroyed:
                 self._destroyed.add(msg.target_id)
                 self.destructions.append((t_s, msg.uav_sysid, msg.target_id))
+
+    @staticmethod
+    def _on_vehicle_clock(u: UavTelemetry, arrival_s: float, boot_ms: int) -> float:
+        """The mission time of a sample that the vehicle stamped ``boot_ms`` and that arrived
+        at ``arrival_s``: its stamp plus the smallest delay of the last CLOCK_WINDOW_S (a
+        vehicle whose clock went back, a reboot, starts the window again)."""
+        delay = arrival_s - boot_ms / 1000.0
+        if u.boot_ms is not None and boot_ms < u.boot_ms:
+            u.delays.clear()
+        u.delays.append((arrival_s, delay))
+        while u.delays[0][0] < arrival_s - CLOCK_WINDOW_S:
+            u.delays.pop(0)
+        return min(arrival_s, boot_ms / 1000.0 + min(d for _, d in u.delays))
 
     def _decode(self, fr: Frame):
         try:
