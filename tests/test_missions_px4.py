@@ -13,6 +13,7 @@ from disomp_mav.mavlink.mission import MissionItem
 from disomp_mav.mavlink.mission_client import FENCE, MISSION, RALLY
 from disomp_mav.mavlink.px4_store import px4_refusal, px4_stored
 from sim_bridge.cli import main as cli
+from sim_bridge.cli.upload import _POSITION_ITEMS
 
 from mission_files import CORPUS, file_says, held_now, send_one
 
@@ -134,6 +135,12 @@ def test_missions_users_have_upload_to_px4_verified_or_refused_by_it_in_one_line
     held = held_now(px4.url)
     if want is None:
         assert rc == 0 and "verified" in said.out, said.err.strip()
+        # MIS_DIST_1WP (900 m; the files are far from this PX4) is checked or said not to be: the
+        # module's PX4 streams no GLOBAL_POSITION_INT, and denies it when asked unless it has one
+        if any(row[0] in _POSITION_ITEMS for row in file_says(path)[MISSION]):
+            checked = "MIS_DIST_1WP is 900 m and the aircraft is" in said.out
+            unchecked = "PX4 sent no position (it denied a request for GLOBAL_POSITION_INT)" in said.out
+            assert checked != unchecked, said.out
         says = file_says(path)
         for t in (MISSION, FENCE, RALLY):
             if path.suffix not in (".plan", ".mission") and not says[t]:

@@ -147,6 +147,9 @@ def _px4_mission_unstartable(px4: dict, items) -> list[str]:
             said.append(f"PX4's MIS_DIST_1WP is {limit:g} m and the aircraft is {away:.0f} m from the mission's first "
                         f"waypoint: {_NOT_STARTED}; upload it again from nearer, or set MIS_DIST_1WP 0 (no limit) and "
                         f"upload it again")
+    elif limit is not None and limit > 0 and first is not None and "position" in px4:
+        said.append(f"PX4 sent no position (it denied a request for GLOBAL_POSITION_INT): whether the aircraft is "
+                    f"within MIS_DIST_1WP {limit:g} m of the mission's first waypoint, as PX4 requires to start it, is not checked")
     return said
 
 
@@ -168,7 +171,8 @@ _PX4_CHECKED = {"MIS_TKO_LAND_REQ": "int", "MIS_DIST_1WP": "float"}
 def _px4_readings(link, target: int, sysid: int, timeout_s: float = 3.0) -> dict:
     """What PX4's mission check reads: the parameters of ``_PX4_CHECKED`` (an INT32's PARAM_VALUE
     carries the integer's bytes in the float) and the aircraft's position (its
-    GLOBAL_POSITION_INT, as lat, lon degrees). Each is absent when not heard in ``timeout_s``."""
+    GLOBAL_POSITION_INT, as lat, lon degrees; None when PX4 refuses to send it). Each is absent
+    when not heard in ``timeout_s``."""
     import struct
 
     from disomp_mav import dialect
@@ -181,15 +185,22 @@ def _px4_readings(link, target: int, sysid: int, timeout_s: float = 3.0) -> dict
     while time.monotonic() < t_end and len(got) < len(_PX4_CHECKED) + 1:
         if time.monotonic() >= next_ask:
             next_ask = time.monotonic() + 0.5
-            link.send([pack(mav.param_request_read_encode(target, 1, name.encode(), -1), mav)
-                       for name in _PX4_CHECKED if name not in got])
+            asks = [pack(mav.param_request_read_encode(target, 1, name.encode(), -1), mav)
+                    for name in _PX4_CHECKED if name not in got]
+            if "position" not in got:  # its stream may be off: asked for once more (MAV_CMD_REQUEST_MESSAGE)
+                asks.append(pack(mav.command_long_encode(target, 1, D.MAV_CMD_REQUEST_MESSAGE, 0, 33, 0, 0, 0, 0, 0, 0), mav))
+            link.send(asks)
         for data in link.recv_all():
             for fr in framer.feed(data, datagram=link.datagram):
-                if fr.sysid != target or fr.msgid not in (22, 33):
+                if fr.sysid != target or fr.msgid not in (22, 33, 77):
                     continue
                 try:
                     msg = rx.decode(bytearray(fr.raw))
                 except D.MAVError:
+                    continue
+                if fr.msgid == 77:  # COMMAND_ACK: a position asked for and refused (its stream off) is not waited for
+                    if msg.command == D.MAV_CMD_REQUEST_MESSAGE and msg.result not in (D.MAV_RESULT_ACCEPTED, D.MAV_RESULT_IN_PROGRESS):
+                        got.setdefault("position", None)
                     continue
                 if fr.msgid == 33:
                     if abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000 and (msg.lat or msg.lon):
