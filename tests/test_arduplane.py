@@ -23,6 +23,7 @@ from conftest import processes_mentioning
 BANK_TOLERANCE_DEG = 3.0   # the firmware's own roll controller may pass ROLL_LIMIT_DEG by this
 TURN_LIMIT_DEG = 45.0
 TIMING = ("wall_s", "decision_ms")
+FLY_SPEEDUP = 20.0   # the speed-up of the fly and realtime tests: an ArduPlane takes about a fifth of a core at x10
 
 
 def _without_timing(d):
@@ -256,9 +257,9 @@ def test_disomp_fly_flies_two_arduplanes_in_guided_and_reads_their_roll_limit(ar
     params = {1: {"ROLL_LIMIT_DEG": round(plan.roll_limit_deg, 2), "AIRSPEED_CRUISE": plan.airspeed_mps,
                   "NAVL1_PERIOD": 18.0},
               2: {"ROLL_LIMIT_DEG": wide, "AIRSPEED_CRUISE": plan.airspeed_mps, "NAVL1_PERIOD": 14.0}}
-    fleet = arduplane_fleet(homes, params=params, takeoff_alt_m=plan.flown.uav_model.cruise_alt_m)
+    fleet = arduplane_fleet(homes, params=params, takeoff_alt_m=plan.flown.uav_model.cruise_alt_m, speedup=FLY_SPEEDUP)
     out = tmp_path / "fly"
-    argv = [sys.executable, "-m", "sim_bridge.cli", "fly", "--planner", "disomp+", "--steps", "30", "--speedup", "10",
+    argv = [sys.executable, "-m", "sim_bridge.cli", "fly", "--planner", "disomp+", "--steps", "30", "--speedup", str(FLY_SPEEDUP),
             "--out", str(out), "--no-plot"] + [a for p in fleet for a in ("--connect", f"{p.uav}={p.url}")]
     done = subprocess.run(argv, capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stderr
@@ -387,7 +388,7 @@ def fly_launched(arduplane_binary, tmp_path_factory):
     out = work / "fly"
     done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "fly", "--launch-arduplane", "--arduplane",
                            str(arduplane_binary), "--scenario", str(work / "near.toml"), "--planner", "disomp+",
-                           "--steps", str(FLY_STEPS), "--speedup", "10", "--out", str(out), "--no-plot"],
+                           "--steps", str(FLY_STEPS), "--speedup", str(FLY_SPEEDUP), "--out", str(out), "--no-plot"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     return out, done.stdout

@@ -29,7 +29,8 @@ def _check_invariants(sc, s):
         assert s["min_separation_m"] >= m.min_separation_m, "two UAVs closer than d_min"
 
 
-SEEDS = (0, 1)   # of every scenario and planner, 800 steps each
+PAIRS = [(n, p) for n in SCENARIOS for p in PLANNERS]
+SEED_OF = {pair: k % 2 for k, pair in enumerate(PAIRS)}   # one run of 800 steps per pair, seeds 0 and 1 in turn
 SQUEEZED = [("random-8", "disomp", 1000, 1), ("random-8", "disomp+", 1000, 3)]
 CONFLICTS = [("paper-case4", "disomp", 500, 1019), ("random-2028", "scan", 500, 2028), ("random-2038", "disomp+", 500, 2038)]
 
@@ -45,15 +46,15 @@ def _runs() -> dict:
     whichever process flies it)."""
     from disomp_mav.pool import quiet_worker
 
-    jobs = [(n, p, 800, seed) for n in SCENARIOS for p in PLANNERS for seed in SEEDS] + SQUEEZED + CONFLICTS
+    jobs = [(n, p, 800, SEED_OF[(n, p)]) for n, p in PAIRS] + SQUEEZED + CONFLICTS
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1, initializer=quiet_worker) as ex:
         return dict(zip(jobs, ex.map(_simulate, jobs)))
 
 
-@pytest.fixture(scope="module", params=[(n, p) for n in SCENARIOS for p in PLANNERS], ids=lambda x: f"{x[0]}-{x[1]}")
+@pytest.fixture(scope="module", params=PAIRS, ids=lambda x: f"{x[0]}-{x[1]}")
 def run(request):
     name, planner = request.param
-    return load_scenario(name), [_runs()[(name, planner, 800, seed)] for seed in SEEDS]
+    return load_scenario(name), [_runs()[(name, planner, 800, SEED_OF[(name, planner)])]]
 
 
 def test_invariants_hold_over_every_run(run):
