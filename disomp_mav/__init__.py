@@ -21,7 +21,7 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-_FROM = {"PLANNERS": "agent", "Decision": "agent", "Observation": "agent", "make_agent": "agent",
+_FROM = {"PLANNERS": "agent", "Decision": "agent", "Observation": "agent", "make_agent": "planners",
          "RunResult": "kinematic", "simulate": "kinematic",
          "BUILTIN_NAMES": "scenario", "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario"}
 

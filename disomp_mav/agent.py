@@ -42,7 +42,6 @@ __all__ = [
     "RandomAgent",
     "DisompPlusAgent",
     "PLANNERS",
-    "make_agent",
 ]
 
 
@@ -171,7 +170,9 @@ def _neighbour_at(nb, t: float, step_m: float, spread_m: float) -> tuple[float, 
 
 
 class Agent(ABC):
-    """The parts every planner shares; subclasses provide :meth:`_search`."""
+    """The parts every planner shares; a planner subclasses it and provides :meth:`search`
+    (the heading its search wants). Ingest, target choice, the attack, avoidance, claims and
+    the safety filter are this class's: a planner of its own (docs/planners.md) gets them all."""
 
     planner = "base"
 
@@ -580,7 +581,7 @@ class Agent(ABC):
             self._event(Event.CLEAR)
             if self.phase is not Phase.SEARCH:  # back to the attack or the escape it came from
                 return self._decision(obs, self._toward(obs, self._goal(obs)[0], neighbours), out)
-        return self._decision(obs, self._search(obs, rng, neighbours), out)
+        return self._decision(obs, self.search(obs, rng, neighbours), out)
 
     def _decision(self, obs: Observation, heading: float, out: list[Message]) -> Decision:
         heading = wrap_deg(heading)
@@ -602,8 +603,19 @@ class Agent(ABC):
         """Planner-specific phase events before the decision (hook)."""
 
     @abstractmethod
-    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        """The heading this planner's search wants for the next step, made safe."""
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        """The heading (deg, ccw from east) this planner's search wants for the next step, made
+        safe (:meth:`safest`); ``neighbours`` are the Eq. 14 predictions of this step."""
+
+    def candidate_headings(self, obs: Observation) -> np.ndarray:
+        """The headings the next step can take: the current one turned by the scenario's
+        candidate offsets within +-phi_max (deg)."""
+        return obs.heading_deg + self._offsets
+
+    def safest(self, obs: Observation, headings_deg: np.ndarray, preference: np.ndarray, neighbours) -> float:
+        """Of ``headings_deg``, the one with the highest ``preference`` among the safest (in the
+        area, out of every keep-out, clear of the neighbours by d_min, with a way on)."""
+        return float(headings_deg[self._pick(self._evaluate(obs, headings_deg, neighbours), preference)])
 
 
 class DisompAgent(Agent):
@@ -660,7 +672,7 @@ class DisompAgent(Agent):
                     self._resume = Phase.SEARCH
                 self._event(Event.REACHED)
 
-    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
         heads = obs.heading_deg + self._offsets
         hr = np.radians(heads)
         xs, ys = obs.x_m + self._d * np.cos(hr), obs.y_m + self._d * np.sin(hr)
@@ -719,7 +731,7 @@ class ScanAgent(Agent):
             pts += [(lanes[0], y_meet), (lanes[0], far)]  # the first lane's other half
         self._waypoints, self._wp, self._team = pts, 0, team
 
-    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
         heard = {nb.uav for nb in neighbours}
         self._ever_heard |= heard
         timeout = self.sc.comm.neighbour_timeout_steps
@@ -795,7 +807,7 @@ class DisompPlusAgent(Agent):
             self.belief.refresh_pull(self.pull_length_m, (obs.x_m, obs.y_m), [(nb.x_m, nb.y_m) for nb in neighbours],
                                      self.pull_others_weight)
 
-    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
         d = self._d
         heads = obs.heading_deg + self._offsets
         hr = np.radians(heads)
@@ -820,7 +832,7 @@ class RandomAgent(Agent):
 
     planner = "random"
 
-    def _search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
         heads = obs.heading_deg + self._offsets
         ev = self._evaluate(obs, heads, neighbours)
         pref = rng.random(len(heads))
@@ -830,11 +842,3 @@ class RandomAgent(Agent):
 PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "scan": ScanAgent,
                                     "scan-full": ScanFullAgent, "random": RandomAgent}
 
-
-def make_agent(planner: str, uav_id: int, scenario: Scenario, grid: Grid) -> Agent:
-    """A fresh agent of the named planner for one UAV."""
-    try:
-        cls = PLANNERS[planner]
-    except KeyError:
-        raise ValueError(f"unknown planner {planner!r} (known: {', '.join(PLANNERS)})") from None
-    return cls(uav_id, scenario, grid)

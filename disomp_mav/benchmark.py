@@ -24,12 +24,11 @@ from __future__ import annotations
 
 import itertools
 import os
-import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .campaign import statistics
+from .campaign.statistics import paired, statistics, welch
 from .kinematic import simulate
 from .pool import quiet_worker, stop_pool, stops_held
 from .scenario import GENERATED_PREFIX, load_scenario
@@ -54,40 +53,6 @@ def _one(job) -> dict:
     return {"scenario": name, "planner": planner, "seed": seed, **{k: s[k] for k in _KEEP},
             "probe_detection": round(probe_detection(res.scenario, res.trajectory, steps), 6),
             "swept_area_bound": round(swept_area_bound(res.scenario, steps), 6), "broken": broken_invariants(res.scenario, s), "decision_ms_median": s["decision_ms"]["median"]}
-
-
-def welch(a, b) -> dict:
-    """Welch's t-test of mean(a) - mean(b): the difference, its 95% interval, the p-value."""
-    from scipy import stats as _stats  # imported here: it takes a second, which every command would pay
-
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    diff = float(a.mean() - b.mean())
-    if a.var() == 0.0 and b.var() == 0.0:  # two constant samples: scipy has no answer
-        return {"diff": diff, "ci95": [diff, diff], "p": 1.0 if diff == 0.0 else 0.0}
-    with warnings.catch_warnings():
-        # a constant sample (the lawnmower on Table 1's straight tracks) makes scipy warn of
-        # precision loss in its moments; the test is then the one-sample t-test, and exact
-        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
-        res = _stats.ttest_ind(a, b, equal_var=False)
-        ci = res.confidence_interval(0.95)
-    return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
-
-
-def paired(a, b) -> dict:
-    """The paired t-test of mean(a - b), a[i] and b[i] being one mission: the difference, its
-    95% interval, the p-value."""
-    from scipy import stats as _stats
-
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if a.shape != b.shape or not len(a):
-        raise ValueError(f"paired samples must match and not be empty: {len(a)} and {len(b)}")
-    d = a - b
-    diff = float(d.mean())
-    if d.var() == 0.0:  # the same difference on every mission: no spread to test against
-        return {"diff": diff, "ci95": [diff, diff], "p": 1.0 if diff == 0.0 else 0.0}
-    res = _stats.ttest_rel(a, b)
-    ci = res.confidence_interval(0.95)
-    return {"diff": diff, "ci95": [float(ci.low), float(ci.high)], "p": float(res.pvalue)}
 
 
 def _summarise(runs: list[dict], planners: list[str], by_mission: bool = False) -> dict:

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .agent import Decision, Observation, TargetSighting, ThreatSighting, make_agent
+from .agent import Decision, Observation, TargetSighting, ThreatSighting
+from .planners import make_agent
 from .attack import clamp_turn
 from .comm import CommChannel, StateReport, StepIntent
 from .geometry import wrap_deg

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from disomp_mav.agent import make_agent
+from disomp_mav.planners import make_agent
 from disomp_mav.agent_link import AgentConfig, AgentLink
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.kinematic import RunResult, grid_of, initial_headings

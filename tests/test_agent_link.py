@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from disomp_mav import dialect
-from disomp_mav.agent import make_agent
+from disomp_mav.planners import make_agent
 from disomp_mav.agent_link import AgentConfig, AgentLink, ControlState, predict_pose
 from disomp_mav.geodesy import LocalFrame
 from disomp_mav.kinematic import grid_of

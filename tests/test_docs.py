@@ -72,7 +72,11 @@ def test_the_readmes_first_screen_holds_the_two_commands():
 
 
 @pytest.mark.parametrize("page", PAGES, ids=PAGE_IDS)
-def test_every_command_a_page_shows_is_one_the_command_line_takes(page):
+def test_every_command_a_page_shows_is_one_the_command_line_takes(page, tmp_path, monkeypatch):
+    # the planner docs/planners.md writes, on the path as that page says to put it
+    code = re.search(r"```python\n(.*?)```", (ROOT / "docs" / "planners.md").read_text(), re.S).group(1)
+    (tmp_path / "least_seen.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
     commands = disomp_commands(page.read_text())
     for n, cmd in commands:
         try:

@@ -31,17 +31,15 @@ def _inside_polygon(p: tuple[float, float], poly: list[tuple[float, float]]) -> 
     return inside
 
 
-def fence_areas(vehicle) -> list[tuple[int, object]]:
-    """The uploaded fence as (command, polygon in local metres | (centre, radius)) pairs.
-    A polygon whose vertex count does not match its items is left out."""
-    from .vehicle import FENCE
-
-    items = vehicle.missions[FENCE]
+def fence_areas(items, local_of) -> list[tuple[int, object]]:
+    """The fence ``items`` (MissionItems of mission type FENCE) as (command, polygon in local
+    metres | (centre, radius)) pairs, ``local_of(lat, lon)`` giving local metres. A polygon
+    whose vertex count does not match its items is left out."""
     out = []
     k = 0
     while k < len(items):
         it = items[k]
-        local = vehicle.fdm.local_of(it.x / 1e7, it.y / 1e7)
+        local = local_of(it.x / 1e7, it.y / 1e7)
         if it.command in (CIRCLE_IN, CIRCLE_OUT):
             out.append((it.command, (local, it.param1)))
             k += 1
@@ -49,7 +47,7 @@ def fence_areas(vehicle) -> list[tuple[int, object]]:
             n = int(it.param1)
             group = items[k:k + n]
             if n >= 3 and len(group) == n and all(g.command == it.command for g in group):
-                out.append((it.command, [vehicle.fdm.local_of(g.x / 1e7, g.y / 1e7) for g in group]))
+                out.append((it.command, [local_of(g.x / 1e7, g.y / 1e7) for g in group]))
                 k += n
             else:
                 k += 1
@@ -58,22 +56,23 @@ def fence_areas(vehicle) -> list[tuple[int, object]]:
     return out
 
 
-def fence_breach(vehicle, s) -> str:
-    """What ``vehicle`` at state ``s`` breaches ("" when inside every fence it checks)."""
-    p = vehicle.params
+def fence_breach(p, home_alt_m: float, home_ne: tuple[float, float], items, local_of, s) -> str:
+    """What an aircraft at state ``s`` breaches ("" when inside every fence it checks): ``p``
+    its FENCE_* parameters, its home's altitude and local position, the fence ``items`` it
+    holds and ``local_of`` as in :func:`fence_areas`."""
     kind = int(p["FENCE_TYPE"])
-    rel_alt = s.alt_m - vehicle.home[2]
+    rel_alt = s.alt_m - home_alt_m
     here = (s.north_m, s.east_m)
     if kind & 1 and rel_alt > p["FENCE_ALT_MAX"]:
         return "max altitude"
     if kind & 8 and rel_alt < p["FENCE_ALT_MIN"]:
         return "min altitude"
     if kind & 2:
-        hn, he = vehicle.home_ne
+        hn, he = home_ne
         if math.hypot(here[0] - hn, here[1] - he) > p["FENCE_RADIUS"]:
             return "circle"
     if kind & 4:
-        areas = fence_areas(vehicle)
+        areas = fence_areas(items, local_of)
         inclusions = [(c, a) for c, a in areas if c in (POLY_IN, CIRCLE_IN)]
         for c, a in areas:
             if c == POLY_OUT and _inside_polygon(here, a):

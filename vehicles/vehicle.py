@@ -275,7 +275,7 @@ class Vehicle:
         self._start_item(self._nav.target_ne)
 
     def _check_fence(self, s: AircraftState) -> None:
-        breach = fence_breach(self, s)
+        breach = fence_breach(self.params, self.home[2], self.home_ne, self.missions[FENCE], self.fdm.local_of, s)
         if breach and not self.fence_breach:
             self.fence_breaches += 1
             self.fence_breach_ms = int(s.t_s * 1000)

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import json
 
-from disomp_mav.agent import PLANNERS
 
-from .common import (URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int,
+from .common import (planner_name, URL_HELP, UserError, add_clock_args, positive_float, seed_int, shared_pacer, steps_int,
                      sysid, url)
 
 
@@ -15,7 +14,8 @@ def add_parser(sub) -> None:
     p.add_argument("--sysid", type=sysid, required=True, help="the UAV (its [[uav]] id and its autopilot's sysid)")
     p.add_argument("--scenario", default="paper", help="a built-in scenario's name or a scenario file (.toml)")
     p.add_argument("--connect", type=url, required=True, help=f"the link to the router or the autopilot: {URL_HELP}")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--planner", type=planner_name, default="disomp", metavar="PLANNER",
+                   help="the planner every UAV runs: disomp, disomp+, scan, scan-full, random, an installed one, or module:Class")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="the aircraft whose cruise airspeed sets the step")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from disomp_mav.agent import PLANNERS
+from disomp_mav.agent import PLANNERS as BUILTIN_PLANNERS
 
 from .common import UserError, planner_list, positive_int, steps_int
 
@@ -47,7 +47,8 @@ def add_parser(sub) -> None:
 
     p = sub.add_parser("benchmark", help="every planner on the paper's cases and on generated random-N missions, with a test per pair")
     p.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help="comma-separated names or files")
-    p.add_argument("--planners", type=planner_list, default=",".join(PLANNERS), help="the planners compared, comma-separated")
+    p.add_argument("--planners", type=planner_list, default=",".join(BUILTIN_PLANNERS),
+                   help="the planners compared, comma-separated (the built-in ones, an installed one, module:Class)")
     p.add_argument("--seeds", type=number_list, default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}", help="A-B or A,B,C (default: held-out seeds)")
     p.add_argument("--family", type=family_list, default=f"{DEFAULT_FAMILY[0]}-{DEFAULT_FAMILY[-1]}",
                    help="generated missions random-N, each flown once per planner on seed N: A-B or A,B,C, or 'none' "

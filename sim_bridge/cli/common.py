@@ -11,7 +11,7 @@ from disomp_mav.scenario import MAX_STEPS, ScenarioError
 
 __all__ = ["UserError", "OneLineParser", "positive_int", "steps_int", "seed_int", "speedup", "positive_float",
            "finite_float", "nonnegative_float", "home", "url", "sysid", "gcs_sysid", "sysid_url", "name_address",
-           "name_sysid", "name_value", "planner_list", "add_clock_args"]
+           "name_sysid", "name_value", "planner_name", "planner_list", "add_clock_args"]
 
 
 class UserError(ScenarioError):
@@ -178,15 +178,24 @@ def name_value(text: str) -> tuple[str, float]:
     return name.strip().upper(), v
 
 
-def planner_list(text: str) -> list[str]:
-    """Comma-separated planner names, each known."""
-    from disomp_mav.agent import PLANNERS
+def planner_name(text: str) -> str:
+    """A planner that can be flown: a built-in or installed name, or module:Class."""
+    from disomp_mav.planners import PlannerError, planner_class
 
+    name = text.strip()
+    try:
+        planner_class(name)
+    except PlannerError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return name
+
+
+def planner_list(text: str) -> list[str]:
+    """Comma-separated planners, each one :func:`planner_name` takes."""
     names = [p.strip() for p in text.split(",") if p.strip()]
-    bad = [p for p in names if p not in PLANNERS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown planner {bad[0] if bad else '(none)'!r} (known: {', '.join(PLANNERS)})")
-    return names
+    if not names:
+        raise argparse.ArgumentTypeError("no planner given")
+    return [planner_name(p) for p in names]
 
 
 def _admits(fn, text: str):

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import sys
 
-from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import load_scenario
 from disomp_mav.turn import roll_limit_line
 
-from .common import URL_HELP, UserError, interrupted_record, positive_float, seed_int, speedup, steps_int, sysid_url, url
+from .common import planner_name, URL_HELP, UserError, interrupted_record, positive_float, seed_int, speedup, steps_int, sysid_url, url
 
 
 def add_parser(sub) -> None:
@@ -26,7 +25,8 @@ def add_parser(sub) -> None:
                         "fly it (at 15 m/s, its trim airspeed, unless --airspeed-mps); stopped at the end")
     p.add_argument("--px4", metavar="DIR", default=None,
                    help="with --launch-px4: the PX4 SITL folder, bin/px4 and etc/ (default: $DISOMP_PX4)")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--planner", type=planner_name, default="disomp", metavar="PLANNER",
+                   help="the planner every UAV runs: disomp, disomp+, scan, scan-full, random, an installed one, or module:Class")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="whose cruise airspeed sets the step, unless --airspeed-mps")

@@ -5,17 +5,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import seed_int, steps_int
+from .common import planner_name, seed_int, steps_int
 from .export import add_mission_args, export_run, mission_options
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="plan a mission offline and write each UAV's mission (WPL, .plan) and a GeoJSON map")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--planner", type=planner_name, default="disomp", metavar="PLANNER",
+                   help="the planner every UAV runs: disomp, disomp+, scan, scan-full, random, an installed one, or module:Class")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to plan (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--out", default="runs/plan", help="output folder: the run, mission_uavN.waypoints and .plan, mission.geojson")

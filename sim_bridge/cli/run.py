@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import time
 
-from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import steps_int, seed_int
+from .common import planner_name, steps_int, seed_int
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("run", help="fly one mission in the kinematic simulator")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--planner", type=planner_name, default="disomp", metavar="PLANNER",
+                   help="the planner every UAV runs: disomp, disomp+, scan, scan-full, random, an installed one, or module:Class")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--out", default="runs/latest", help="output folder")

@@ -5,16 +5,16 @@ from __future__ import annotations
 import sys
 import time
 
-from disomp_mav.agent import PLANNERS
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, load_scenario
 
-from .common import URL_HELP, UserError, add_clock_args, interrupted_record, steps_int, seed_int, url
+from .common import planner_name, URL_HELP, UserError, add_clock_args, interrupted_record, steps_int, seed_int, url
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sitl", help="fly the scenario with planner agents over MAVLink on JSBSim vehicles")
     p.add_argument("--scenario", default="paper", help=f"built-in ({', '.join(BUILTIN_NAMES)}, {GENERATED_PREFIX}N) or a TOML file")
-    p.add_argument("--planner", choices=tuple(PLANNERS), default="disomp", help="the planner every UAV runs")
+    p.add_argument("--planner", type=planner_name, default="disomp", metavar="PLANNER",
+                   help="the planner every UAV runs: disomp, disomp+, scan, scan-full, random, an installed one, or module:Class")
     p.add_argument("--steps", type=steps_int, default=None, help="steps to fly (default: the scenario's)")
     p.add_argument("--seed", type=seed_int, default=0, help="the random seed: the same seed, the same run")
     p.add_argument("--airframe", default="disomp_uav", help="disomp_uav (25 m/s) or c172x (50 m/s)")
