@@ -115,10 +115,10 @@ def _series(name: str, argv_of, life_s, check, tmp_path: Path) -> None:
         delay = 0.2 + (life[k] - 0.2) * (slot[k] + rng.random()) / n
         rc, err, took = _try(argv_of(k, out), delay, sig, out)
         said = f"try {k} ({signal.Signals(sig).name} at {delay:.2f} s)"
-        assert "Traceback" not in err, f"{said}: {err}"
         if took > EXIT_S:
             slow.append(f"{said}: {took:.2f} s")
         if not _before_start(rc, err, out):
+            assert "Traceback" not in err, f"{said}: {err}"
             kept += bool(check(k, rc, err, out))
         print(f"{name} {said}: status {rc}, ended {took:.2f} s after, {err.strip().splitlines()[-1:] if err.strip() else ''}")
     assert not slow, f"ended later than {EXIT_S} s after the signal: " + "; ".join(slow)
@@ -134,11 +134,15 @@ def _interrupted(rc: int, err: str) -> bool:
 
 
 def _before_start(rc: int, err: str, out: Path) -> bool:
-    """SIGTERM while the interpreter itself starts, before the command's first line of code
-    runs: the process ends at once, having started and written nothing."""
-    if rc != -signal.SIGTERM:
+    """The signal came while the interpreter itself started, before the command's first line
+    of code: SIGTERM ends it at once; SIGINT while ``site`` runs a .pth file the machine
+    installed is CPython's own "Fatal Python error: init_import_site". Either way the process
+    has started and written nothing."""
+    in_site = err.startswith("Fatal Python error: init_import_site") and "sim_bridge" not in err
+    if rc != -signal.SIGTERM and not in_site:
         return False
-    assert not err and [p.name for p in out.iterdir()] == ["stderr.txt"], f"killed by SIGTERM after it began: {err}"
+    assert (in_site or not err) and [p.name for p in out.iterdir()] == ["stderr.txt"], \
+        f"killed by {'SIGINT' if in_site else 'SIGTERM'} after it began: {err}"
     return True
 
 
