@@ -14,7 +14,7 @@ import argparse
 import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 
-from disomp_mav.agent import PLANNERS
+from disomp_mav.planners import PLANNERS
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import BUILTIN_NAMES, GENERATED_PREFIX, Area, UavStart, load_scenario
 from disomp_mav.world.metrics import broken_invariants

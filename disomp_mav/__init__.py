@@ -1,6 +1,6 @@
 """DISOMP: distributed intelligent self-organised mission planning for fixed-wing UAVs.
 
-The planner core (scenario model, the four DISOMP modules, baselines), the agent's MAVLink
+The planner core (scenario model, the four DISOMP modules, the planners in ``planners``), the agent's MAVLink
 core (``agent_link``), the world's truth and the run metrics (``world``), the fast kinematic
 simulator, and the MAVLink plumbing every package shares (``mavlink``, ``dialect``). The
 planner core imports no sockets, no flight model and no clock. The names below are imported
@@ -21,7 +21,7 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-_FROM = {"PLANNERS": "agent", "Decision": "agent", "Observation": "agent", "make_agent": "planners",
+_FROM = {"PLANNERS": "planners", "Decision": "planners", "Observation": "planners", "make_agent": "planners",
          "RunResult": "kinematic", "simulate": "kinematic",
          "BUILTIN_NAMES": "scenario", "Scenario": "scenario", "ScenarioError": "scenario", "load_scenario": "scenario"}
 

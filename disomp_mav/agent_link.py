@@ -4,9 +4,9 @@
     link.receive("mavlink", data, now_s)      # whatever the router (or the autopilot) sent
     link.poll(now_s) -> [Outgoing]            # heartbeats, commands, the dialect's messages
 
-The agent is the same :class:`disomp_mav.agent.Agent` the kinematic simulator runs; this
-core turns MAVLink into its :class:`~disomp_mav.agent.Observation` and its
-:class:`~disomp_mav.agent.Decision` into a guided waypoint, as a companion computer does
+The agent is the same :class:`disomp_mav.planners.Agent` the kinematic simulator runs; this
+core turns MAVLink into its :class:`~disomp_mav.planners.Observation` and its
+:class:`~disomp_mav.planners.Decision` into a guided waypoint, as a companion computer does
 (sysid = the UAV's, compid 191).
 
 What it hears:
@@ -56,8 +56,8 @@ from enum import Enum
 import numpy as np
 
 from . import dialect
-from .agent import Agent, Decision, Observation, TargetSighting, ThreatSighting
-from .comm import StateReport, StepIntent, TargetClaim, TargetDestroyed
+from .planners import Agent, Decision, Observation, TargetSighting, ThreatSighting
+from .paper.comm import StateReport, StepIntent, TargetClaim, TargetDestroyed
 from .geodesy import LocalFrame
 from .geometry import wrap_deg
 from .mavlink.core import Outgoing

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .agent import Decision, Observation, TargetSighting, ThreatSighting
+from .planners import Decision, Observation, TargetSighting, ThreatSighting
 from .planners import make_agent
-from .attack import clamp_turn
-from .comm import CommChannel, StateReport, StepIntent
+from .paper.attack import clamp_turn
+from .paper.comm import CommChannel, StateReport, StepIntent
 from .geometry import wrap_deg
 from .grid import Grid
 from .scenario import Scenario

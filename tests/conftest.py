@@ -107,7 +107,7 @@ def arduplane_binary():
 def export_runs(tmp_path_factory):
     """A run folder of every built-in scenario and planner (120 steps, seed 3), for the tests
     that export and upload them: {(scenario, planner): folder}."""
-    from disomp_mav.agent import PLANNERS
+    from disomp_mav.planners import PLANNERS
     from disomp_mav.kinematic import simulate
     from disomp_mav.outputs import write_run
     from disomp_mav.scenario import BUILTIN_NAMES

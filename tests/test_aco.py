@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from disomp_mav.aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
+from disomp_mav.paper.aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
 from disomp_mav.grid import Grid
 
 

@@ -5,7 +5,7 @@ import math
 import pytest
 from hypothesis import given, strategies as st
 
-from disomp_mav.attack import clamp_turn, pa_heading
+from disomp_mav.paper.attack import clamp_turn, pa_heading
 from disomp_mav.geometry import wrap_deg
 
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from disomp_mav.belief import HEADINGS, BeliefMap
+from disomp_mav.planners.belief import HEADINGS, BeliefMap
 
 
 def _map(**kw):

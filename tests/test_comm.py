@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from disomp_mav.comm import CommChannel, NeighbourTable, StateReport
+from disomp_mav.paper.comm import CommChannel, NeighbourTable, StateReport
 from disomp_mav.scenario import CommParams
 
 
@@ -54,7 +54,7 @@ def test_eq14_prediction_of_a_late_neighbour():
 
 
 def test_intent_is_used_only_for_the_step_it_was_committed_in():
-    from disomp_mav.comm import StepIntent
+    from disomp_mav.paper.comm import StepIntent
 
     nt = NeighbourTable(step_m=200.0, timeout_steps=10)
     nt.update(_report(2, 5, 100.0, 100.0, 0.0))
@@ -66,8 +66,8 @@ def test_intent_is_used_only_for_the_step_it_was_committed_in():
 
 
 def test_a_committed_step_heard_late_is_where_the_neighbour_is_now():
-    from disomp_mav.agent import _neighbour_at, _reach
-    from disomp_mav.comm import StepIntent
+    from disomp_mav.planners.base import _neighbour_at, _reach
+    from disomp_mav.paper.comm import StepIntent
 
     nt = NeighbourTable(step_m=200.0, timeout_steps=10)
     nt.update(_report(2, 5, 100.0, 100.0, 0.0))

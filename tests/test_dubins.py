@@ -5,8 +5,8 @@ import math
 import numpy as np
 from hypothesis import assume, given, settings, strategies as st
 
-from disomp_mav.avoid import KeepOut, avoidance_path, first_blocking, must_avoid
-from disomp_mav.dubins import WORDS, all_paths, shortest_path
+from disomp_mav.paper.avoid import KeepOut, avoidance_path, first_blocking, must_avoid
+from disomp_mav.paper.dubins import WORDS, all_paths, shortest_path
 
 coord = st.floats(-2000, 2000)
 angle = st.floats(-math.pi, math.pi)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from disomp_mav.agent import PLANNERS
+from disomp_mav.planners import PLANNERS
 from disomp_mav.export.mission import ExportOptions, uav_mission
 from disomp_mav.export.run_dir import load_run
 from disomp_mav.export.transfer import raw_items

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from disomp_mav.agent import PLANNERS
+from disomp_mav.planners import PLANNERS
 from disomp_mav.mavlink.mission import MissionItem
 from disomp_mav.mavlink.mission_client import FENCE, MISSION, RALLY
 from disomp_mav.mavlink.px4_store import px4_refusal, px4_stored

@@ -28,7 +28,7 @@ def site(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("site")
     (d / "least_seen.py").write_text(_docs_planner())
     (d / "broken_planner.py").write_text("raise RuntimeError('this plug-in is broken')\n")
-    (d / "not_a_planner.py").write_text("class Thing:\n    pass\n\nfrom disomp_mav.agent import Agent\n\n"
+    (d / "not_a_planner.py").write_text("class Thing:\n    pass\n\nfrom disomp_mav.planners import Agent\n\n"
                                        "class NoSearch(Agent):\n    pass\n")
     info = d / "least_seen-0.1.dist-info"
     info.mkdir()
@@ -100,7 +100,7 @@ def test_the_docs_planner_is_compared_in_the_benchmark_and_the_campaign(site, tm
     ("nope", "unknown planner 'nope' (known: disomp, disomp+, scan, scan-full, random, broken, least-seen; or module:Class)"),
     ("broken", "planner 'broken': entry point 'broken' (broken_planner:Nothing) does not load: RuntimeError: this plug-in is broken"),
     ("no_such_module:X", "planner 'no_such_module:X': module 'no_such_module' does not import: ModuleNotFoundError: No module named 'no_such_module'"),
-    ("not_a_planner:Thing", "planner 'not_a_planner:Thing': 'Thing' of module 'not_a_planner' is not a subclass of disomp_mav.agent.Agent"),
+    ("not_a_planner:Thing", "planner 'not_a_planner:Thing': 'Thing' of module 'not_a_planner' is not a subclass of disomp_mav.planners.Agent"),
     ("not_a_planner:Gone", "planner 'not_a_planner:Gone': module 'not_a_planner' has no 'Gone'"),
     ("not_a_planner:NoSearch", "planner 'not_a_planner:NoSearch': 'NoSearch' of module 'not_a_planner' does not define search"),
     (":X", "planner ':X': give it as module:Class"),

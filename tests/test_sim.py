@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from disomp_mav.agent import PLANNERS
+from disomp_mav.planners import PLANNERS
 from disomp_mav.kinematic import simulate
 from disomp_mav.scenario import BUILTIN_NAMES, Area, Event, Target, Threat, UavStart, load_scenario
 
@@ -139,9 +139,9 @@ def test_coverage_converges_to_100_percent_on_a_small_grid():
 
 
 def test_escape_heads_for_the_nearest_unsearched_cell_after_the_stall_threshold():
-    from disomp_mav.agent import DisompAgent, Observation
+    from disomp_mav.planners import DisompAgent, Observation
     from disomp_mav.kinematic import grid_of
-    from disomp_mav.phases import Phase
+    from disomp_mav.planners.phases import Phase
 
     sc = load_scenario("paper")
     agent = DisompAgent(1, sc, grid_of(sc))
@@ -240,7 +240,7 @@ def test_a_target_inside_a_threat_is_waited_for_where_it_comes_out():
 def test_scan_splits_the_area_again_when_a_uav_joins(monkeypatch):
     """In paper-case2 the third UAV joins at step 172: until then UAV 2 sweeps the east half
     of the area (two strips, not three with a gap), then the middle third."""
-    from disomp_mav.agent import ScanAgent
+    from disomp_mav.planners import ScanAgent
 
     plans = []
     real = ScanAgent._plan
@@ -277,7 +277,7 @@ def test_late_reports_are_predicted_by_eq14(monkeypatch):
     """The built-in [comm] delays every report by a step: each UAV predicts its neighbour
     from a report one step old (Eq. 14), and the prediction is nearer to where the
     neighbour really is than the report it came from."""
-    from disomp_mav.comm import NeighbourTable
+    from disomp_mav.paper.comm import NeighbourTable
 
     sc = load_scenario("paper")
     assert sc.comm.delay_steps == 1

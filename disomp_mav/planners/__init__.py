@@ -1,6 +1,6 @@
 """The planners a run can fly: the built-in ones by name, and any other as a plug-in.
 
-A planner is a subclass of :class:`disomp_mav.agent.Agent` (docs/planners.md shows one
+A planner is a subclass of :class:`disomp_mav.planners.base.Agent` (also ``disomp_mav.planners.Agent``) (docs/planners.md shows one
 written outside the project). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
 ``agent``, ``plan``, and ``benchmark``/``campaign``'s ``--planners``) takes
 
@@ -18,12 +18,19 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import EntryPoint, entry_points
 
-from ..agent import PLANNERS as BUILTIN
-from ..agent import Agent
+from .base import Agent, Decision, Observation, TargetSighting, ThreatSighting
+from .disomp import DisompAgent
+from .disomp_plus import DisompPlusAgent
+from .random_walk import RandomAgent
+from .scan import ScanAgent, ScanFullAgent
 
-__all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "PlannerError", "installed", "known", "planner_class", "make_agent"]
+__all__ = ["ENTRY_POINT_GROUP", "PLANNERS", "PlannerError", "installed", "known", "planner_class", "make_agent", "Agent",
+           "Decision", "Observation", "TargetSighting", "ThreatSighting", "DisompAgent", "DisompPlusAgent", "ScanAgent",
+           "ScanFullAgent", "RandomAgent"]
 
 ENTRY_POINT_GROUP = "disomp.planners"
+PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "scan": ScanAgent,
+                                    "scan-full": ScanFullAgent, "random": RandomAgent}
 
 
 class PlannerError(ValueError):
@@ -32,12 +39,12 @@ class PlannerError(ValueError):
 
 def installed() -> dict[str, EntryPoint]:
     """The planners installed packages declare, by entry-point name (a built-in name wins)."""
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in BUILTIN}
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in PLANNERS}
 
 
 def known() -> list[str]:
     """Every planner name this installation knows: the built-in ones, then the installed."""
-    return [*BUILTIN, *sorted(installed())]
+    return [*PLANNERS, *sorted(installed())]
 
 
 def _why(e: BaseException) -> str:
@@ -47,8 +54,8 @@ def _why(e: BaseException) -> str:
 
 def planner_class(name: str) -> type[Agent]:
     """The Agent subclass ``name`` stands for (see the module docstring)."""
-    if name in BUILTIN:
-        return BUILTIN[name]
+    if name in PLANNERS:
+        return PLANNERS[name]
     eps = installed()
     if name in eps:
         where = f"entry point {name!r} ({eps[name].value})"
@@ -73,7 +80,7 @@ def planner_class(name: str) -> type[Agent]:
     else:
         raise PlannerError(f"unknown planner {name!r} (known: {', '.join(known())}; or module:Class)")
     if not (isinstance(cls, type) and issubclass(cls, Agent)):
-        raise PlannerError(f"planner {name!r}: {where} is not a subclass of disomp_mav.agent.Agent")
+        raise PlannerError(f"planner {name!r}: {where} is not a subclass of disomp_mav.planners.Agent")
     if getattr(cls, "__abstractmethods__", None):
         raise PlannerError(f"planner {name!r}: {where} does not define {', '.join(sorted(cls.__abstractmethods__))}")
     return cls

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from disomp_mav.agent import PLANNERS as BUILTIN_PLANNERS
+from disomp_mav.planners import PLANNERS as BUILTIN_PLANNERS
 
 from .common import UserError, planner_list, positive_int, steps_int
 

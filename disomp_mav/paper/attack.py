@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .geometry import wrap_deg
+from ..geometry import wrap_deg
 
 __all__ = ["AttackCommand", "pa_heading", "clamp_turn"]
 

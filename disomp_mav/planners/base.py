@@ -1,15 +1,15 @@
-"""Planner agents: one per UAV, deciding its next step from what it observes.
+"""The base of every planner: one Agent per UAV, deciding its next step from what it observes.
 
 An agent knows only what its own sensor shows it (:class:`Observation`) and what arrives
-from other UAVs as messages (:mod:`disomp_mav.comm`). Each step it returns a
+from other UAVs as messages (:mod:`disomp_mav.paper.comm`). Each step it returns a
 :class:`Decision`: the heading for the next step of length d, at most phi_max from the
 current heading, the target it attacks, and the messages it sends.
 
 All agents share the attack module, the threat avoidance, target claims and the safety
 filter, which keeps every step inside the area, out of every known keep-out, at least
 d_min from where neighbours can be, and *viable*: from the new pose one of the two
-max-turn circles is clear, so a safe next step always exists. They differ in how they
-search: :class:`DisompAgent` (ACO), :class:`ScanAgent` (lawnmower), :class:`RandomAgent`.
+max-turn circles is clear, so a safe next step always exists. Planners differ in how they
+search (:meth:`Agent.search`): the built-in ones are the other modules of this package.
 """
 
 from __future__ import annotations
@@ -20,15 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aco import PheromoneMap, choose_candidate, local_kernel, transition_scores
-from .belief import BeliefMap
-from .attack import clamp_turn, pa_heading
-from .avoid import KeepOut, avoidance_path, first_blocking, must_avoid
-from .comm import Message, NeighbourTable, StateReport, StepIntent, TargetClaim, TargetDestroyed
-from .geometry import heading_to, wrap_deg
-from .grid import CoverageMap, Grid
+from ..paper.attack import clamp_turn, pa_heading
+from ..paper.avoid import KeepOut, avoidance_path, first_blocking, must_avoid
+from ..paper.comm import Message, NeighbourTable, StateReport, StepIntent, TargetClaim, TargetDestroyed
+from ..geometry import heading_to, wrap_deg
+from ..grid import Grid
 from .phases import Event, Phase, next_phase
-from .scenario import Scenario
+from ..scenario import Scenario
 
 __all__ = [
     "TargetSighting",
@@ -36,12 +34,6 @@ __all__ = [
     "Observation",
     "Decision",
     "Agent",
-    "DisompAgent",
-    "ScanAgent",
-    "ScanFullAgent",
-    "RandomAgent",
-    "DisompPlusAgent",
-    "PLANNERS",
 ]
 
 
@@ -616,229 +608,3 @@ class Agent(ABC):
         """Of ``headings_deg``, the one with the highest ``preference`` among the safest (in the
         area, out of every keep-out, clear of the neighbours by d_min, with a way on)."""
         return float(headings_deg[self._pick(self._evaluate(obs, headings_deg, neighbours), preference)])
-
-
-class DisompAgent(Agent):
-    """DISOMP: ACO search over a pheromone and a coverage map of its own (Sec. 3.2)."""
-
-    planner = "disomp"
-
-    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
-        super().__init__(uav_id, scenario, grid)
-        aco = scenario.aco
-        self.tau = PheromoneMap(grid, aco.initial_pheromone)
-        self.coverage = CoverageMap(grid, scenario.uav_model.detect_radius_m)
-        self._kernel = local_kernel(aco.local_radius_m / grid.cell_m, aco.local_attenuation, max(grid.nx, grid.ny))
-        self._stalled_steps = 0
-        self._last_step: int | None = None
-
-    def _heard(self, report: StateReport) -> None:
-        self.coverage.mark(report.x_m, report.y_m)
-
-    def _threat_found(self, keepout: KeepOut) -> None:
-        # Cells deeper inside the keep-out than the sensor reaches from outside the
-        # avoidance orbit can never be searched: count them as searched so that neither
-        # eta nor the escape rule chases them.
-        g = self.grid
-        r = keepout.radius_m + 0.5 * self._d - self.sc.uav_model.detect_radius_m
-        if r <= 0.0:
-            return
-        ys, xs = np.ogrid[: g.ny, : g.nx]
-        inside = ((xs + 0.5) * g.cell_m - keepout.x_m) ** 2 + ((ys + 0.5) * g.cell_m - keepout.y_m) ** 2 <= r * r
-        self.coverage.count += int(np.count_nonzero(inside & ~self.coverage.covered))
-        self.coverage.covered |= inside
-
-    def _update_maps(self, obs: Observation, neighbours) -> None:
-        new = self.coverage.mark(obs.x_m, obs.y_m)
-        self._stalled_steps = 0 if new or self.phase is not Phase.SEARCH else self._stalled_steps + 1
-        # Eq. 15-16 around every known UAV: this one and its neighbours as predicted (Eq. 14).
-        self.tau.local_update(*self.grid.cell_of(obs.x_m, obs.y_m), self._kernel)
-        for nb in neighbours:
-            self.tau.local_update(*self.grid.cell_of(nb.x_m, nb.y_m), self._kernel)
-        aco = self.sc.aco
-        if obs.step > 0 and obs.step % aco.global_interval_steps == 0:
-            self.tau.global_update(aco.uncertainty_f, aco.global_update)
-
-    def _phase_events(self, obs: Observation) -> None:
-        if self.phase is Phase.SEARCH and self._stalled_steps >= self.sc.aco.stall_steps:
-            goal = self.coverage.nearest_unsearched(obs.x_m, obs.y_m)
-            if goal is not None:
-                self._escape_goal = goal
-                self._event(Event.STALLED)
-            self._stalled_steps = 0
-        elif self.phase is Phase.ESCAPE or (self.phase is Phase.AVOID and self._resume is Phase.ESCAPE):
-            if self.coverage.covered[self.grid.cell_of(*self._escape_goal)[::-1]]:
-                if self.phase is Phase.AVOID:
-                    self._resume = Phase.SEARCH
-                self._event(Event.REACHED)
-
-    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        heads = obs.heading_deg + self._offsets
-        hr = np.radians(heads)
-        xs, ys = obs.x_m + self._d * np.cos(hr), obs.y_m + self._d * np.sin(hr)
-        cells = [self.grid.cell_of(float(a), float(b)) for a, b in zip(xs, ys)]
-        aco = self.sc.aco
-        eta = self.coverage.unsearched_share(cells) + aco.heuristic_floor
-        scores = transition_scores(self.tau.at(cells), eta, aco.alpha, aco.beta)
-        ev = self._evaluate(obs, heads, neighbours)
-        return float(heads[self._choose(ev, lambda mask: choose_candidate(scores, mask, rng, aco.exploration_prob))])
-
-
-class ScanAgent(Agent):
-    """Scan-Search (paper Sec. 4.3): lawnmower lanes spaced by the sensor footprint, made as
-    strong as a lawnmower can be.
-
-    The area is cut into one vertical strip of equal area per UAV of the team, in id order:
-    itself, every neighbour heard within the neighbour timeout, and every UAV of the scenario
-    that is due (joined) but not heard yet, for up to that timeout. So when a UAV joins or is
-    lost, the strips are split again and the pattern restarts from where each UAV is. Lanes run north-south,
-    2 R_S apart, R_S in from the strip's edges, and are flown boustrophedon from the lane
-    nearest the UAV: the first lane from where the UAV meets it to its nearer end (not up
-    one half and back down the whole), the lanes beyond it in turn, and the first lane's
-    other half last.
-    """
-
-    planner = "scan"
-    split_first_lane = True
-
-    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
-        super().__init__(uav_id, scenario, grid)
-        self._team: tuple[int, ...] | None = None
-        self._ever_heard: set[int] = set()
-        self._waypoints: list[tuple[float, float]] = []
-        self._wp = 0
-
-    def _plan(self, team: tuple[int, ...], x_m: float, y_m: float) -> None:
-        n, k = len(team), team.index(self.id)
-        w, h, rs = self.sc.area.width_m, self.sc.area.height_m, self.sc.uav_model.detect_radius_m
-        x0, x1 = w * k / n, w * (k + 1) / n
-        lanes = [float(v) for v in np.arange(x0 + rs, x1, 2.0 * rs)] or [(x0 + x1) / 2.0]
-        lanes[-1] = min(lanes[-1], x1 - rs) if x1 - rs > x0 else lanes[-1]
-        if abs(x_m - lanes[-1]) < abs(x_m - lanes[0]):
-            lanes.reverse()  # start from the strip's edge nearest the UAV
-        ylo, yhi = min(rs, h / 2), max(h - rs, h / 2)
-        y_meet = min(max(y_m, ylo), yhi)
-        near, far = (ylo, yhi) if y_meet - ylo <= yhi - y_meet else (yhi, ylo)
-        if self.split_first_lane:
-            pts, end = [(lanes[0], y_meet), (lanes[0], near)], near
-        else:  # the whole first lane from its nearer end
-            pts, end = [(lanes[0], near), (lanes[0], far)], far
-        for lx in lanes[1:]:
-            other = yhi if end == ylo else ylo
-            pts += [(lx, end), (lx, other)]
-            end = other
-        if self.split_first_lane:
-            pts += [(lanes[0], y_meet), (lanes[0], far)]  # the first lane's other half
-        self._waypoints, self._wp, self._team = pts, 0, team
-
-    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        heard = {nb.uav for nb in neighbours}
-        self._ever_heard |= heard
-        timeout = self.sc.comm.neighbour_timeout_steps
-        due = {u.id for u in self.sc.uav  # expected, not heard yet, and not overdue
-               if u.join_step <= obs.step and u.id not in self._ever_heard and obs.step - u.join_step <= timeout}
-        team = tuple(sorted({self.id} | heard | due))
-        if team != self._team:
-            self._plan(team, obs.x_m, obs.y_m)
-        n = len(self._waypoints)
-        for _ in range(n):
-            gx, gy = self._waypoints[self._wp]
-            inside_threat = any(math.hypot(gx - t.x_m, gy - t.y_m) < t.radius_m for t in self.know.keepouts.values())
-            if math.hypot(gx - obs.x_m, gy - obs.y_m) > self._d and not inside_threat:
-                break
-            self._wp = (self._wp + 1) % n
-            if self._wp == 0:
-                self._waypoints.reverse()  # the pattern done: fly it back
-        goal = self._waypoints[self._wp]
-        if self._try_avoid(obs, goal):
-            self._event(Event.BLOCKED)
-            return self._toward(obs, self._follow(obs), neighbours)
-        return self._toward(obs, heading_to(obs.x_m, obs.y_m, *goal), neighbours)
-
-
-class ScanFullAgent(ScanAgent):
-    """Scan-Search whose first lane is flown whole from its nearer end, as the paper's was
-    read at first: it flies up one half of that lane and back down all of it. Kept beside
-    :class:`ScanAgent` so that a planner is compared with both lawnmowers."""
-
-    planner = "scan-full"
-    split_first_lane = False
-
-
-class DisompPlusAgent(Agent):
-    """disomp+: DISOMP's search made aware of moving targets and of its neighbours.
-
-    A belief map (:class:`disomp_mav.belief.BeliefMap`) holds where targets not yet seen may
-    be: every footprint heard of, this UAV's or a neighbour's (its reports), empties its
-    cells, and the mass spreads as the targets move. Each step it looks two steps ahead over
-    the turn-limited headings and scores each pair by the mass the two footprints newly
-    sweep, plus a long-range pull toward mass that no neighbour is nearer to (the map,
-    weighted by that split, convolved with exp(-r / 4 km)). The heading with the best pair
-    goes through the same safety filter as every planner's; attack, avoidance and claims are
-    the shared ones.
-    """
-
-    planner = "disomp+"
-    pull_length_m = 4000.0
-    pull_weight = 0.02
-    pull_every_steps = 5
-    pull_others_weight = 0.25
-    spread = 1.0       # the belief's mass moves at this share of the targets' speed
-    turn_share = 0.02
-
-    def __init__(self, uav_id: int, scenario: Scenario, grid: Grid):
-        super().__init__(uav_id, scenario, grid)
-        m = scenario.uav_model
-        self.belief = BeliefMap(scenario.area.width_m, scenario.area.height_m, m.step_m, m.detect_radius_m,
-                                self.spread * scenario.target_model.speed_mps * m.step_s, self.turn_share)
-        self._last_step: int | None = None
-
-    def _heard(self, report: StateReport) -> None:
-        self.belief.clear(report.x_m, report.y_m)
-
-    def _update_maps(self, obs: Observation, neighbours) -> None:
-        steps = 1 if self._last_step is None else max(0, obs.step - self._last_step)
-        for _ in range(steps):
-            self.belief.step()
-        refresh = self._last_step is None or obs.step // self.pull_every_steps != self._last_step // self.pull_every_steps
-        self._last_step = obs.step
-        self.belief.clear(obs.x_m, obs.y_m)
-        if refresh:
-            self.belief.refresh_pull(self.pull_length_m, (obs.x_m, obs.y_m), [(nb.x_m, nb.y_m) for nb in neighbours],
-                                     self.pull_others_weight)
-
-    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        d = self._d
-        heads = obs.heading_deg + self._offsets
-        hr = np.radians(heads)
-        x1, y1 = obs.x_m + d * np.cos(hr), obs.y_m + d * np.sin(hr)
-        h2 = hr[:, None] + np.radians(self._offsets)[None, :]
-        x2, y2 = x1[:, None] + d * np.cos(h2), y1[:, None] + d * np.sin(h2)
-        second_ok = self._hard(x1[:, None], y1[:, None], x2, y2, h2)
-        swept = self.belief.swept_pairs(x1, y1, x2, y2)
-        pull = self.belief.pull(x2, y2)
-        score = np.where(second_ok, swept + self.pull_weight * pull, -np.inf)
-        best = score.max(axis=1)
-        best = np.where(np.isfinite(best), best, np.nanmin(np.where(np.isfinite(score), score, np.nan)) - 1.0
-                        if np.isfinite(score).any() else 0.0)
-        # ties (an empty neighbourhood) are broken at random, so seeds differ
-        pref = best + 1e-9 * rng.random(len(best))
-        ev = self._evaluate(obs, heads, neighbours)
-        return float(heads[self._pick(ev, pref)])
-
-
-class RandomAgent(Agent):
-    """Random walk: a uniformly drawn safe heading change within +-phi_max each step."""
-
-    planner = "random"
-
-    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        heads = obs.heading_deg + self._offsets
-        ev = self._evaluate(obs, heads, neighbours)
-        pref = rng.random(len(heads))
-        return float(heads[self._pick(ev, pref)])
-
-
-PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "scan": ScanAgent,
-                                    "scan-full": ScanFullAgent, "random": RandomAgent}
-

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario import CommParams
+from ..scenario import CommParams
 
 __all__ = [
     "StateReport",

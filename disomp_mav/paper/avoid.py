@@ -3,7 +3,7 @@
 A threat as an agent knows it is a :class:`KeepOut`: its centre and the keep-out radius
 lambda * R_T. The safe path of Fig. 5 is built from
 
-1. a Dubins path (:mod:`disomp_mav.dubins`, turning radius from phi_max and d) from the
+1. a Dubins path (:mod:`disomp_mav.paper.dubins`, turning radius from phi_max and d) from the
    UAV's pose to an entry pose on the *orbit*, a circle a little outside the keep-out;
 2. an arc of the orbit, turning the way that is shorter, to the exit point where the
    tangent from the orbit runs to the goal;
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dubins import shortest_path
-from .geometry import segment_point_distance
+from ..geometry import segment_point_distance
 
 __all__ = ["KeepOut", "must_avoid", "first_blocking", "avoidance_path"]
 

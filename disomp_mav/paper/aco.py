@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import Grid
+from ..grid import Grid
 
 __all__ = ["local_kernel", "PheromoneMap", "transition_scores", "choose_candidate"]
 

@@ -1,0 +1,20 @@
+"""The random walk: a uniformly drawn safe heading change within +-phi_max each step, the
+baseline every planner must beat."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Agent, Observation
+
+
+class RandomAgent(Agent):
+    """Random walk: a uniformly drawn safe heading change within +-phi_max each step."""
+
+    planner = "random"
+
+    def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
+        heads = obs.heading_deg + self._offsets
+        ev = self._evaluate(obs, heads, neighbours)
+        pref = rng.random(len(heads))
+        return float(heads[self._pick(ev, pref)])
