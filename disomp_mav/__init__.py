@@ -1,8 +1,10 @@
 """DISOMP: distributed intelligent self-organised mission planning for fixed-wing UAVs.
 
-The planner core (scenario model, the four DISOMP modules, the planners in ``planners``), the agent's MAVLink
-core (``agent_link``), the world's truth and the run metrics (``world``), the fast kinematic
-simulator, and the MAVLink plumbing every package shares (``mavlink``, ``dialect``). The
+The planner core (the scenario model, the paper's modules in ``paper``, the planners and
+their plug-in registry in ``planners``), the agent's MAVLink core (``agent_link``), the
+world's truth and the run metrics (``world``), the fast kinematic simulator, the MAVLink
+plumbing every package shares (``mavlink``, ``dialect``), missions for autopilots
+(``export``), log analysis (``analysis``), campaigns (``campaign``) and the benchmark. The
 planner core imports no sockets, no flight model and no clock. The names below are imported
 when first used, so that importing one module of the package costs only that module.
 """

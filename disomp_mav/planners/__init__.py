@@ -1,7 +1,8 @@
 """The planners a run can fly: the built-in ones by name, and any other as a plug-in.
 
-A planner is a subclass of :class:`disomp_mav.planners.base.Agent` (also ``disomp_mav.planners.Agent``) (docs/planners.md shows one
-written outside the project). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
+A planner is a subclass of :class:`~disomp_mav.planners.base.Agent` (docs/planners.md shows
+one written outside the project): ``base`` holds what every planner shares, one module each
+the built-in ones (``disomp``, ``disomp_plus``, ``scan``, ``random_walk``). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
 ``agent``, ``plan``, and ``benchmark``/``campaign``'s ``--planners``) takes
 
 - a built-in name: ``disomp``, ``disomp+``, ``scan``, ``scan-full``, ``random``;
