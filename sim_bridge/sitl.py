@@ -41,12 +41,13 @@ import numpy as np
 from disomp_mav.planners import make_agent
 from disomp_mav.agent_link import AgentConfig, AgentLink
 from disomp_mav.geodesy import LocalFrame
-from disomp_mav.kinematic import RunResult, grid_of, initial_headings
+from disomp_mav.kinematic import RunResult
 from disomp_mav.mavlink.ids import VIRTUAL_EPOCH_US
 from disomp_mav.mavlink.tlog import TlogWriter
-from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg, uav_spans
+from disomp_mav.physical import MissionClock, flown_at, turn_per_step_deg
 from disomp_mav.scenario import Scenario, ScenarioError
 from disomp_mav.turn import bank_limit_for_turn
+from disomp_mav.world.env import MissionEnv, grid_of, initial_headings
 from disomp_mav.world.metrics import coverage_of, summarize
 from disomp_mav.world.telemetry import TelemetryRecorder
 from disomp_mav.world.truth import TargetTruth
@@ -177,10 +178,11 @@ def plan_sitl(scenario: Scenario, *, planner: str = "disomp", steps: int | None 
     n = len(scenario.uav)
     slot_s = min(0.25, 0.4 * lead_s / max(n, 1))
     frame = LocalFrame(scenario.area.origin_lat_deg, scenario.area.origin_lon_deg)
+    env = MissionEnv(scenario, steps)   # the mission's start headings and its UAVs' spans, as the simulator flies them
     heads = initial_headings(scenario, seed)
-    ids = sorted(u.id for u in scenario.uav)
+    ids = env.possible_agents
     lives = []
-    spans = uav_spans(scenario, steps)
+    spans = env.spans()
     for u in scenario.uav:
         if u.id not in spans:
             continue
