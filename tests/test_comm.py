@@ -66,7 +66,7 @@ def test_intent_is_used_only_for_the_step_it_was_committed_in():
 
 
 def test_a_committed_step_heard_late_is_where_the_neighbour_is_now():
-    from disomp_mav.planners.base import _neighbour_at, _reach
+    from disomp_mav.planners.safety import _neighbour_at, _reach
     from disomp_mav.paper.comm import StepIntent
 
     nt = NeighbourTable(step_m=200.0, timeout_steps=10)

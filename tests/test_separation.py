@@ -4,7 +4,7 @@ import math
 
 from hypothesis import given, strategies as st
 
-from disomp_mav.planners.base import _reach
+from disomp_mav.planners.safety import _reach
 
 D = 200.0
 PHI = math.radians(45.0)

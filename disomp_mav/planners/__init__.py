@@ -1,8 +1,9 @@
 """The planners a run can fly: the built-in ones by name, and any other as a plug-in.
 
 A planner is a subclass of :class:`~disomp_mav.planners.base.Agent` (docs/planners.md shows
-one written outside the project): ``base`` holds what every planner shares, one module each
-the built-in ones (``disomp``, ``disomp_plus``, ``scan``, ``random_walk``). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
+one written outside the project): ``base`` holds what every planner shares (with ``safety``,
+``targets`` and ``observation``), one module each the built-in ones (``disomp``,
+``disomp_plus``, ``scan``, ``random_walk``). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
 ``agent``, ``plan``, and ``benchmark``/``campaign``'s ``--planners``) takes
 
 - a built-in name: ``disomp``, ``disomp+``, ``scan``, ``scan-full``, ``random``;

@@ -25,7 +25,7 @@ from ..geometry import wrap_deg
 from ..grid import Grid
 from ..paper.attack import clamp_turn
 from ..physical import uav_spans
-from ..planners.base import Decision, Observation, TargetSighting, ThreatSighting
+from ..planners.observation import Decision, Observation, TargetSighting, ThreatSighting
 from ..scenario import Scenario
 from .metrics import StepRow, Track
 from .truth import TargetTruth, sensed_threats
