@@ -13,6 +13,13 @@ import pytest
 from disomp_mav.scenario import load_scenario
 
 
+# A test run started in the background of a non-interactive shell has SIGINT ignored, and every
+# command a test starts would inherit that and run on through its Ctrl-C: the run takes it as a
+# terminal would, so that what it starts does too.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def wait_for(pred, timeout_s: float, what: str, every_s: float = 0.05):
     """``pred()``'s first true value within ``timeout_s``; an AssertionError naming ``what`` after."""
     t_end = time.monotonic() + timeout_s
