@@ -93,6 +93,34 @@ def paper_home():
     return lambda x, y: (*frame.to_global(x, y), sc.area.origin_alt_m)
 
 
+@pytest.fixture(scope="session")
+def planner_site(tmp_path_factory) -> Path:
+    """A folder to put on PYTHONPATH, holding docs/planners.md's planner (module ``least_seen``)
+    installed as an installer leaves a package: its dist-info names it ``least-seen`` in the
+    ``disomp.planners`` group (and ``broken``, an entry point whose module raises), beside two
+    modules that are no planners."""
+    import re
+
+    d = tmp_path_factory.mktemp("site")
+    text = (Path(__file__).resolve().parent.parent / "docs" / "planners.md").read_text()
+    (d / "least_seen.py").write_text(re.search(r"```python\n(.*?)```", text, re.S).group(1))
+    (d / "broken_planner.py").write_text("raise RuntimeError('this plug-in is broken')\n")
+    (d / "not_a_planner.py").write_text("class Thing:\n    pass\n\nfrom disomp_mav.planners import Agent\n\n"
+                                       "class NoSearch(Agent):\n    pass\n")
+    info = d / "least_seen-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: least-seen\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[disomp.planners]\nleast-seen = least_seen:LeastSeen\n"
+                                           "broken = broken_planner:Nothing\n")
+    (info / "top_level.txt").write_text("least_seen\n")
+    return d
+
+
+def with_site(site: Path) -> dict:
+    """The environment of a command that finds the planners in ``site``."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), *filter(None, [os.environ.get("PYTHONPATH")])])}
+
+
 # ---------------------------------------------------------------------------- real ArduPlane
 
 ARDUPLANE_SKIP = ("set DISOMP_ARDUPLANE to an ArduPlane SITL executable (ArduPilot's build/sitl/bin/arduplane) "

@@ -1,47 +1,28 @@
 """Planners as plug-ins: docs/planners.md's planner, installed from a temporary package (a
 dist-info with its ``disomp.planners`` entry point, as an installer leaves it), flies in
-``run``, ``sitl``, ``benchmark`` and ``campaign`` by its entry-point name and as module:Class;
+``run``, ``sitl``, ``benchmark`` and ``campaign`` by its entry-point name and as module:Class
+(and in ``fly``: tests/test_sitl_realtime.py);
 a planner that cannot be flown is refused in one line."""
 
 import json
-import os
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import with_site
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 60
 
 
-def _docs_planner() -> str:
-    text = (ROOT / "docs" / "planners.md").read_text()
-    return re.search(r"```python\n(.*?)```", text, re.S).group(1)
-
-
 @pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    """A folder holding the package ``least_seen`` (the docs' code) and its dist-info, whose
-    entry point names it ``least-seen``."""
-    d = tmp_path_factory.mktemp("site")
-    (d / "least_seen.py").write_text(_docs_planner())
-    (d / "broken_planner.py").write_text("raise RuntimeError('this plug-in is broken')\n")
-    (d / "not_a_planner.py").write_text("class Thing:\n    pass\n\nfrom disomp_mav.planners import Agent\n\n"
-                                       "class NoSearch(Agent):\n    pass\n")
-    info = d / "least_seen-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: least-seen\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[disomp.planners]\nleast-seen = least_seen:LeastSeen\n"
-                                           "broken = broken_planner:Nothing\n")
-    (info / "top_level.txt").write_text("least_seen\n")
-    return d
+def site(planner_site) -> Path:
+    return planner_site
 
 
 def _disomp(site: Path, *argv: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    return subprocess.run([sys.executable, "-m", "sim_bridge.cli", *argv], cwd=cwd, env=env, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "sim_bridge.cli", *argv], cwd=cwd, env=with_site(site), capture_output=True,
                           text=True, timeout=timeout)
 
 

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from conftest import alive, children_of, ctrl_c_works, wait_for
+from conftest import alive, children_of, ctrl_c_works, wait_for, with_site
 from mavsdk import ComponentType, Configuration, Mavsdk
 
 from disomp_mav.physical import flown_at
@@ -108,9 +108,10 @@ def test_a_killed_launcher_takes_its_processes_with_it(tmp_path):
             proc.kill()
 
 
-def test_fly_flies_two_vehicles_started_by_hand(tmp_path, paper_home):
+def test_fly_flies_two_vehicles_started_by_hand(tmp_path, paper_home, planner_site):
     """Two ``disomp vehicle`` processes, each waiting on a port of its own; ``disomp fly``
-    takes them over (they are armed and flying) and flies the mission."""
+    takes them over (they are armed and flying) and flies the mission, with the planner of
+    docs/planners.md installed as a plug-in."""
     sc = load_scenario("paper")
     flown = flown_at(sc, 25.0)
     roll = bank_limit_for_turn(flown.uav_model.step_m, sc.uav_model.max_turn_deg, 25.0)
@@ -127,8 +128,9 @@ def test_fly_flies_two_vehicles_started_by_hand(tmp_path, paper_home):
             ports[u.id] = int(banner.split("MAVLink on udpin:127.0.0.1:")[1].split(",")[0])
         out = tmp_path / "fly"
         fly = subprocess.run([*DISOMP, "fly", "--scenario", "paper", "--steps", "20", "--speedup", "20", "--out", str(out),
+                              "--planner", "least-seen",
                               *[a for i, port in ports.items() for a in ("--connect", f"{i}=udpout:127.0.0.1:{port}")]],
-                             capture_output=True, text=True, timeout=120)
+                             capture_output=True, text=True, timeout=120, env=with_site(planner_site))
     finally:
         for p in vehicles:
             p.terminate()
@@ -140,7 +142,7 @@ def test_fly_flies_two_vehicles_started_by_hand(tmp_path, paper_home):
     assert fly.returncode == 0, fly.stderr
     assert "UAV 1: taking -> flying" in fly.stdout and "UAV 2: taking -> flying" in fly.stdout
     s = json.loads((out / "summary.json").read_text())
-    assert s["sitl"]["decisions"] == 40
+    assert s["planner"] == "least-seen" and s["sitl"]["decisions"] == 40
     _check_summary(s, 20, mode="fly")
     rows = [r.split(",") for r in (out / "trajectory.csv").read_text().splitlines()[1:]]
     start = {int(r[2]): (float(r[3]), float(r[4])) for r in rows if r[0] == "0"}
