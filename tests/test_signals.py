@@ -223,8 +223,8 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
         mode = ["--realtime", "--speedup", "40"] if realtime(k) else []
         return ["sitl", "--scenario", str(one), "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
 
-    def steps(k):   # about 2 s of stepping either way: lockstep after 1 s of set-up, realtime after 3.5-4.5
-        return 12 if realtime(k) else 80
+    def steps(k):   # lockstep: about 2 s of stepping after 1 s of set-up; realtime: 4 s after 4-6 s of set-up
+        return 20 if realtime(k) else 80
 
     kept_realtime = []
 
@@ -234,7 +234,7 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
             kept_realtime.append(k)
         return kept
 
-    _series("sitl", argv, lambda k: 6.0 if realtime(k) else 3.0, check, tmp_path)
+    _series("sitl", argv, lambda k: 9.0 if realtime(k) else 3.0, check, tmp_path)
     assert len(kept_realtime) >= 2, f"realtime stopped mid-run only in tries {kept_realtime}"
 
 
