@@ -273,7 +273,12 @@ def fly_series(tmp_path_factory):
     finally:
         thread.join(300)
         vehicle.terminate()
-        vehicle.wait(10)
+        try:
+            vehicle.wait(10)
+        finally:
+            if vehicle.poll() is None:   # never left behind, whatever happened to the series
+                vehicle.kill()
+                vehicle.wait()
 
 
 def test_fly_ends_at_a_signal_and_keeps_the_steps_flown(fly_series):
