@@ -28,7 +28,7 @@ from ..paper.comm import Message, NeighbourTable, StateReport, StepIntent, Targe
 from ..scenario import Scenario
 from .observation import Decision, Observation, TargetSighting, ThreatSighting
 from .phases import Event, Phase, next_phase
-from .safety import SafetyFilter
+from .safety import Limits, Safety, evaluate, pick, toward
 from .targets import TargetChoice, _Track
 
 __all__ = [
@@ -48,10 +48,11 @@ class _Knowledge:
     keepouts: dict[int, KeepOut] = field(default_factory=dict)
 
 
-class Agent(SafetyFilter, TargetChoice, ABC):
+class Agent(TargetChoice, ABC):
     """The parts every planner shares; a planner subclasses it and provides :meth:`search`
     (the heading its search wants). Ingest, target choice, the attack, avoidance, claims and
-    the safety filter are this class's: a planner of its own (docs/planners.md) gets them all."""
+    the safety filter (:mod:`.safety`, under this UAV's :attr:`limits`) are this class's: a
+    planner of its own (docs/planners.md) gets them all."""
 
     planner = "base"
 
@@ -72,7 +73,8 @@ class Agent(SafetyFilter, TargetChoice, ABC):
         self._target: int | None = None
         self._avoid_path: np.ndarray | None = None
         self._avoid_goal: tuple[float, float] | None = None
-        self._offsets = np.linspace(-self._phi, self._phi, scenario.aco.candidate_headings)
+        self.limits = Limits.of(scenario)
+        self._offsets = self.limits.offsets_deg
 
     # ------------------------------------------------------------------ ingest
 
@@ -217,6 +219,17 @@ class Agent(SafetyFilter, TargetChoice, ABC):
         """The heading (deg, ccw from east) this planner's search wants for the next step, made
         safe (:meth:`safest`); ``neighbours`` are the Eq. 14 predictions of this step."""
 
+    @property
+    def keepouts(self):
+        """The keep-out circles known so far (each sensed threat widened by the threat margin)."""
+        return self.know.keepouts.values()
+
+    def _evaluate(self, obs: Observation, headings_deg: np.ndarray, neighbours) -> Safety:
+        return evaluate(self.limits, self.keepouts, obs.x_m, obs.y_m, headings_deg, neighbours)
+
+    def _toward(self, obs: Observation, desired_deg: float, neighbours) -> float:
+        return toward(self.limits, self.keepouts, obs, desired_deg, neighbours)
+
     def candidate_headings(self, obs: Observation) -> np.ndarray:
         """The headings the next step can take: the current one turned by the scenario's
         candidate offsets within +-phi_max (deg)."""
@@ -225,4 +238,4 @@ class Agent(SafetyFilter, TargetChoice, ABC):
     def safest(self, obs: Observation, headings_deg: np.ndarray, preference: np.ndarray, neighbours) -> float:
         """Of ``headings_deg``, the one with the highest ``preference`` among the safest (in the
         area, out of every keep-out, clear of the neighbours by d_min, with a way on)."""
-        return float(headings_deg[self._pick(self._evaluate(obs, headings_deg, neighbours), preference)])
+        return float(headings_deg[pick(self._evaluate(obs, headings_deg, neighbours), preference)])

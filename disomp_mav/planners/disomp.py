@@ -12,6 +12,7 @@ from ..grid import CoverageMap, Grid
 from .phases import Event, Phase
 from ..scenario import Scenario
 from .base import Agent, Observation
+from .safety import choose
 
 
 class DisompAgent(Agent):
@@ -77,4 +78,4 @@ class DisompAgent(Agent):
         eta = self.coverage.unsearched_share(cells) + aco.heuristic_floor
         scores = transition_scores(self.tau.at(cells), eta, aco.alpha, aco.beta)
         ev = self._evaluate(obs, heads, neighbours)
-        return float(heads[self._choose(ev, lambda mask: choose_candidate(scores, mask, rng, aco.exploration_prob))])
+        return float(heads[choose(ev, lambda mask: choose_candidate(scores, mask, rng, aco.exploration_prob))])

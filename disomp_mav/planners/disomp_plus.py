@@ -10,6 +10,7 @@ from ..paper.comm import StateReport
 from ..grid import Grid
 from ..scenario import Scenario
 from .base import Agent, Observation
+from .safety import hard
 
 
 class DisompPlusAgent(Agent):
@@ -61,7 +62,7 @@ class DisompPlusAgent(Agent):
         x1, y1 = obs.x_m + d * np.cos(hr), obs.y_m + d * np.sin(hr)
         h2 = hr[:, None] + np.radians(self._offsets)[None, :]
         x2, y2 = x1[:, None] + d * np.cos(h2), y1[:, None] + d * np.sin(h2)
-        second_ok = self._hard(x1[:, None], y1[:, None], x2, y2, h2)
+        second_ok = hard(self.limits, self.keepouts, x1[:, None], y1[:, None], x2, y2, h2)
         swept = self.belief.swept_pairs(x1, y1, x2, y2)
         pull = self.belief.pull(x2, y2)
         score = np.where(second_ok, swept + self.pull_weight * pull, -np.inf)
@@ -70,5 +71,4 @@ class DisompPlusAgent(Agent):
                         if np.isfinite(score).any() else 0.0)
         # ties (an empty neighbourhood) are broken at random, so seeds differ
         pref = best + 1e-9 * rng.random(len(best))
-        ev = self._evaluate(obs, heads, neighbours)
-        return float(heads[self._pick(ev, pref)])
+        return self.safest(obs, heads, pref, neighbours)

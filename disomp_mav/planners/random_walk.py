@@ -14,7 +14,5 @@ class RandomAgent(Agent):
     planner = "random"
 
     def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
-        heads = obs.heading_deg + self._offsets
-        ev = self._evaluate(obs, heads, neighbours)
-        pref = rng.random(len(heads))
-        return float(heads[self._pick(ev, pref)])
+        heads = self.candidate_headings(obs)
+        return self.safest(obs, heads, rng.random(len(heads)), neighbours)
