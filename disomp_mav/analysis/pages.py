@@ -108,7 +108,8 @@ def write_plots(a: Analysis, out: Path) -> list[Path]:
                 ax.axhline(limit, ls="--", lw=0.8, color=ax.lines[-1].get_color())
     ax.set_xlabel("vehicle time (s)")
     ax.set_ylabel("|bank| (deg)")
-    ax.set_title("bank angle (dashed: the log's bank limit)")
+    limits = any(a.report["uavs"][str(sysid)]["bank_limit_deg"] is not None for sysid in a.uavs)
+    ax.set_title("bank angle (dashed: the log's bank limit)" if limits else "bank angle (the log holds no bank limit)")
     if a.uavs:
         ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
