@@ -20,6 +20,25 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+# The test files that hold bounds in real time against processes that run in real time (the
+# real firmware, realtime SITL, signals, MAVSDK, the waits): marked ``serial``, so that a run can
+# take the rest on several workers (``-n 2 -m "not serial"``, pytest-xdist) and these alone.
+SERIAL = frozenset({"test_px4", "test_missions_px4", "test_arduplane", "test_missions_arduplane",
+                    "test_differential_arduplane", "test_vehicle_arduplane", "test_signals", "test_sitl_realtime",
+                    "test_waits", "test_vehicle_mavsdk"})
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "serial: a test held to real time; run it with no other test beside it")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.stem in SERIAL:
+            item.add_marker(pytest.mark.serial)
+
+
 def wait_for(pred, timeout_s: float, what: str, every_s: float = 0.05):
     """``pred()``'s first true value within ``timeout_s``; an AssertionError naming ``what`` after."""
     t_end = time.monotonic() + timeout_s

@@ -67,8 +67,11 @@ def disomp_commands(text: str) -> list[tuple[int, str]]:
 def test_the_readmes_first_screen_holds_the_two_commands():
     first = (ROOT / "README.md").read_text().split("\n")[:60]
     assert "    pip install -e . && disomp sitl --scenario paper --steps 500 --out runs/paper" in first
-    assert '    pip install -e ".[test]" && python -m pytest -q tests' in first
-    assert "python3 -m pytest -q" in (ROOT / ".ci" / "run").read_text()   # what CI runs is that command
+    command = '    pip install -e ".[test]" && python -m pytest -q -n 2 --dist loadfile -m "not serial" tests && python -m pytest -q -m serial tests'
+    assert command in first
+    ci = (ROOT / ".ci" / "run").read_text()   # what CI runs is that command: the two runs, in that order
+    assert re.search(r'run -n 2 --dist loadfile -m "not serial".*\nrun -m serial', ci, re.S)
+    assert "python3 -m pytest -q" in ci
 
 
 @pytest.mark.parametrize("page", PAGES, ids=PAGE_IDS)
