@@ -103,16 +103,18 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return _parser().parse_args(_join_signed_values(list(argv)))
 
 
-# What each long-running command imports as it starts, imported first with Ctrl-C and SIGTERM
-# held: a library that catches every exception while it loads (pymavlink's mavutil, around its
-# curses import) would swallow an interrupt that came then, and the command would run on.
+# What each long-running command imports as it starts, imported first, where a stop ends the
+# program at once (or, called in another program, is held): a library that catches every
+# exception while it loads (pymavlink's mavutil, around its curses import) would swallow an
+# interrupt that came then, and the command would run on.
 _MAVLINK = ("pymavlink.mavutil",)
 PRELOAD = {
     "sitl": ("sim_bridge.sitl", "sim_bridge.realtime", "disomp_mav.progress", *_MAVLINK),
     "fly": ("sim_bridge.fly", *_MAVLINK),
     "agent": ("sim_bridge.fly", *_MAVLINK),
-    "benchmark": ("disomp_mav.benchmark", "disomp_mav.progress"),
-    "campaign": ("disomp_mav.campaign",),
+    # scipy.stats for the tests of differences at the end, which an interrupt must not wait on
+    "benchmark": ("disomp_mav.benchmark", "disomp_mav.progress", "scipy.stats"),
+    "campaign": ("disomp_mav.campaign", "scipy.stats"),
     "world": ("sim_bridge.world", "sim_bridge.drivers", *_MAVLINK),
     "vehicle": ("vehicles.vehicle", "vehicles.drivers", *_MAVLINK),
     "router": ("sim_bridge.drivers", *_MAVLINK),
@@ -121,13 +123,14 @@ PRELOAD = {
 }
 
 
-def run(argv: list[str]) -> int:
-    """One command line, parsed and run: its exit status (2 after a one-line refusal)."""
+def run(argv: list[str], hold=stops_held) -> int:
+    """One command line, parsed and run: its exit status (2 after a one-line refusal).
+    ``hold`` is what a stop does while the command's modules import (see PRELOAD)."""
     try:
         args = parse_args(argv)
     except SystemExit as exc:  # --help (0), or a refusal already said in one line (2)
         return exc.code if isinstance(exc.code, int) else 2
-    with stops_held():   # see PRELOAD
+    with hold():   # see PRELOAD
         for name in PRELOAD.get(args.command, ()):
             importlib.import_module(name)
     try:
