@@ -1,9 +1,10 @@
 """Ctrl-C and SIGTERM end the long commands within 2 s, with every process they started, and
 keep what was done.
 
-Each command is started 20 times and signalled once at a random moment of its life (seeded,
-so a failure is replayed by its try number; the moments stratified over the life, set-up,
-work and end): odd tries get SIGINT sent to the whole process
+Each command is started 20 times and signalled once at a random moment of its life (its
+life measured first by one run to its end, so that a slower machine stretches the moments
+with it; seeded, so a failure is replayed by its try number; the moments stratified over the
+life, set-up, work and end): odd tries get SIGINT sent to the whole process
 group, as a terminal's Ctrl-C does; even tries SIGTERM to the command alone, as ``kill`` does.
 Every process a try starts carries a marker in its environment, so a worker, a child or a
 grandchild left behind is found in /proc whatever its session or parent. "What was done is
@@ -31,6 +32,7 @@ import pytest
 
 TRIES = 20
 EXIT_S = 2.0          # from the signal to the command's exit, its workers and children gone
+LIFE_CAP_S = 120.0    # a command that runs longer than this unsignalled is a failure of its own
 MARK = "DISOMP_SIGNAL_TRY"
 
 
@@ -94,12 +96,29 @@ def _try(argv: list[str], delay_s: float, sig: int, cwd: Path) -> tuple[int, str
     return rc, err.read_text(), took
 
 
-def _series(name: str, argv_of, life_s, check, tmp_path: Path) -> None:
-    """TRIES tries of one command, each signalled at a random moment from 0.2 s to ``life_s``
-    (seconds, or a function of the try) after its start; ``check(try, rc, stderr, out)``
-    reads what each left, and enough tries must have been stopped mid-work."""
+def _life(argv: list[str], cwd: Path) -> float:
+    """How long ``disomp ARGV`` takes from its start to its end, unsignalled, on this machine."""
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "sim_bridge.cli", *argv], cwd=cwd, stdin=subprocess.DEVNULL,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=LIFE_CAP_S)
+    assert done.returncode == 0, done.stderr
+    return time.monotonic() - t0
+
+
+def _series(name: str, argv_of, kind_of, check, tmp_path: Path) -> None:
+    """TRIES tries of one command, each signalled at a random moment from 0.2 s to the end of
+    its life after its start: the life of each kind of try (``kind_of(try)``) is measured first,
+    by one run of it to its end, so that the moments fall on set-up, work and end alike on any
+    machine. ``check(try, rc, stderr, out)`` reads what each left, and enough tries must have
+    been stopped mid-work."""
     rng = random.Random(f"signals/{name}")
-    life = [life_s(k) if callable(life_s) else life_s for k in range(TRIES)]
+    lives = {}
+    for k in range(TRIES):
+        if kind_of(k) not in lives:
+            whole = tmp_path / f"{name}-whole-{len(lives)}"
+            whole.mkdir()
+            lives[kind_of(k)] = _life(argv_of(k, whole), whole)
+    life = [lives[kind_of(k)] for k in range(TRIES)]
     # stratified: the tries of one life share it out in equal slots, each try at a random
     # moment of its own slot, so that the moments cover the whole life
     slot = {}
@@ -168,7 +187,7 @@ def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp
         assert int(said[2]) == 16 and not (out / "b" / "benchmark.md").exists()
         return int(said[1]) > 0
 
-    _series("benchmark", argv, 3.0, check, tmp_path)
+    _series("benchmark", argv, lambda k: "benchmark", check, tmp_path)
 
 
 def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path, fly_series):
@@ -189,7 +208,7 @@ def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_
         assert pq.read_table(out / "c" / "runs.parquet").num_rows == int(said[1]) and int(said[2]) == 16
         return int(said[1]) > 0
 
-    _series("campaign", argv, 2.2, check, tmp_path)
+    _series("campaign", argv, lambda k: "campaign", check, tmp_path)
 
 
 def _record_is_of_the_steps_flown(rc: int, err: str, out: Path, command: str, steps: int) -> bool:
@@ -234,7 +253,7 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
             kept_realtime.append(k)
         return kept
 
-    _series("sitl", argv, lambda k: 9.0 if realtime(k) else 3.0, check, tmp_path)
+    _series("sitl", argv, realtime, check, tmp_path)
     assert len(kept_realtime) >= 2, f"realtime stopped mid-run only in tries {kept_realtime}"
 
 
@@ -262,7 +281,7 @@ def fly_series(tmp_path_factory):
 
     def series():
         try:
-            _series("fly", argv, 4.0, check, tmp_path_factory.mktemp("fly"))
+            _series("fly", argv, lambda k: "fly", check, tmp_path_factory.mktemp("fly"))
         except BaseException as e:   # re-raised by the test
             failed.append(e)
 
