@@ -425,8 +425,15 @@ def test_px4s_distance_to_the_first_waypoint_is_said_when_it_is_over_mis_dist_1w
     assert said.startswith("PX4's MIS_DIST_1WP is 900 m and the aircraft is 1000 m from the mission's first waypoint: "
                            "it will not start this mission in AUTO.MISSION")
     assert said.endswith("set MIS_DIST_1WP 0 (no limit) and upload it again")
-    for px4 in ({"MIS_DIST_1WP": 1500.0, "position": here}, {"MIS_DIST_1WP": 0.0, "position": here},
-                {"MIS_DIST_1WP": 900.0}, {}):
-        assert _px4_mission_unstartable(px4, items) == [], px4
+    for px4 in ({"MIS_DIST_1WP": 1500.0, "position": here}, {"MIS_DIST_1WP": 0.0, "position": here}):
+        assert _px4_mission_unstartable({**px4, "MIS_TKO_LAND_REQ": 0}, items) == [], px4
+    # what PX4 did not answer is said, never taken for a mission it will start
+    (said,) = _px4_mission_unstartable({"MIS_DIST_1WP": 900.0, "position": None, "MIS_TKO_LAND_REQ": 0}, items)
+    assert said.startswith("PX4 sent no position (it denied a request for GLOBAL_POSITION_INT)")
+    (said,) = _px4_mission_unstartable({"MIS_DIST_1WP": 900.0, "MIS_TKO_LAND_REQ": 0}, items)
+    assert said.startswith("PX4 sent no position (none in 10 s)") and said.endswith("is not checked")
+    (said,) = _px4_mission_unstartable({}, items)
+    assert said == ("PX4 did not answer for MIS_TKO_LAND_REQ and MIS_DIST_1WP in 10 s: whether it will start this "
+                    "mission in AUTO.MISSION is not checked against them")
     both = _px4_mission_unstartable({"MIS_DIST_1WP": 900.0, "position": here, "MIS_TKO_LAND_REQ": 2}, items)
     assert len(both) == 2 and both[0].startswith("PX4's MIS_TKO_LAND_REQ is 2 (a landing item required)")

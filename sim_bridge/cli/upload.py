@@ -134,6 +134,10 @@ def _px4_mission_unstartable(px4: dict, items) -> list[str]:
     from disomp_mav.geodesy import LocalFrame
 
     said = []
+    unheard = [name for name in _PX4_CHECKED if name not in px4]
+    if unheard:
+        said.append(f"PX4 did not answer for {' and '.join(unheard)} in {_PX4_READ_S:g} s: whether it will start this "
+                    f"mission in AUTO.MISSION is not checked against {'them' if len(unheard) > 1 else 'it'}")
     requirement = px4.get("MIS_TKO_LAND_REQ")
     unmet = _takeoff_landing_unmet(None if requirement is None else int(requirement), {it.command for it in items})
     if unmet:
@@ -147,8 +151,9 @@ def _px4_mission_unstartable(px4: dict, items) -> list[str]:
             said.append(f"PX4's MIS_DIST_1WP is {limit:g} m and the aircraft is {away:.0f} m from the mission's first "
                         f"waypoint: {_NOT_STARTED}; upload it again from nearer, or set MIS_DIST_1WP 0 (no limit) and "
                         f"upload it again")
-    elif limit is not None and limit > 0 and first is not None and "position" in px4:
-        said.append(f"PX4 sent no position (it denied a request for GLOBAL_POSITION_INT): whether the aircraft is "
+    elif limit is not None and limit > 0 and first is not None:
+        why = "it denied a request for GLOBAL_POSITION_INT" if "position" in px4 else f"none in {_PX4_READ_S:g} s"
+        said.append(f"PX4 sent no position ({why}): whether the aircraft is "
                     f"within MIS_DIST_1WP {limit:g} m of the mission's first waypoint, as PX4 requires to start it, is not checked")
     return said
 
@@ -166,9 +171,10 @@ def _takeoff_landing_unmet(requirement: int | None, commands: set[int]) -> str |
 
 
 _PX4_CHECKED = {"MIS_TKO_LAND_REQ": "int", "MIS_DIST_1WP": "float"}
+_PX4_READ_S = 10.0   # asked again every 0.5 s: PX4 answers at once when its loop keeps up, later on a loaded machine
 
 
-def _px4_readings(link, target: int, sysid: int, timeout_s: float = 3.0) -> dict:
+def _px4_readings(link, target: int, sysid: int, timeout_s: float = _PX4_READ_S) -> dict:
     """What PX4's mission check reads: the parameters of ``_PX4_CHECKED`` (an INT32's PARAM_VALUE
     carries the integer's bytes in the float) and the aircraft's position (its
     GLOBAL_POSITION_INT, as lat, lon degrees; None when PX4 refuses to send it). Each is absent
