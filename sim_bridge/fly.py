@@ -135,6 +135,16 @@ class VehicleCheck:
         return out
 
 
+END_WAIT_S = 10.0   # mission seconds past the end to wait, at most, for a vehicle's telemetry to reach it
+
+
+def _telemetry_to(recorder, running, end_t: float) -> bool:
+    """Whether every running UAV's telemetry, on its own clock, has reached ``end_t``: an
+    autopilot that keeps less than the speed-up asked for is behind the mission's clock, and
+    its pose at the last step's end comes later."""
+    return all(i in recorder.uavs and recorder.uavs[i].t_s and recorder.uavs[i].t_s[-1] >= end_t for i in running)
+
+
 def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None = None, speedup: float = 1.0,
             gcs: str | None = None, log=None, tick_s: float = 0.01, agent_options: dict | None = None) -> SitlResult:
     """Fly ``plan`` with the UAVs in ``connects`` (sysid -> address) until its last step."""
@@ -199,7 +209,8 @@ def run_fly(plan: SitlPlan, connects: dict[int, str], out_dir: str | Path | None
                 for t, text in a.log[shown.get(i, 0):]:
                     say(f"t {t:8.1f} s  {text}")
                 shown[i] = len(a.log)
-            if now >= end_t + 2.0 and all(a.done for a in running.values()):
+            if now >= end_t + 2.0 and all(a.done for a in running.values()) and (
+                    now >= end_t + END_WAIT_S or _telemetry_to(recorder, running, end_t)):
                 break
             time.sleep(tick_s)
     except KeyboardInterrupt:
