@@ -5,6 +5,7 @@ without it), except those of a binary that is missing, not executable or ends at
 
 import dataclasses
 import json
+import math
 import os
 import signal
 import subprocess
@@ -423,11 +424,29 @@ def _flown_in_one_sample_m(out, summary, wind: float) -> float:
     return summary["sitl"]["airspeed_mps"] * wind * interval
 
 
+def _arrival_gap_s(tlog, sysid: int) -> float:
+    """The 99th percentile of the intervals at which UAV ``sysid``'s GLOBAL_POSITION_INT
+    arrived, on the tlog's clock (the mission's, the summary's): in realtime a loaded machine
+    stretches some of them past the vehicle's own rate."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog))
+    t = []
+    while (m := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        if m.get_srcSystem() == sysid:
+            t.append(m._timestamp)
+    log.close()
+    gaps = sorted(b - a for a, b in zip(t, t[1:]))
+    return gaps[int(0.99 * (len(gaps) - 1))]
+
+
 def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
     """The two DataFlash logs alone (no tlog), with the run's scenario: the summary's
     coverage, separation, turns, border clearance and targets. The summary has the positions
-    as GLOBAL_POSITION_INT arrived (every ``interval`` of the vehicles' time), the logs at
-    POS's 25 Hz: a position may differ by what a UAV flies in one such interval."""
+    as GLOBAL_POSITION_INT arrived (every ``gap`` of the mission's clock, at most, but for one
+    in a hundred), the logs at POS's 25 Hz at the vehicle's step marks: a position may differ
+    by what a UAV flies in one such gap, and a heading by what it turns in one at its largest
+    bank."""
     out, _ = fly_launched
     s = json.loads((out / "summary.json").read_text())
     bins = sorted(out.glob("arduplane/uav*/logs/*.BIN"))
@@ -440,11 +459,15 @@ def test_the_arduplanes_own_dataflash_logs_give_the_runs_summary(fly_launched):
     assert m["clock"]["steps"] == FLY_STEPS
     assert m["clock"]["step_s"] == pytest.approx(s["sitl"]["step_s"], rel=1e-3)
     assert m["clock"]["step0_s"] == pytest.approx(s["sitl"]["t0_s"], abs=0.15)  # a mark is late by at most a tick
-    moved = _flown_in_one_sample_m(out, s, wind=1.3)  # ground speed with the wind the built-in model has
+    gap = max(_arrival_gap_s(out / "tlogs" / f"vehicle{i}.tlog", i) for i in (1, 2))
+    v = s["sitl"]["airspeed_mps"]
+    moved = v * 1.3 * gap  # ground speed with the wind the built-in model has
+    bank = max(u["max_bank_deg"] for u in s["sitl"]["vehicles"].values())
+    turned = math.degrees(9.80665 * math.tan(math.radians(bank)) / v) * gap
     assert m["coverage"] == pytest.approx(s["coverage"], abs=0.002)
     assert m["min_separation_horizontal_m"] == pytest.approx(s["min_separation_m"], abs=2 * moved)
     assert m["min_border_clearance_m"] == pytest.approx(s["min_border_clearance_m"], abs=moved)
-    assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=1.0)
+    assert m["max_turn_deg"] == pytest.approx(s["max_turn_deg"], abs=turned)
     for key in ("targets_destroyed", "targets_detected", "attack_value"):
         assert m[key] == s[key], key
     assert s["targets_detected"] == 2

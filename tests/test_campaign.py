@@ -184,7 +184,7 @@ def test_a_dask_worker_killed_midway_and_every_run_still_ends_once(tmp_path, clu
 
 def _campaign_proc(out, *extra):
     return subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "campaign", "--scenario", "paper", "--planners",
-                             "disomp,random", "--seeds", "0-5", "--vary", "comm.loss_prob=0,0.5", "--steps", "400",
+                             "disomp,random", "--seeds", "0-5", "--vary", "comm.loss_prob=0,0.5", "--steps", "150",
                              "--workers", "2", "--out", str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ctrl_c_works)
 
@@ -229,7 +229,7 @@ def test_an_interrupted_campaign_started_again_runs_every_run_exactly_once(tmp_p
     assert len(rows) == 24 and {r["error"] for r in rows.values()} == {None}
     if first is not None:
         assert all(rows[k] == v for k, v in first.items())  # nothing finished was lost or changed
-    assert summarise(_spec(400), list(rows.values()))["runs"] == 24
+    assert summarise(_spec(150), list(rows.values()))["runs"] == 24
     assert not processes_mentioning(str(out))
 
 

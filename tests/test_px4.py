@@ -64,14 +64,14 @@ def test_fly_reads_px4s_roll_limit_and_says_what_it_means_for_the_turn_limit(flo
 
 
 MISSION_STEPS = 5   # each built-in scenario's UAV 1 export, flown
-PILOT_STEPS = 8
-SPEEDUP = 10.0   # the one PX4 of the missions, its flights and its ULog
+PILOT_STEPS = 10
+SPEEDUP = 5.0   # the one PX4 of the missions, its flights and its ULog (its protocol timeouts run on its clock)
 
 
 @pytest.fixture(scope="module")
 def airborne(px4_dir, tmp_path_factory):
     """One PX4 SIH airplane circling in Hold at 100 m above the UAV 1 start every built-in
-    scenario shares, at x10, logging (SDLOG_MODE 0: from arming)."""
+    scenario shares, at x5, logging (SDLOG_MODE 0: from arming)."""
     from sim_bridge.px4 import launch_px4_fleet, stop_px4_fleet
 
     plan = plan_sitl(load_scenario("paper"), planner="disomp+", steps=MISSION_STEPS, airspeed_mps=15.0)
@@ -118,13 +118,14 @@ class Gcs:
 
 
 RTL = (4, 5)
-PILOT_RTL_STEP, PILOT_HOLD_STEP = 3, 5
+PILOT_RTL_STEP, PILOT_RTL_STEPS = 3, 2   # RTL asked at step 3; Hold asked 2 steps after PX4 is seen in RTL
 
 
 @pytest.fixture(scope="module")
 def piloted(airborne, tmp_path_factory):
     """``disomp fly`` on that PX4 for PILOT_STEPS steps with a ground station beside it: at
-    step PILOT_RTL_STEP's start a pilot switches it to RTL, at PILOT_HOLD_STEP's back to Hold.
+    step PILOT_RTL_STEP's start a pilot switches it to RTL, and back to Hold PILOT_RTL_STEPS
+    steps after its heartbeat says RTL (however late PX4 takes it on a loaded machine).
     (output folder, what fly printed, the modes the ground station saw)."""
     import time
 
@@ -137,7 +138,7 @@ def piloted(airborne, tmp_path_factory):
                           "--planner", "disomp+", "--steps", str(PILOT_STEPS), "--speedup", str(SPEEDUP),
                           "--gcs", f"udpout:127.0.0.1:{port}", "--out", str(out), "--no-plot"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    seen, asked = [], set()
+    seen, asked, rtl_at, sent = [], [], None, 0
     try:
         t_end = time.monotonic() + 180.0
         while p.poll() is None and time.monotonic() < t_end:
@@ -149,10 +150,16 @@ def piloted(airborne, tmp_path_factory):
                 if not seen or seen[-1] != mode:
                     seen.append(mode)
             elif m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "DISOMPSTEP":
-                for step, mode in ((PILOT_RTL_STEP, RTL), (PILOT_HOLD_STEP, HOLD)):
-                    if int(m.value) >= step and step not in asked:
-                        asked.add(step)
-                        gcs.set_mode(*mode)
+                step = int(m.value)
+                if RTL in seen and rtl_at is None:
+                    rtl_at = step
+                if not asked and step >= PILOT_RTL_STEP:
+                    asked.append(RTL)
+                if asked == [RTL] and rtl_at is not None and step >= rtl_at + PILOT_RTL_STEPS:
+                    asked.append(HOLD)
+                if asked and sent != len(asked):
+                    sent = len(asked)
+                    gcs.set_mode(*asked[-1])
         said, err = p.communicate(timeout=60)
     finally:
         if p.poll() is None:
@@ -160,7 +167,7 @@ def piloted(airborne, tmp_path_factory):
             p.wait()
         gcs.close()
     assert p.returncode == 0, said[-2000:] + err[-2000:]
-    assert asked == {PILOT_RTL_STEP, PILOT_HOLD_STEP}
+    assert asked == [RTL, HOLD], (asked, seen)
     return out, said, seen
 
 
@@ -176,10 +183,22 @@ def test_a_pilot_takes_a_px4_from_the_agent_and_gives_it_back(piloted):
     assert "UAV 1: flying -> paused" in said
     assert "UAV 1: the vehicle left Hold (for RTL): not commanding until it is back in Hold" in said
     assert "UAV 1: paused -> flying" in said
+    s = json.loads((out / "summary.json").read_text())
     with open(out / "decisions.csv") as f:
-        decided = sorted({int(r["step"]) for r in csv.DictReader(f) if r["uav"] == "1"})
-    # decided a few seconds before each step's start: step 3 before the RTL, none until Hold is back
-    assert decided == [0, 1, 2, 3, 6, 7], decided
+        decided = {int(r["step"]): float(r["t_s"]) for r in csv.DictReader(f) if r["uav"] == "1"}
+    # the pause, from sitl.log (the vehicle's clock) to decisions.csv's (seconds from step 0)
+    notes = (out / "sitl.log").read_text().splitlines()[1:]
+    (paused,), (resumed,) = ([float(ln.split()[1]) - s["sitl"]["t0_s"] for ln in notes if ln.endswith(f"UAV 1: {change}")]
+                             for change in ("flying -> paused", "paused -> flying"))
+    # decided a few seconds before each step's start: none while paused, a step or more of them
+    # skipped, every one after Hold is back to the mission's end
+    assert not [k for k, t in decided.items() if paused <= t <= resumed], (paused, resumed, decided)
+    first = min(decided)   # control is taken in time for step 0, or on a loaded machine the next
+    assert first <= 1, decided
+    skipped = sorted(set(range(first, PILOT_STEPS)) - set(decided))
+    assert skipped and skipped == list(range(skipped[0], skipped[-1] + 1)), skipped
+    assert skipped[0] > first and decided[skipped[0] - 1] < paused < resumed < decided[skipped[-1] + 1]
+    assert skipped[-1] + 1 < PILOT_STEPS - 1 and set(range(skipped[-1] + 1, PILOT_STEPS)) <= set(decided)
     # and from the vehicle's own link: no DO_REPOSITION went to it while it was in RTL
     log = mavutil.mavlink_connection(str(out / "tlogs" / "vehicle1.tlog"))
     mode, sent_in_rtl, rtl_beats = None, 0, 0
@@ -191,7 +210,6 @@ def test_a_pilot_takes_a_px4_from_the_agent_and_gives_it_back(piloted):
             sent_in_rtl += 1
     log.close()
     assert rtl_beats > 5 and sent_in_rtl == 0
-    s = json.loads((out / "summary.json").read_text())
     assert s["steps"] == PILOT_STEPS
     assert s["guidance_period_param"] == {"1": "NPFG_PERIOD"} and s["guidance_period_s"] == {"1": 10.0}
     assert "fly: UAV 1: FW_R_LIM 50 deg, NPFG_PERIOD 10 s" in said

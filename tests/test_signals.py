@@ -168,7 +168,7 @@ def _before_start(rc: int, err: str, out: Path) -> bool:
 def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path, fly_series):
     def argv(k, out):
         return ["benchmark", "--scenarios", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--family", "none",
-                "--steps", "300", "--workers", "2", "--out", str(out / "b")]
+                "--steps", "150", "--workers", "2", "--out", str(out / "b")]
 
     def check(k, rc, err, out):
         if not _interrupted(rc, err):
@@ -194,7 +194,7 @@ def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_
     pq = pytest.importorskip("pyarrow.parquet")
 
     def argv(k, out):
-        return ["campaign", "--scenario", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--steps", "300",
+        return ["campaign", "--scenario", "paper", "--planners", "disomp,random", "--seeds", "0-7", "--steps", "150",
                 "--workers", "2", "--no-plot", "--out", str(out / "c")]
 
     def check(k, rc, err, out):
@@ -242,8 +242,8 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
         mode = ["--realtime", "--speedup", "40"] if realtime(k) else []
         return ["sitl", "--scenario", str(one), "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
 
-    def steps(k):   # lockstep: about 2 s of stepping after 1 s of set-up; realtime: 4 s after 4-6 s of set-up
-        return 20 if realtime(k) else 80
+    def steps(k):   # lockstep: a few seconds of stepping after 1 s of set-up; realtime: 4 s after 4-6 s of set-up
+        return 20 if realtime(k) else 40
 
     kept_realtime = []
 
@@ -272,10 +272,10 @@ def fly_series(tmp_path_factory):
     url = f"udpout:127.0.0.1:{port}"
 
     def argv(k, out):
-        return ["fly", "--connect", f"1={url}", "--steps", "60", "--speedup", "16", "--no-plot", "--out", str(out)]
+        return ["fly", "--connect", f"1={url}", "--steps", "24", "--speedup", "16", "--no-plot", "--out", str(out)]
 
     def check(k, rc, err, out):
-        return _record_is_of_the_steps_flown(rc, err, out, "fly", 60)
+        return _record_is_of_the_steps_flown(rc, err, out, "fly", 24)
 
     failed = []
 

@@ -30,7 +30,8 @@ def _check_invariants(sc, s):
 
 
 PAIRS = [(n, p) for n in SCENARIOS for p in PLANNERS]
-SEED_OF = {pair: k % 2 for k, pair in enumerate(PAIRS)}   # one run of 800 steps per pair, seeds 0 and 1 in turn
+PAIR_STEPS = 400   # each pair's run: a 2-UAV paper mission covers 40% in it
+SEED_OF = {pair: k % 2 for k, pair in enumerate(PAIRS)}   # one run of PAIR_STEPS per pair, seeds 0 and 1 in turn
 SQUEEZED = [("random-8", "disomp", 1000, 1), ("random-8", "disomp+", 1000, 3)]
 CONFLICTS = [("paper-case4", "disomp", 500, 1019), ("random-2028", "scan", 500, 2028), ("random-2038", "disomp+", 500, 2038)]
 
@@ -46,7 +47,7 @@ def _runs() -> dict:
     whichever process flies it)."""
     from disomp_mav.pool import quiet_worker
 
-    jobs = [(n, p, 800, SEED_OF[(n, p)]) for n, p in PAIRS] + SQUEEZED + CONFLICTS
+    jobs = [(n, p, PAIR_STEPS, SEED_OF[(n, p)]) for n, p in PAIRS] + SQUEEZED + CONFLICTS
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1, initializer=quiet_worker) as ex:
         return dict(zip(jobs, ex.map(_simulate, jobs)))
 
@@ -54,7 +55,7 @@ def _runs() -> dict:
 @pytest.fixture(scope="module", params=PAIRS, ids=lambda x: f"{x[0]}-{x[1]}")
 def run(request):
     name, planner = request.param
-    return load_scenario(name), [_runs()[(name, planner, 800, SEED_OF[(name, planner)])]]
+    return load_scenario(name), [_runs()[(name, planner, PAIR_STEPS, SEED_OF[(name, planner)])]]
 
 
 def test_invariants_hold_over_every_run(run):

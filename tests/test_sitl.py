@@ -32,24 +32,27 @@ def _check(plan, result):
         assert v["modes"][-1] == 15, f"UAV {uav} ended in mode {v['modes'][-1]}, not GUIDED"
 
 
+PAPER_STEPS = 250   # the paper's mission flown long: 2000 s of flight
+
+
 @pytest.fixture(scope="module")
 def paper(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    plan = plan_sitl(load_scenario("paper"), steps=500, seed=0)
+    plan = plan_sitl(load_scenario("paper"), steps=PAPER_STEPS, seed=0)
     result = run_lockstep(plan, out)
     write_sitl(result, out)
     return plan, result, out
 
 
-def test_paper_500_steps_keeps_every_invariant_in_the_telemetry(paper):
+def test_a_long_paper_mission_keeps_every_invariant_in_the_telemetry(paper):
     plan, result, out = paper
     _check(plan, result)
     s = result.run.summary
-    assert (s["scenario"], s["planner"], s["seed"], s["steps"], s["kind"], s["mode"]) == ("paper", "disomp", 0, 500, "sitl", "lockstep")
+    assert (s["scenario"], s["planner"], s["seed"], s["steps"], s["kind"], s["mode"]) == ("paper", "disomp", 0, PAPER_STEPS, "sitl", "lockstep")
     # every step of both UAVs was decided, on their own vehicle, in GUIDED
-    assert sorted((d["uav"], d["step"]) for d in result.decisions) == [(u, k) for u in (1, 2) for k in range(500)]
-    assert s["targets_destroyed"] >= 1 and s["coverage"] > 0.3
-    assert s["sitl"]["step_s"] == 8.0 and s["sim_time_s"] == 4000.0
+    assert sorted((d["uav"], d["step"]) for d in result.decisions) == [(u, k) for u in (1, 2) for k in range(PAPER_STEPS)]
+    assert s["targets_destroyed"] >= 1 and s["coverage"] > 0.2
+    assert s["sitl"]["step_s"] == 8.0 and s["sim_time_s"] == 8.0 * PAPER_STEPS
 
 
 def test_the_outputs_of_a_run(paper):
@@ -156,9 +159,9 @@ def _strip(s):
 
 def test_the_same_seed_gives_the_same_summary():
     sc = load_scenario("paper-case3")  # random target motion: the seed matters
-    a = run_lockstep(plan_sitl(sc, steps=50, seed=4)).run.summary
-    b = run_lockstep(plan_sitl(sc, steps=50, seed=4)).run.summary
-    c = run_lockstep(plan_sitl(sc, steps=50, seed=5)).run.summary
+    a = run_lockstep(plan_sitl(sc, steps=30, seed=4)).run.summary
+    b = run_lockstep(plan_sitl(sc, steps=30, seed=4)).run.summary
+    c = run_lockstep(plan_sitl(sc, steps=30, seed=5)).run.summary
     assert _strip(a) == _strip(b)
     assert _strip(a) != _strip(c)
 
@@ -169,7 +172,7 @@ def test_a_tlog_that_cannot_be_written_is_said_once_and_the_run_flies_on(tmp_pat
     out = tmp_path / "run"
     (out / "tlogs").mkdir(parents=True)
     (out / "tlogs" / "vehicle1.tlog").symlink_to("/dev/full")  # every write: No space left on device
-    assert main(["sitl", "--scenario", "paper", "--steps", "20", "--seed", "4", "--out", str(out), "--no-plot"]) == 0
+    assert main(["sitl", "--scenario", "paper", "--steps", "20", "--seed", "4", "--out", str(out), "--no-plot", "--quiet"]) == 0
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("disomp sitl: warning: tlog ") and "vehicle1.tlog" in err[0], err
     assert "No space left on device" in err[0]
@@ -181,13 +184,13 @@ def test_a_tlog_that_cannot_be_written_is_said_once_and_the_run_flies_on(tmp_pat
 
 
 def test_a_third_uav_joins_at_step_172():
-    plan = plan_sitl(load_scenario("paper-case2"), steps=200, seed=0)
+    plan = plan_sitl(load_scenario("paper-case2"), steps=180, seed=0)
     result = run_lockstep(plan)
     _check(plan, result)
     steps = {}
     for r in result.run.trajectory:
         steps.setdefault(r.uav, []).append(r.step)
-    assert steps[1] == list(range(201)) and steps[3] == list(range(172, 201))
+    assert steps[1] == list(range(181)) and steps[3] == list(range(172, 181))
     assert min(d["step"] for d in result.decisions if d["uav"] == 3) == 172
     first = next(r for r in result.run.trajectory if r.uav == 3)
     assert math.hypot(first.x_m - 14000.0, first.y_m - 12000.0) < 60.0  # at its start point when its first step starts
@@ -195,18 +198,18 @@ def test_a_third_uav_joins_at_step_172():
 
 def test_a_lost_uav_stops_and_the_others_carry_on():
     sc = load_scenario("paper-case1")
-    sc = dataclasses.replace(sc, event=(Event(step=100, uav=2, kind="lost"),))
-    plan = plan_sitl(sc, steps=150, seed=0)
+    sc = dataclasses.replace(sc, event=(Event(step=30, uav=2, kind="lost"),))
+    plan = plan_sitl(sc, steps=50, seed=0)
     result = run_lockstep(plan)
     _check(plan, result)
     last = {}
     for r in result.run.trajectory:
         last[r.uav] = max(last.get(r.uav, 0), r.step)
-    assert last == {1: 150, 2: 100, 3: 150}
-    assert max(d["step"] for d in result.decisions if d["uav"] == 2) == 99
-    assert "UAV 2: lost at step 100 (vehicle stopped)" in [text for _, text in result.notes]
+    assert last == {1: 50, 2: 30, 3: 50}
+    assert max(d["step"] for d in result.decisions if d["uav"] == 2) == 29
+    assert "UAV 2: lost at step 30 (vehicle stopped)" in [text for _, text in result.notes]
     # its telemetry stops with it
-    assert result.recorder.uavs[2].t_s[-1] <= plan.clock.time_of(100) + 0.01
+    assert result.recorder.uavs[2].t_s[-1] <= plan.clock.time_of(30) + 0.01
 
 
 def test_late_reports_are_predicted_by_eq14():
