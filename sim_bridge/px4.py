@@ -9,16 +9,14 @@ PX4 binds its MAVLink UDP ports on every interface and sends its ground-station 
 14550, so each instance (:class:`Px4Process`) runs in a private network namespace
 (``unshare -n``, or ``-rn`` when not root; only its loopback up) and a working folder of its own, fresh for the run
 (it writes ``parameters.bson``, ``dataman`` and ``eeprom/`` there; logging is off unless its
-``params`` set SDLOG_MODE, and its MAV_SYS_ID is ``instance + 1`` unless given). Two small
-relays carry its ground-station link out, datagram for datagram, over a Unix stream socket
-pair the namespace's process inherits (each datagram behind its 2-byte length): inside, one
-stands at 127.0.0.1:14550 of the namespace; outside, a thread of ours sends what PX4 says to
-``udpin:127.0.0.1:PORT`` of the caller's choice and hands back whatever answers it. So a client
-reaches PX4 as it reaches ArduPlane SITL, and nothing of PX4 is reachable from anywhere else.
-A stream holds what a busy caller has not read yet (its buffer, a megabyte): a Unix datagram
-socket queues ten datagrams (``net.unix.max_dgram_qlen``), and at x10 PX4 sends that many in a
-few milliseconds, after which the relay inside stalled, and PX4 heard no command, while the
-caller's thread waited for the interpreter.
+``params`` set SDLOG_MODE, and its MAV_SYS_ID is ``instance + 1`` unless given). Its
+ground-station link is carried out, datagram for datagram, by the namespace's first process
+itself: it holds a socket at 127.0.0.1:14550 of the namespace, where PX4 sends, and a UDP
+socket the caller made in its own namespace (inherited; a socket stays in the namespace it
+was made in), from which it sends what PX4 says to ``udpin:127.0.0.1:PORT`` of the caller's
+choice, and takes back whatever answers it. So a client reaches PX4 as it reaches ArduPlane
+SITL, nothing of PX4 is reachable from anywhere else, and no thread of the caller's (which
+a busy interpreter would hold back) stands in the way.
 
 The ``px4-*`` command links PX4's start-up scripts call are made in the working folder
 (symbolic links to ``bin/px4``), and ``px4-rc.params`` there sets where SIH starts
@@ -36,7 +34,6 @@ import socket
 import struct
 import subprocess
 import sys
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -101,7 +98,6 @@ class Px4Process:
     sysid_override: int | None = None         # MAV_SYS_ID (default: instance + 1, as PX4 sets it)
     params: dict[str, float] = field(default_factory=dict)   # set at start, after the airframe's
     _proc: subprocess.Popen | None = field(default=None, repr=False)
-    _relay: "_HostRelay | None" = field(default=None, repr=False)
 
     @property
     def sysid(self) -> int:
@@ -130,10 +126,10 @@ class Px4Process:
 
     def start(self) -> None:
         env = self._prepare()
-        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        self._relay = _HostRelay(ours, self.port)
+        theirs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # in our namespace, used from inside theirs
+        theirs.bind(("127.0.0.1", 0))
         argv = [*unshare_argv(), "--", sys.executable, "-m", "sim_bridge.px4", str(self.px4_dir), str(self.workdir),
-                str(self.instance), str(theirs.fileno())]
+                str(self.instance), str(theirs.fileno()), str(self.port)]
         log = open(self.workdir / "px4.log", "wb")
         try:
             with stops_held():
@@ -141,7 +137,6 @@ class Px4Process:
                                               stderr=subprocess.STDOUT, start_new_session=True,
                                               preexec_fn=die_with_parent, pass_fds=(theirs.fileno(),))
         except OSError as exc:
-            self._relay.close()
             raise Px4Error(f"PX4 sysid {self.sysid}: could not start unshare: {exc.strerror}") from None
         finally:
             theirs.close()
@@ -172,9 +167,6 @@ class Px4Process:
                     continue
             if self._proc.poll() is None:
                 self._proc.wait(timeout=5.0)
-        if self._relay is not None:
-            self._relay.close()
-            self._relay = None
 
 
 # ---------------------------------------------------------------------------- up and flying
@@ -361,74 +353,6 @@ def stop_px4_fleet(fleet: list[Px4Airborne]) -> None:
         a.process.stop()
 
 
-RELAY_BUFFER_B = 1 << 20    # each side's send buffer of the stream pair
-
-
-class _Frames:
-    """Datagrams carried over a stream as 2-byte length (little-endian) + bytes: ``feed``
-    what was read, get the whole datagrams in it."""
-
-    def __init__(self):
-        self._buf = bytearray()
-
-    def feed(self, data: bytes) -> list[bytes]:
-        self._buf += data
-        out, at = [], 0
-        while len(self._buf) - at >= 2:
-            n = int.from_bytes(self._buf[at:at + 2], "little")
-            if len(self._buf) - at - 2 < n:
-                break
-            out.append(bytes(self._buf[at + 2:at + 2 + n]))
-            at += 2 + n
-        del self._buf[:at]
-        return out
-
-
-def _framed(data: bytes) -> bytes:
-    return len(data).to_bytes(2, "little") + data
-
-
-def _relay_loop(stream: socket.socket, udp: socket.socket, to: tuple[str, int], stop) -> None:
-    """Until ``stop()`` or the stream's end: each datagram ``udp`` receives goes over ``stream``;
-    each one from ``stream`` is sent from ``udp`` to ``to``."""
-    stream.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, RELAY_BUFFER_B)
-    frames = _Frames()
-    while not stop():
-        ready, _, _ = select.select([stream, udp], [], [], 0.2)
-        for s in ready:
-            try:
-                if s is stream:
-                    data = stream.recv(65536)
-                    if not data:
-                        return   # the other side is gone
-                    for d in frames.feed(data):
-                        udp.sendto(d, to)
-                else:
-                    stream.sendall(_framed(udp.recv(65536)))
-            except OSError:
-                pass  # nobody on the other side yet, or it is gone: that datagram is lost, as UDP's would be
-
-
-class _HostRelay:
-    """Outside the namespace: datagrams from the stream ``ours`` go to 127.0.0.1:``port``
-    (from one UDP socket of ours), and what answers that socket goes back over it."""
-
-    def __init__(self, ours: socket.socket, port: int):
-        self._stream = ours
-        self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._udp.bind(("127.0.0.1", 0))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=_relay_loop, args=(ours, self._udp, ("127.0.0.1", port), self._stop.is_set),
-                                        name=f"px4-relay-{port}", daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self._stream.close()
-        self._udp.close()
-
-
 def _loopback_up() -> None:  # pragma: no cover - runs inside the namespace
     """Bring ``lo`` up (SIOCGIFFLAGS / SIOCSIFFLAGS): a new namespace's loopback starts down."""
     import fcntl
@@ -442,21 +366,32 @@ def _loopback_up() -> None:  # pragma: no cover - runs inside the namespace
         s.close()
 
 
-def _namespace_main(px4_dir: str, workdir: str, instance: str, fd: str) -> int:  # pragma: no cover
-    """Inside the namespace: loopback up, PX4 started, its ground-station link relayed over the
-    inherited stream socket ``fd``; PX4 stopped when this is, or when the stream ends."""
+def _namespace_main(px4_dir: str, workdir: str, instance: str, fd: str, port: str) -> int:  # pragma: no cover
+    """Inside the namespace: loopback up, PX4 started, its ground-station link relayed to
+    127.0.0.1:``port`` of the caller's namespace from the inherited socket ``fd`` (and back);
+    PX4 stopped when this is."""
     _loopback_up()
-    stream = socket.socket(fileno=int(fd))
-    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    udp.bind(("127.0.0.1", GCS_PORT))
-    px4_port = ("127.0.0.1", 18570 + int(instance))
+    outside = socket.socket(fileno=int(fd))
+    inside = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    inside.bind(("127.0.0.1", GCS_PORT))
+    px4_port, client = ("127.0.0.1", 18570 + int(instance)), ("127.0.0.1", int(port))
     proc = subprocess.Popen([str(Path(px4_dir) / "bin" / "px4"), "-i", instance, "-d", "-w", workdir,
                              str(Path(px4_dir) / "etc")], cwd=workdir, stdin=subprocess.DEVNULL,
                             preexec_fn=die_with_parent)
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     try:
-        _relay_loop(stream, udp, px4_port, lambda: bool(stop) or proc.poll() is not None)
+        while not stop and proc.poll() is None:
+            ready, _, _ = select.select([inside, outside], [], [], 0.2)
+            for s in ready:
+                try:
+                    data = s.recv(65536)
+                    if s is inside:
+                        outside.sendto(data, client)
+                    else:
+                        inside.sendto(data, px4_port)
+                except OSError:
+                    pass  # nobody on the other side yet, or it is gone: that datagram is lost, as UDP's would be
     finally:
         if proc.poll() is None:
             proc.terminate()
@@ -469,4 +404,4 @@ def _namespace_main(px4_dir: str, workdir: str, instance: str, fd: str) -> int: 
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(_namespace_main(*sys.argv[1:5]))
+    sys.exit(_namespace_main(*sys.argv[1:6]))
