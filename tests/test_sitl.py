@@ -62,10 +62,10 @@ def test_the_outputs_of_a_run(paper):
                 "min_separation_m", "min_threat_clearance_m", "max_turn_deg", "decision_ms", "sim_time_s", "wall_s"):
         assert key in s
     rows = (out / "trajectory.csv").read_text().splitlines()
-    assert rows[0] == "step,t_s,uav,x_m,y_m,heading_deg" and len(rows) == 1 + 2 * 501
+    assert rows[0] == "step,t_s,uav,x_m,y_m,heading_deg" and len(rows) == 1 + 2 * (PAPER_STEPS + 1)
     first = dict(zip(rows[0].split(","), rows[1].split(",")))
     assert (first["step"], first["t_s"]) == ("0", "0.000")
-    assert rows[-1].startswith("500,4000.000,2,")
+    assert rows[-1].startswith(f"{PAPER_STEPS},{8.0 * PAPER_STEPS:.3f},2,")
     png = (out / "mission.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
     tlogs = {p.name for p in (out / "tlogs").glob("*.tlog")}
@@ -101,7 +101,7 @@ def test_every_csv_and_the_worlds_telemetry_share_one_clock(paper):
     for name in ("trajectory.csv", "targets.csv"):
         assert all(float(r["t_s"]) == pytest.approx(int(r["step"]) * step_s) for r in rows(name)), name
     decided = rows("decisions.csv")
-    assert len(decided) == 1000
+    assert len(decided) == 2 * PAPER_STEPS
     for r in decided:
         k, t, pose_t = int(r["step"]), float(r["t_s"]), float(r["pose_t_s"])
         assert (k - 1) * step_s < t <= k * step_s and pose_t <= t, r
@@ -139,7 +139,8 @@ def test_a_tlog_reads_back_with_pymavlink(paper):
     kinds = {}
     while (msg := m.recv_match()) is not None:
         kinds[msg.get_type()] = kinds.get(msg.get_type(), 0) + 1
-    assert kinds.get("GLOBAL_POSITION_INT", 0) > 4000 * 3 and kinds.get("HEARTBEAT", 0) >= 4000
+    flown_s = 8.0 * PAPER_STEPS
+    assert kinds.get("GLOBAL_POSITION_INT", 0) > flown_s * 3 and kinds.get("HEARTBEAT", 0) >= flown_s
     assert "BAD_DATA" not in kinds
 
 
