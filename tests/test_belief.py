@@ -84,3 +84,41 @@ def test_pull_is_the_mass_weighted_by_distance():
     px, py = 1900.0, 1300.0  # the centre of cell (9, 6)
     want = (b.mass * share * np.exp(-np.hypot(cx - px, cy - py) / 1000.0)).sum()
     assert b.pull(px, py) == pytest.approx(want, rel=1e-6)
+
+
+def test_swept_pairs_count_each_cell_once_near_the_edges_and_beyond():
+    b = _map()
+    b.by_heading *= np.random.default_rng(2).random(b.by_heading.shape)
+    b.mass = b.by_heading.sum(axis=0)
+    rng = np.random.default_rng(3)
+    x1, y1 = rng.uniform(-700.0, 4700.0, 9), rng.uniform(-700.0, 3700.0, 9)   # some footprints off the map
+    h = rng.uniform(0.0, 2.0 * math.pi, (9, 7))
+    x2, y2 = x1[:, None] + 200.0 * np.cos(h), y1[:, None] + 200.0 * np.sin(h)
+    got = b.swept_pairs(x1, y1, x2, y2)
+    for i in range(9):
+        for j in range(7):
+            c = _map()
+            c.by_heading[:], c.mass[:] = b.by_heading, b.mass
+            assert got[i, j] == pytest.approx(c.clear(x1[i], y1[i]) + c.clear(x2[i, j], y2[i, j]), abs=1e-12)
+    assert b.swept_pairs(x1, y1, x2, y2) == pytest.approx(got)   # the scratch marks are left clean
+
+
+def test_footprints_cleared_at_once_are_the_footprints_cleared_one_by_one():
+    a, b = _map(), _map()
+    xs, ys = np.array([500.0, 700.0, 3900.0, -100.0]), np.array([500.0, 600.0, 2900.0, 100.0])
+    removed = a.clear(xs, ys)
+    assert removed == pytest.approx(sum(b.clear(x, y) for x, y in zip(xs, ys)))
+    assert (a.mass == b.mass).all() and (a.by_heading == b.by_heading).all()
+
+
+def test_pull_splits_the_map_with_every_neighbour():
+    b = _map()
+    others = [(3500.0, 2500.0), (3500.0, 500.0)]
+    b.refresh_pull(1000.0, (500.0, 1500.0), others, others_weight=0.25)
+    ys, xs = np.mgrid[0 : b.ny, 0 : b.nx]
+    cx, cy = (xs + 0.5) * 200.0, (ys + 0.5) * 200.0
+    d_me = np.hypot(cx - 500.0, cy - 1500.0)
+    share = np.where(np.all([d_me <= np.hypot(cx - ox, cy - oy) for ox, oy in others], axis=0), 1.0, 0.25)
+    px, py = 2500.0, 1500.0
+    want = (b.mass * share * np.exp(-np.hypot(cx - px, cy - py) / 1000.0)).sum()
+    assert b.pull(px, py) == pytest.approx(want, rel=1e-6)

@@ -60,6 +60,10 @@ class BeliefMap:
         self._pull_field: np.ndarray | None = None
         self._kernel_key = None
         self._kernel_fft = None
+        self._spare: np.ndarray | None = None   # buffers of step's turning, reused
+        self._sides: np.ndarray | None = None
+        self._marks: np.ndarray | None = None   # scratch rows of cell marks for swept_pairs
+        self._centres: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ changes
 
@@ -73,10 +77,11 @@ class BeliefMap:
         ok &= (ix - cx[..., None]) ** 2 + (iy - cy[..., None]) ** 2 <= (self.sensor_m / self.cell_m) ** 2
         return np.where(ok, iy * self.nx + ix, -1)
 
-    def clear(self, x_m: float, y_m: float) -> float:
-        """A footprint at (x, y): its cells are empty now. Returns the mass removed."""
-        cells = self._footprints(x_m, y_m)
-        cells = cells[cells >= 0]
+    def clear(self, x_m, y_m) -> float:
+        """Footprints at (x, y) (a point, or arrays of points): their cells are empty now.
+        Returns the mass removed."""
+        cells = self._footprints(x_m, y_m).ravel()
+        cells = np.unique(cells[cells >= 0]) if cells.size > len(self._off) else cells[cells >= 0]   # each cell once
         flat = self.mass.ravel()
         removed = float(flat[cells].sum())
         if removed:
@@ -120,7 +125,16 @@ class BeliefMap:
         if bounced:
             if self._turn_due > 0.0:  # the turns of the steps since the last move, all at once
                 b, t = self.by_heading, min(self._turn_due, 1.0)
-                self.by_heading = (1.0 - t) * b + 0.5 * t * (np.roll(b, 1, axis=0) + np.roll(b, -1, axis=0))
+                if self._spare is None:
+                    self._spare, self._sides = np.empty_like(b), np.empty_like(b)
+                sides, out = self._sides, self._spare   # each heading's two neighbours, summed
+                np.add(b[:-2], b[2:], out=sides[1:-1])
+                np.add(b[-1], b[1], out=sides[0])
+                np.add(b[-2], b[0], out=sides[-1])
+                np.multiply(sides, 0.5 * t, out=sides)
+                np.multiply(b, 1.0 - t, out=out)
+                out += sides
+                self.by_heading, self._spare = out, b
                 self._turn_due = 0.0
             self.mass = self.by_heading.sum(axis=0)
 
@@ -129,13 +143,20 @@ class BeliefMap:
     def swept_pairs(self, x1: np.ndarray, y1: np.ndarray, x2: np.ndarray, y2: np.ndarray) -> np.ndarray:
         """Mass newly swept by a footprint at first point i, then at its second point (i, j),
         each cell once: arrays x1, y1 (n,) and x2, y2 (n, m); returns (n, m)."""
-        flat = self.mass.ravel()
+        n_cells = self.nx * self.ny
         a = self._footprints(x1, y1)                    # (n, K)
         b = self._footprints(x2, y2)                    # (n, m, K)
-        ma = np.where(a >= 0, flat[np.maximum(a, 0)], 0.0).sum(axis=-1)
-        mb = np.where(b >= 0, flat[np.maximum(b, 0)], 0.0)
-        seen = (b[..., :, None] == a[:, None, None, :]).any(axis=-1)
-        return ma[:, None] + np.where(seen, 0.0, mb).sum(axis=-1)
+        a = np.where(a >= 0, a, n_cells)                # no cell: the spare slot past the map
+        b = np.where(b >= 0, b, n_cells)
+        flat = np.append(self.mass.ravel(), 0.0)
+        rows = np.arange(a.shape[0])[:, None]
+        if self._marks is None or self._marks.shape[0] < a.shape[0]:
+            self._marks = np.zeros((a.shape[0], n_cells + 1), dtype=bool)
+        marks = self._marks
+        marks[rows, a] = True                           # first footprint i's cells, in row i
+        seen = marks[rows[:, :, None], b]               # (n, m, K): cell already in footprint i
+        marks[rows, a] = False
+        return flat[a].sum(axis=-1)[:, None] + np.where(seen, 0.0, flat[b]).sum(axis=-1)
 
     def refresh_pull(self, length_m: float, me: tuple[float, float], others: list[tuple[float, float]],
                      others_weight: float = 0.25) -> None:
@@ -143,11 +164,15 @@ class BeliefMap:
         by ``others_weight``, convolved with exp(-r / length_m)."""
         share = np.ones_like(self.mass)
         if others:
-            ys, xs = np.mgrid[0 : self.ny, 0 : self.nx]
-            cx, cy = (xs + 0.5) * self.cell_m, (ys + 0.5) * self.cell_m
+            if self._centres is None:
+                ys, xs = np.mgrid[0 : self.ny, 0 : self.nx]
+                self._centres = ((xs + 0.5) * self.cell_m, (ys + 0.5) * self.cell_m)
+            cx, cy = self._centres
             d_me = np.hypot(cx - me[0], cy - me[1])
-            d_nb = np.min([np.hypot(cx - ox, cy - oy) for ox, oy in others], axis=0)
-            share = np.where(d_me <= d_nb, 1.0, others_weight)
+            nearer = np.zeros(d_me.shape, dtype=bool)
+            for ox, oy in others:
+                nearer |= np.hypot(cx - ox, cy - oy) < d_me
+            share = np.where(nearer, others_weight, 1.0)
         key = (length_m, self.ny, self.nx)
         if self._kernel_key != key:
             r = int(math.ceil(3.0 * length_m / self.cell_m))

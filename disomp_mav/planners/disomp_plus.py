@@ -40,20 +40,33 @@ class DisompPlusAgent(Agent):
         self.belief = BeliefMap(scenario.area.width_m, scenario.area.height_m, m.step_m, m.detect_radius_m,
                                 self.spread * scenario.target_model.speed_mps * m.step_s, self.turn_share)
         self._last_step: int | None = None
+        self._reported: list[tuple[float, float]] = []   # footprints heard of since the last step
 
     def _heard(self, report: StateReport) -> None:
-        self.belief.clear(report.x_m, report.y_m)
+        self._reported.append((report.x_m, report.y_m))
 
     def _update_maps(self, obs: Observation, neighbours) -> None:
+        if self._reported:  # every footprint heard of, emptied at once, before the mass moves on
+            xs, ys = zip(*self._reported)
+            self.belief.clear(np.array(xs), np.array(ys))
+            self._reported.clear()
         steps = 1 if self._last_step is None else max(0, obs.step - self._last_step)
         for _ in range(steps):
             self.belief.step()
-        refresh = self._last_step is None or obs.step // self.pull_every_steps != self._last_step // self.pull_every_steps
+        every = self.pull_every_steps
+        refresh = self._last_step is None or obs.step // every != self._last_step // every
         self._last_step = obs.step
         self.belief.clear(obs.x_m, obs.y_m)
-        if refresh:
-            self.belief.refresh_pull(self.pull_length_m, (obs.x_m, obs.y_m), [(nb.x_m, nb.y_m) for nb in neighbours],
-                                     self.pull_others_weight)
+        if refresh and self._reads_pull():
+            self._refresh_pull(obs, neighbours)
+
+    def _reads_pull(self) -> bool:
+        """Whether the search reads the long-range pull this step (hook)."""
+        return True
+
+    def _refresh_pull(self, obs: Observation, neighbours) -> None:
+        self.belief.refresh_pull(self.pull_length_m, (obs.x_m, obs.y_m), [(nb.x_m, nb.y_m) for nb in neighbours],
+                                 self.pull_others_weight)
 
     def search(self, obs: Observation, rng: np.random.Generator, neighbours) -> float:
         d = self._d
