@@ -78,7 +78,7 @@ def test_the_docs_planner_is_compared_in_the_benchmark_and_the_campaign(site, tm
 
 
 @pytest.mark.parametrize("name, says", [
-    ("nope", "unknown planner 'nope' (known: disomp, disomp+, scan, scan-full, random, broken, least-seen; or module:Class)"),
+    ("nope", "unknown planner 'nope' (known: disomp, disomp+, front, scan, scan-full, random, broken, least-seen; or module:Class)"),
     ("broken", "planner 'broken': entry point 'broken' (broken_planner:Nothing) does not load: RuntimeError: this plug-in is broken"),
     ("no_such_module:X", "planner 'no_such_module:X': module 'no_such_module' does not import: ModuleNotFoundError: No module named 'no_such_module'"),
     ("not_a_planner:Thing", "planner 'not_a_planner:Thing': 'Thing' of module 'not_a_planner' is not a subclass of disomp_mav.planners.Agent"),

@@ -3,10 +3,10 @@
 A planner is a subclass of :class:`~disomp_mav.planners.base.Agent` (docs/planners.md shows
 one written outside the project): ``base`` holds what every planner shares (with ``safety``,
 ``targets`` and ``observation``), one module each the built-in ones (``disomp``,
-``disomp_plus``, ``scan``, ``random_walk``). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
+``disomp_plus``, ``front``, ``scan``, ``random_walk``). Every command's ``--planner`` (``run``, ``sitl``, ``fly``,
 ``agent``, ``plan``, and ``benchmark``/``campaign``'s ``--planners``) takes
 
-- a built-in name: ``disomp``, ``disomp+``, ``scan``, ``scan-full``, ``random``;
+- a built-in name: ``disomp``, ``disomp+``, ``front``, ``scan``, ``scan-full``, ``random``;
 - the name of an entry point in the ``disomp.planners`` group of an installed package
   (in its pyproject.toml: ``[project.entry-points."disomp.planners"]`` ``mine = "mypkg.planner:MyAgent"``);
 - or ``module:Class``, the class in any importable module (``mypkg.planner:MyAgent``).
@@ -23,16 +23,17 @@ from importlib.metadata import EntryPoint, entry_points
 from .base import Agent, Decision, Observation, TargetSighting, ThreatSighting
 from .disomp import DisompAgent
 from .disomp_plus import DisompPlusAgent
+from .front import FrontAgent
 from .random_walk import RandomAgent
 from .scan import ScanAgent, ScanFullAgent
 
 __all__ = ["ENTRY_POINT_GROUP", "PLANNERS", "PlannerError", "installed", "known", "planner_class", "make_agent", "Agent",
            "Decision", "Observation", "TargetSighting", "ThreatSighting", "DisompAgent", "DisompPlusAgent", "ScanAgent",
-           "ScanFullAgent", "RandomAgent"]
+           "ScanFullAgent", "RandomAgent", "FrontAgent"]
 
 ENTRY_POINT_GROUP = "disomp.planners"
-PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "scan": ScanAgent,
-                                    "scan-full": ScanFullAgent, "random": RandomAgent}
+PLANNERS: dict[str, type[Agent]] = {"disomp": DisompAgent, "disomp+": DisompPlusAgent, "front": FrontAgent,
+                                    "scan": ScanAgent, "scan-full": ScanFullAgent, "random": RandomAgent}
 
 
 class PlannerError(ValueError):
