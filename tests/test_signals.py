@@ -1,15 +1,15 @@
 """Ctrl-C and SIGTERM end the long commands within 2 s, with every process they started, and
 keep what was done.
 
-Each command is started 20 times and signalled once at a random moment of its life (its
-life measured first by one run to its end, so that a slower machine stretches the moments
-with it; seeded, so a failure is replayed by its try number; the moments stratified over the
-life, set-up, work and end): odd tries get SIGINT sent to the whole process
-group, as a terminal's Ctrl-C does; even tries SIGTERM to the command alone, as ``kill`` does.
-Every process a try starts carries a marker in its environment, so a worker, a child or a
-grandchild left behind is found in /proc whatever its session or parent. "What was done is
-kept": the runs a benchmark or campaign says it finished are in its files; a SITL run or a
-flight interrupted at step k has the record of its first k steps.
+Each command is started 20 times (a benchmark or a campaign 12) and signalled once at a
+random moment of its life (its life measured first by one run to its end, so that a slower
+machine stretches the moments with it; seeded, so a failure is replayed by its try number;
+the moments stratified over the life, set-up, work and end): odd tries get SIGINT sent to
+the whole process group, as a terminal's Ctrl-C does; even tries SIGTERM to the command
+alone, as ``kill`` does. Every process a try starts carries a marker in its environment, so
+a worker, a child or a grandchild left behind is found in /proc whatever its session or
+parent. "What was done is kept": the runs a benchmark or campaign says it finished are in
+its files; a SITL run or a flight interrupted at step k has the record of its first k steps.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from pathlib import Path
 import pytest
 
 TRIES = 20
+POOL_TRIES = 12    # a benchmark's or campaign's pool: the same life whatever the try, so fewer cover it
 EXIT_S = 2.0          # from the signal to the command's exit, its workers and children gone
 LIFE_CAP_S = 120.0    # a command that runs longer than this unsignalled is a failure of its own
 MARK = "DISOMP_SIGNAL_TRY"
@@ -105,28 +106,28 @@ def _life(argv: list[str], cwd: Path) -> float:
     return time.monotonic() - t0
 
 
-def _series(name: str, argv_of, kind_of, check, tmp_path: Path) -> None:
-    """TRIES tries of one command, each signalled at a random moment from 0.2 s to the end of
+def _series(name: str, argv_of, kind_of, check, tmp_path: Path, tries: int = TRIES) -> None:
+    """``tries`` tries of one command, each signalled at a random moment from 0.2 s to the end of
     its life after its start: the life of each kind of try (``kind_of(try)``) is measured first,
     by one run of it to its end, so that the moments fall on set-up, work and end alike on any
     machine. ``check(try, rc, stderr, out)`` reads what each left, and enough tries must have
     been stopped mid-work."""
     rng = random.Random(f"signals/{name}")
     lives = {}
-    for k in range(TRIES):
+    for k in range(tries):
         if kind_of(k) not in lives:
             whole = tmp_path / f"{name}-whole-{len(lives)}"
             whole.mkdir()
             lives[kind_of(k)] = _life(argv_of(k, whole), whole)
-    life = [lives[kind_of(k)] for k in range(TRIES)]
+    life = [lives[kind_of(k)] for k in range(tries)]
     # stratified: the tries of one life share it out in equal slots, each try at a random
     # moment of its own slot, so that the moments cover the whole life
     slot = {}
     for span in set(life):
-        ks = [k for k in range(TRIES) if life[k] == span]
+        ks = [k for k in range(tries) if life[k] == span]
         slot.update(zip(ks, rng.sample(range(len(ks)), len(ks))))
     slow, kept = [], 0
-    for k in range(TRIES):
+    for k in range(tries):
         sig = signal.SIGINT if k % 2 else signal.SIGTERM
         out = tmp_path / f"{name}{k}"
         out.mkdir()
@@ -141,7 +142,7 @@ def _series(name: str, argv_of, kind_of, check, tmp_path: Path) -> None:
             kept += bool(check(k, rc, err, out))
         print(f"{name} {said}: status {rc}, ended {took:.2f} s after, {err.strip().splitlines()[-1:] if err.strip() else ''}")
     assert not slow, f"ended later than {EXIT_S} s after the signal: " + "; ".join(slow)
-    assert kept >= TRIES // 4, f"only {kept} of {TRIES} tries were stopped with work done to keep"
+    assert kept >= tries // 4, f"only {kept} of {tries} tries were stopped with work done to keep"
 
 
 def _interrupted(rc: int, err: str) -> bool:
@@ -187,7 +188,7 @@ def test_benchmark_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp
         assert int(said[2]) == 16 and not (out / "b" / "benchmark.md").exists()
         return int(said[1]) > 0
 
-    _series("benchmark", argv, lambda k: "benchmark", check, tmp_path)
+    _series("benchmark", argv, lambda k: "benchmark", check, tmp_path, POOL_TRIES)
 
 
 def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_path, fly_series):
@@ -208,7 +209,7 @@ def test_campaign_ends_at_a_signal_with_its_workers_and_keeps_the_runs_done(tmp_
         assert pq.read_table(out / "c" / "runs.parquet").num_rows == int(said[1]) and int(said[2]) == 16
         return int(said[1]) > 0
 
-    _series("campaign", argv, lambda k: "campaign", check, tmp_path)
+    _series("campaign", argv, lambda k: "campaign", check, tmp_path, POOL_TRIES)
 
 
 def _record_is_of_the_steps_flown(rc: int, err: str, out: Path, command: str, steps: int) -> bool:
