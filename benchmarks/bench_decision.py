@@ -1,9 +1,9 @@
-"""Decision time and memory of the DISOMP and DISOMP+ planners.
+"""Decision time and memory of the planners (DISOMP and DISOMP+ unless told).
 
 Prints, for the 1000 x 1000 paper grid and each planner: the median and p99 time of one
 UAV's decision in a 2-UAV, 1000-step paper run and the run's wall time; then how decision
-time and the planner's memory grow with 2, 10 and 50 UAVs and with a 2000 x 2000 grid.
-Run: python benchmarks/bench_decision.py [--planners disomp,disomp+]
+time and the planner's memory grow with 2, 8, 10 and 50 UAVs and with a 2000 x 2000 grid.
+Run: python benchmarks/bench_decision.py [--planners disomp,disomp+,front]
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def main() -> None:
         print(f"{planner}:")
         print("| UAVs | grid | decision median (ms) | p99 (ms) | run memory peak (MiB) | per UAV (MiB) |")
         print("|---:|---:|---:|---:|---:|---:|")
-        for n, cells, steps in ((2, 1000, 300), (10, 1000, 200), (50, 1000, 60), (2, 2000, 300), (10, 2000, 100), (50, 2000, 30)):
+        for n, cells, steps in ((2, 1000, 300), (8, 1000, 200), (10, 1000, 200), (50, 1000, 60), (2, 2000, 300), (10, 2000, 100), (50, 2000, 30)):
             s, peak = _measure(_with_uavs(sc, n, cells), planner, steps)
             mib = peak / 2**20
             print(f"| {n} | {cells} x {cells} | {s['decision_ms']['median']:.3f} | {s['decision_ms']['p99']:.3f} | {mib:.0f} | {mib / n:.1f} |")
