@@ -82,7 +82,9 @@ class FrontAgent(DisompPlusAgent):
         h[2] += 1
 
     def lost_after_steps(self) -> int:
-        """How long a neighbour may go unheard before it is taken as lost."""
+        """How long a neighbour may go unheard before it is taken as lost: as long as a live
+        one would be once in ``1 / lost_chance``, at the share of reports heard so far, within
+        one to five neighbour timeouts; three before any report is heard."""
         base = self.sc.comm.neighbour_timeout_steps
         heard = sum(n for _, _, n in self._heard_of.values())
         span = sum(last - first + 1 for first, last, _ in self._heard_of.values())
