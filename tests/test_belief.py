@@ -35,6 +35,7 @@ def test_a_footprint_empties_its_cells_and_says_how_much():
     cx, cy = (cells[:, 1] + 0.5) * 200.0, (cells[:, 0] + 0.5) * 200.0
     assert np.hypot(cx - 2000.0, cy - 1500.0).max() <= 600.0
     assert b.clear(2000.0, 1500.0) == 0.0
+    assert b.footprint_mass(2000.0, 1500.0) == 0.0 and b.footprint_mass(1000.0, 1500.0) > 0.0
 
 
 def test_each_headings_mass_moves_along_it_at_the_targets_speed():

@@ -89,6 +89,11 @@ class BeliefMap:
             flat[cells] = 0.0
         return removed
 
+    def footprint_mass(self, x_m: float, y_m: float) -> float:
+        """The mass a footprint at (x, y) would sweep now."""
+        cells = self._footprints(x_m, y_m)
+        return float(self.mass.ravel()[cells[cells >= 0]].sum())
+
     def _shift(self, k: int, axis: int, sign: int, bounced: list) -> None:
         """Move heading k's mass one cell along ``axis`` (1: x, 0: y) by ``sign``; what
         crosses the edge is put in ``bounced``, to go back into the mirrored heading in the

@@ -70,8 +70,7 @@ class FrontAgent(DisompPlusAgent):
         self._cut: tuple[int, int] | None = None       # (axis, direction) of the team's front
         self._waypoints: list[tuple[float, float]] = []
         self._wp = 0
-        cells = self.belief._footprints(np.array(scenario.area.width_m / 2), np.array(scenario.area.height_m / 2))
-        self._full_mass = float((cells >= 0).sum())    # a footprint's mass at the start
+        self._full_mass = self.belief.footprint_mass(scenario.area.width_m / 2, scenario.area.height_m / 2)   # at the start
 
     # ------------------------------------------------------------------ the team
 
@@ -153,8 +152,7 @@ class FrontAgent(DisompPlusAgent):
         return best[1], best[2]
 
     def _swept(self, x_m: float, y_m: float) -> bool:
-        cells = self.belief._footprints(np.array(x_m), np.array(y_m))
-        return float(self.belief.mass.ravel()[cells[cells >= 0]].sum()) < self.swept_share * self._full_mass
+        return self.belief.footprint_mass(x_m, y_m) < self.swept_share * self._full_mass
 
     # ------------------------------------------------------------------ the search
 
