@@ -243,8 +243,8 @@ def test_sitl_lockstep_and_realtime_end_at_a_signal_with_their_processes_and_kee
         mode = ["--realtime", "--speedup", "40"] if realtime(k) else []
         return ["sitl", "--scenario", str(one), "--steps", str(steps(k)), *mode, "--no-plot", "--quiet", "--out", str(out)]
 
-    def steps(k):   # lockstep: a few seconds of stepping after 1 s of set-up; realtime: 4 s after 4-6 s of set-up
-        return 20 if realtime(k) else 40
+    def steps(k):   # lockstep: a few seconds of stepping after 1 s of set-up; realtime: 6 s after 4-6 s of set-up,
+        return 30 if realtime(k) else 40   # which a loaded machine stretches more than the life measured once
 
     kept_realtime = []
 
